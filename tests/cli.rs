@@ -230,6 +230,9 @@ fn stats_json_has_every_documented_key() {
         "height",
         "primitives",
         "shadows",
+        "layout",
+        "intersect",
+        "hierarchy_groups",
         "build_seconds",
         "trace_seconds",
         "primary_rays",
@@ -246,6 +249,7 @@ fn stats_json_has_every_documented_key() {
         "max_depth",
         "sah_cost",
         "bvh_bytes",
+        "triangle_bytes",
     ] {
         assert!(
             json.contains(&format!("\"{key}\": ")),
@@ -326,6 +330,12 @@ fn help_documents_every_flag_and_the_camera_convention() {
         "--cost-max",
         "--stats",
         "--stats-json",
+        "--intersect",
+        "--layout",
+        "--ploc-radius",
+        "--sah-leaf-termination",
+        "--arity",
+        "--seed",
     ] {
         assert!(help.contains(flag), "{flag} missing from --help");
     }
@@ -531,6 +541,13 @@ fn bad_flag_values_are_usage_errors() {
         (&["--shadows", "maybe"], &["'maybe'", "on", "off"]),
         (&["--aov", "depth"], &["'depth'", "cost"]),
         (&["--aov-out", "c.png"], &["--aov"]),
+        (
+            &["--intersect", "exact"],
+            &["'exact'", "watertight", "fast"],
+        ),
+        (&["--layout", "soa"], &["'soa'", "auto", "generic", "wide"]),
+        (&["--ploc-radius", "0"], &["--ploc-radius"]),
+        (&["--sah-leaf-termination", "yes"], &["'yes'", "on", "off"]),
         (&["--frobnicate"], &["--frobnicate"]),
     ];
     for (flags, expect) in cases {
@@ -538,7 +555,73 @@ fn bad_flag_values_are_usage_errors() {
         assert_error(&o, 2, expect);
     }
     assert_error(&bvhrender(&dir, &[]), 2, &["SCENE"]);
+    let wide_exr = bvhrender(&dir, &["s.nff", "--out", "o.exr", "--layout", "wide"]);
+    assert_error(&wide_exr, 2, &["--layout wide", "counters", ".exr"]);
     assert_eq!(dir.files(), ["s.nff"]);
+}
+
+#[test]
+fn the_wide_layout_names_what_it_cannot_trace() {
+    let dir = TempDir::new("wide");
+    dir.write("s.nff", SMALL_NFF);
+    let o = bvhrender(&dir, &["s.nff", "--out", "o.png", "--layout", "wide"]);
+    assert_error(&o, 1, &["s.nff", "--layout wide", "triangles only"]);
+    let o = bvhrender(
+        &dir,
+        &["s.nff", "--out", "o.png", "--layout", "wide", "--bv", "obb"],
+    );
+    assert_error(&o, 1, &["--bv aabb"]);
+    assert_eq!(dir.files(), ["s.nff"]);
+}
+
+#[test]
+fn the_build_and_layout_flags_reach_the_render() {
+    let dir = TempDir::new("knobs");
+    // Two triangles: a scene the wide layout can trace.
+    dir.write(
+        "t.obj",
+        "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\ng a\nf 1 2 3\ng b\nf 1 3 4\n",
+    );
+    let json = |flags: &[&str]| {
+        let o = bvhrender(
+            &dir,
+            &[
+                &["t.obj", "--out", "t.png", "--stats-json", "t.json"][..],
+                flags,
+            ]
+            .concat(),
+        );
+        assert_ok(&o);
+        fs::read_to_string(dir.path("t.json")).unwrap()
+    };
+    let has = |j: &str, kv: &str| assert!(j.contains(kv), "{kv} missing:\n{j}");
+    // --stats-json wants counters, so auto traces the generic layout...
+    let j = json(&[]);
+    has(&j, "\"layout\": \"generic\"");
+    has(&j, "\"intersect\": \"watertight\"");
+    has(&j, "\"leaf_size\": 4,");
+    // ... and the wide one when asked, with its own leaf size and no counters.
+    let j = json(&["--layout", "wide"]);
+    has(&j, "\"layout\": \"wide\"");
+    has(&j, "\"leaf_size\": 8,");
+    has(&j, "\"bv_tests_per_ray\": null");
+    has(&j, "\"triangle_bytes\": ");
+    let j = json(&["--layout", "wide", "--leaf-size", "3"]);
+    has(&j, "\"leaf_size\": 3,");
+    let j = json(&["--intersect", "fast"]);
+    has(&j, "\"intersect\": \"fast\"");
+    // OBJ groups are the scene graph's groups.
+    let j = json(&["--builder", "scene-graph"]);
+    has(&j, "\"hierarchy_groups\": 2,");
+    let j = json(&[
+        "--builder",
+        "ploc",
+        "--ploc-radius",
+        "3",
+        "--sah-leaf-termination",
+        "off",
+    ]);
+    has(&j, "\"builder\": \"ploc\"");
 }
 
 #[test]

@@ -354,6 +354,49 @@ fn every_mesh_loads_with_the_readme_triangle_count() {
     }
 }
 
+/// Nodes reachable from a glTF file's default scene (or scene 0), read with the `gltf` crate.
+fn reachable_gltf_nodes(path: &Path) -> usize {
+    let doc = gltf::Gltf::open(path).unwrap().document;
+    let scene = doc.default_scene().or_else(|| doc.scenes().next()).unwrap();
+    let mut stack: Vec<gltf::Node<'_>> = scene.nodes().collect();
+    let mut n = 0;
+    while let Some(node) = stack.pop() {
+        n += 1;
+        stack.extend(node.children());
+    }
+    n
+}
+
+#[test]
+fn every_mesh_keeps_its_files_grouping_as_a_hierarchy() {
+    use bvhrender::bvh::build::{build_from_hierarchy, BuildParams};
+    use bvhrender::bvh::{volume::Aabb, Bvh};
+    let Some(dir) = shared("meshes") else { return };
+    for &(file, _) in MESHES {
+        let path = dir.join(file);
+        let scene = load_ok(&path);
+        let h = scene
+            .hierarchy
+            .as_ref()
+            .expect("OBJ and glTF have a grouping");
+        // The builder checks that the groups form a forest holding every shape exactly once.
+        let bvh: Result<Bvh<Aabb>, _> = build_from_hierarchy(&scene.shapes, h, &BuildParams::new());
+        assert!(bvh.is_ok(), "{file}: {:?}", bvh.err());
+        if file.ends_with(".obj") {
+            let objects = tobj::load_obj(&path, &tobj::GPU_LOAD_OPTIONS).unwrap().0;
+            assert_eq!(h.nodes.len(), objects.len(), "{file}: one group per o/g");
+        } else {
+            assert_eq!(
+                h.nodes.len(),
+                reachable_gltf_nodes(&path),
+                "{file}: one per node"
+            );
+        }
+    }
+    let nff = load_ok(&fixture("../../../assets/balls2.nff"));
+    assert!(nff.hierarchy.is_none(), "NFF has no grouping");
+}
+
 #[test]
 fn obj_materials_come_from_the_mtl_file() {
     let Some(dir) = shared("meshes") else { return };

@@ -14,19 +14,24 @@ use bvhrender::bvh::volume::BvKind;
 use bvhrender::bvh::{Bvh, TraversalKind};
 use bvhrender::geometry::{Cone, Shape, SpherePrim, Triangle};
 use bvhrender::render::camera::CameraOverride;
-use bvhrender::render::{render, BuilderChoice, Frame, RenderError, RenderSettings, NO_HIT};
+use bvhrender::render::{
+    render, BuilderChoice, Frame, Layout, RenderError, RenderSettings, NO_HIT,
+};
 use bvhrender::scene::{self, Light, LightKind, Material, Scene};
 use common::{shared_dir, Rng};
 use glam::Vec3;
 
 const SIZE: (u32, u32) = (48, 36);
 
+/// The generic layout, always: the wide layout and `--intersect fast` have their own tests
+/// (tests/render_layouts.rs).
 fn settings(builder: BuilderChoice, traverse: TraversalKind, bv: BvKind) -> RenderSettings {
     RenderSettings {
         builder,
         traverse,
         bv,
         size: Some(SIZE),
+        layout: Layout::Generic,
         ..RenderSettings::default()
     }
 }

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use bvhrender::bvh::build::BuilderKind;
 use bvhrender::bvh::volume::BvKind;
 use bvhrender::bvh::TraversalKind;
-use bvhrender::render::{render, BuilderChoice, Frame, RenderSettings};
+use bvhrender::render::{render, BuilderChoice, Frame, Layout, RenderSettings};
 use bvhrender::scene::load;
 
 fn frame(scene: &bvhrender::scene::Scene, settings: RenderSettings) -> Frame {
@@ -16,6 +16,7 @@ fn frame(scene: &bvhrender::scene::Scene, settings: RenderSettings) -> Frame {
         &RenderSettings {
             size: Some((20, 15)),
             threads: Some(1),
+            layout: Layout::Generic,
             ..settings
         },
     )

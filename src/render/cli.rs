@@ -18,9 +18,12 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::camera::{parse_size, CameraOverride};
 use super::output::{self, ImageFormat, OutputError, OutputFile};
-use super::{render_with_progress, BuilderChoice, Frame, Progress, RenderSettings};
+use super::{
+    render_with_progress, BuilderChoice, Frame, IntersectKind, Layout, Progress, RenderSettings,
+};
 use crate::bvh::build::BuildParams;
 use crate::bvh::volume::BvKind;
+use crate::bvh::wide;
 use crate::bvh::TraversalKind;
 use crate::scene;
 
@@ -51,15 +54,17 @@ Defaults: --builder binned --traverse ordered --bv aabb, the fastest AABB config
 measured on the bunny, armadillo and samurai meshes: binned SAH builds in half the time of the \
 full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
 of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
---traverse and --bv.
+--traverse and --bv. On triangle scenes these defaults trace through the wide layout (--layout \
+auto), unless counters are wanted. --builder scene-graph takes the file's own grouping: the \
+glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
 --stats-json keys: scene, builder, traverse, bv, leaf_size, bins, arity, threads, width, \
-height, primitives, shadows, build_seconds, trace_seconds (primary + shadow ray casting and \
+height, primitives, shadows, layout, intersect, hierarchy_groups, build_seconds, trace_seconds (primary + shadow ray casting and \
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
 rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
-mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes (tree keys are null for \
-brute force).
+mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes (tree \
+keys are null for brute force; counters are null in the wide layout).
 
 Exit status: 0 on success, 2 for a usage error, 1 for any other error.";
 
@@ -146,6 +151,16 @@ fn bv_parser() -> LibraryNames<BvKind> {
     LibraryNames::new(BvKind::ALL.map(BvKind::name))
 }
 
+/// `--intersect` values.
+fn intersect_parser() -> LibraryNames<IntersectKind> {
+    LibraryNames::new(IntersectKind::ALL.map(IntersectKind::name))
+}
+
+/// `--layout` values.
+fn layout_parser() -> LibraryNames<Layout> {
+    LibraryNames::new(Layout::ALL.map(Layout::name))
+}
+
 /// The flags of `bvhrender`.
 #[derive(Debug, Parser)]
 #[command(name = "bvhrender", version, about = ABOUT, long_about = LONG_ABOUT,
@@ -171,10 +186,22 @@ pub struct Args {
           default_value = RenderSettings::DEFAULT_BV.name())]
     pub bv: BvKind,
 
-    /// The largest number of primitives in a leaf.
-    #[arg(long, value_name = "N", default_value_t = BuildParams::new().max_leaf_size as u32,
-          value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
-    pub leaf_size: u32,
+    /// The largest number of primitives in a leaf [default: 4; 8 in the wide layout, whose
+    /// leaves are blocks of four triangles].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub leaf_size: Option<u32>,
+
+    /// The SAH as a stopping criterion: `on`, a node of at most --leaf-size primitives
+    /// becomes a leaf only where the SAH prices a leaf no higher than its best split; `off`,
+    /// the leaf size alone decides.
+    #[arg(long, value_name = "SWITCH", value_enum, default_value_t = Switch::On)]
+    pub sah_leaf_termination: Switch,
+
+    /// The search radius of --builder ploc, in Morton order: larger finds better pairs to
+    /// merge and builds slower.
+    #[arg(long, value_name = "N", default_value_t = BuildParams::new().ploc_radius as u32,
+          value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub ploc_radius: u32,
 
     /// Bins per axis of the binned SAH builder.
     #[arg(long, value_name = "N", default_value_t = BuildParams::new().bins as u32,
@@ -187,6 +214,22 @@ pub struct Args {
           value_parser = clap::builder::PossibleValuesParser::new(["2", "4", "8"])
               .map(|s| s.parse::<u32>().unwrap_or(2)))]
     pub arity: u32,
+
+    /// The ray–triangle test: `watertight` (Woop–Benthin–Wald, no ray slips through a shared
+    /// edge) or `fast` (Möller–Trumbore: no per-ray shear, but rays through shared edges and
+    /// vertices can miss both triangles).
+    #[arg(long, value_name = "TEST", value_parser = intersect_parser(),
+          default_value = IntersectKind::Watertight.name())]
+    pub intersect: IntersectKind,
+
+    /// The tree's layout for tracing: `wide` compiles the box tree into 4-wide SIMD nodes
+    /// over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
+    /// --intersect watertight, --arity 2 or 4; no traversal counters); `generic` is the tree
+    /// of any volume kind and traversal, with counters; `auto` takes `wide` where it applies
+    /// and no counters are wanted (--stats, --stats-json, .exr or --aov count).
+    #[arg(long, value_name = "NAME", value_parser = layout_parser(),
+          default_value = Layout::Auto.name())]
+    pub layout: Layout,
 
     /// Seed of the shuffle of `--builder insertion-shuffled`.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -353,12 +396,14 @@ impl Outputs {
         })
     }
 
+    /// Whether the outputs need per-pixel counters (the EXR's channels, the cost heatmap).
+    fn need_pixel_counts(&self) -> bool {
+        self.format == ImageFormat::Exr || self.cost.is_some()
+    }
+
     /// Whether the outputs need per-pixel or total counters.
     fn need_counts(&self, args: &Args) -> bool {
-        self.format == ImageFormat::Exr
-            || self.cost.is_some()
-            || args.stats
-            || self.stats_json.is_some()
+        self.need_pixel_counts() || args.stats || self.stats_json.is_some()
     }
 }
 
@@ -395,16 +440,25 @@ impl Progress for Bar {
     }
 }
 
+/// `base` with the flags that set both layouts' parameters.
+fn with_flags(base: BuildParams, args: &Args) -> BuildParams {
+    let leaf_size = args.leaf_size.map_or(base.max_leaf_size, |n| n as usize);
+    base.with_max_leaf_size(leaf_size)
+        .with_bins(args.bins as usize)
+        .with_seed(args.seed)
+        .with_sah_leaf_termination(args.sah_leaf_termination == Switch::On)
+        .with_ploc_radius(args.ploc_radius as usize)
+}
+
 fn settings_of(args: &Args, count: bool) -> RenderSettings {
     RenderSettings {
         builder: args.builder,
         traverse: args.traverse,
         bv: args.bv,
-        params: BuildParams::new()
-            .with_max_leaf_size(args.leaf_size as usize)
-            .with_bins(args.bins as usize)
-            .with_arity(args.arity as usize)
-            .with_seed(args.seed),
+        params: with_flags(BuildParams::new(), args).with_arity(args.arity as usize),
+        wide_params: with_flags(wide::DEFAULT_PARAMS, args),
+        intersect: args.intersect,
+        layout: args.layout,
         threads: args.threads.map(|n| n as usize),
         shadows: args.shadows == Switch::On,
         size: args.size,
@@ -461,6 +515,12 @@ fn write_outputs(outputs: Outputs, frame: &Frame, args: &Args) -> Result<(), Cli
 /// One run of `bvhrender` with parsed flags.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
+    if args.layout == Layout::Wide && outputs.need_pixel_counts() {
+        return Err(CliError::usage(
+            "--layout wide has no traversal counters, which .exr output and --aov cost need; \
+             use --layout auto or generic",
+        ));
+    }
     check_readable(&args.scene)?;
     let scene = scene::load(&args.scene).map_err(CliError::failure)?;
     let settings = settings_of(args, outputs.need_counts(args));

@@ -1,5 +1,5 @@
-//! The one place where the run-time choices of `--builder`, `--bv` and `--traverse` become
-//! concrete generic instantiations.
+//! The one place where the run-time choices of `--builder`, `--bv`, `--traverse`,
+//! `--intersect` and `--layout` become concrete generic instantiations.
 //!
 //! Each `match` arm names a type; everything below it is monomorphised for that type, so no
 //! trait object sits in a traversal. Adding a bounding-volume kind or a traversal is one arm
@@ -11,50 +11,74 @@
 
 use std::time::Instant;
 
-use super::trace::{trace, Job, Traced};
-use super::{BuilderChoice, RenderError, RenderSettings};
-use crate::bvh::build::BuilderKind;
-use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue};
+use super::stats::WideTreeStats;
+use super::trace::{trace, Job, Traced, TreeQueries};
+use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
+use crate::bvh::build::{build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind};
+use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{
     Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
     Shell, Sphere,
 };
+use crate::bvh::wide::{WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
+use crate::geometry::{Fast, Shape, Triangle};
+use crate::scene::Scene;
 
 /// A traced frame and what building its tree cost.
 pub(crate) struct Run {
     pub traced: Traced,
     pub build_seconds: f64,
     pub tree: Option<TreeStats>,
+    pub wide_tree: Option<WideTreeStats>,
+    pub hierarchy_groups: Option<usize>,
 }
 
-/// Builds what `settings` ask for and traces `job` through it.
-pub(crate) fn run(job: &Job<'_>, settings: &RenderSettings) -> Result<Run, RenderError> {
-    match settings.builder {
-        // Brute force ignores the tree it is handed; an empty one of any kind will do.
-        BuilderChoice::BruteForce => Ok(Run {
-            traced: trace::<Aabb, BruteForce>(job, &Bvh::empty()),
-            build_seconds: 0.0,
+impl Run {
+    fn new(traced: Traced, build_seconds: f64) -> Self {
+        Self {
+            traced,
+            build_seconds,
             tree: None,
-        }),
-        BuilderChoice::Bvh(builder) => match settings.bv {
-            BvKind::Aabb => with_volume::<Aabb>(job, settings, builder),
-            BvKind::Sphere => with_volume::<Sphere>(job, settings, builder),
-            BvKind::Obb => with_volume::<Obb>(job, settings, builder),
-            BvKind::Kdop14 => with_volume::<Kdop14>(job, settings, builder),
-            BvKind::Kdop18 => with_volume::<Kdop18>(job, settings, builder),
-            BvKind::Kdop26 => with_volume::<Kdop26>(job, settings, builder),
-            BvKind::Cylinder => with_volume::<Cylinder>(job, settings, builder),
-            BvKind::Hull => with_volume::<Hull>(job, settings, builder),
-            BvKind::Prism => with_volume::<Prism>(job, settings, builder),
-            BvKind::Shell => with_volume::<Shell>(job, settings, builder),
-            BvKind::AabbSphere => with_volume::<Intersection<Aabb, Sphere>>(job, settings, builder),
-            BvKind::AabbObb => with_volume::<Intersection<Aabb, Obb>>(job, settings, builder),
-            BvKind::SphereObb => with_volume::<Intersection<Sphere, Obb>>(job, settings, builder),
-            BvKind::Kdop18Sphere => {
-                with_volume::<Intersection<Kdop18, Sphere>>(job, settings, builder)
-            }
-        },
+            wide_tree: None,
+            hierarchy_groups: None,
+        }
+    }
+}
+
+/// Builds what `settings` ask for in `layout` (already resolved: generic or wide) and traces
+/// `job` through it.
+pub(crate) fn run(
+    job: &Job<'_>,
+    settings: &RenderSettings,
+    layout: Layout,
+) -> Result<Run, RenderError> {
+    let builder = match settings.builder {
+        // Brute force ignores the tree it is handed; an empty one of any kind will do.
+        BuilderChoice::BruteForce => {
+            let traced = trace_tree::<Aabb, BruteForce>(job, &Bvh::empty(), settings.intersect);
+            return Ok(Run::new(traced, 0.0));
+        }
+        BuilderChoice::Bvh(builder) => builder,
+    };
+    if layout == Layout::Wide {
+        return with_wide(job, settings, builder);
+    }
+    match settings.bv {
+        BvKind::Aabb => with_volume::<Aabb>(job, settings, builder),
+        BvKind::Sphere => with_volume::<Sphere>(job, settings, builder),
+        BvKind::Obb => with_volume::<Obb>(job, settings, builder),
+        BvKind::Kdop14 => with_volume::<Kdop14>(job, settings, builder),
+        BvKind::Kdop18 => with_volume::<Kdop18>(job, settings, builder),
+        BvKind::Kdop26 => with_volume::<Kdop26>(job, settings, builder),
+        BvKind::Cylinder => with_volume::<Cylinder>(job, settings, builder),
+        BvKind::Hull => with_volume::<Hull>(job, settings, builder),
+        BvKind::Prism => with_volume::<Prism>(job, settings, builder),
+        BvKind::Shell => with_volume::<Shell>(job, settings, builder),
+        BvKind::AabbSphere => with_volume::<Intersection<Aabb, Sphere>>(job, settings, builder),
+        BvKind::AabbObb => with_volume::<Intersection<Aabb, Obb>>(job, settings, builder),
+        BvKind::SphereObb => with_volume::<Intersection<Sphere, Obb>>(job, settings, builder),
+        BvKind::Kdop18Sphere => with_volume::<Intersection<Kdop18, Sphere>>(job, settings, builder),
     }
 }
 
@@ -65,16 +89,102 @@ fn with_volume<V: BoundingVolume>(
     builder: BuilderKind,
 ) -> Result<Run, RenderError> {
     let start = Instant::now();
-    let bvh = Bvh::<V>::build(&job.scene.shapes, builder, &settings.params)?;
+    let bvh = build_tree::<V, _>(job.scene, &job.scene.shapes, builder, &settings.params)?;
     let build_seconds = start.elapsed().as_secs_f64();
     let traced = match settings.traverse {
-        TraversalKind::Dfs => trace::<V, Dfs>(job, &bvh),
-        TraversalKind::Ordered => trace::<V, Ordered>(job, &bvh),
-        TraversalKind::PriorityQueue => trace::<V, PriorityQueue>(job, &bvh),
+        TraversalKind::Dfs => trace_tree::<V, Dfs>(job, &bvh, settings.intersect),
+        TraversalKind::Ordered => trace_tree::<V, Ordered>(job, &bvh, settings.intersect),
+        TraversalKind::PriorityQueue => {
+            trace_tree::<V, PriorityQueue>(job, &bvh, settings.intersect)
+        }
     };
     Ok(Run {
-        traced,
-        build_seconds,
         tree: Some(bvh.stats(&settings.params)),
+        hierarchy_groups: hierarchy_groups(job.scene, builder),
+        ..Run::new(traced, build_seconds)
     })
+}
+
+/// Traces through a generic tree with the chosen primitive test.
+fn trace_tree<V: BoundingVolume, T: Traversal>(
+    job: &Job<'_>,
+    bvh: &Bvh<V>,
+    intersect: IntersectKind,
+) -> Traced {
+    let shapes = &job.scene.shapes;
+    match intersect {
+        IntersectKind::Watertight => trace(job, &TreeQueries::<V, T, Shape>::new(bvh, shapes)),
+        IntersectKind::Fast => {
+            let fast = Fast::slice(shapes);
+            trace(job, &TreeQueries::<V, T, Fast<Shape>>::new(bvh, fast))
+        }
+    }
+}
+
+/// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it)
+/// and traces through it. The binned and full-sweep SAH builders are the wide layout's own
+/// ([`WideBuilder`]); any other builder's binary box tree is compiled into it. The build time
+/// includes copying the triangles out of the scene's shapes.
+fn with_wide(
+    job: &Job<'_>,
+    settings: &RenderSettings,
+    builder: BuilderKind,
+) -> Result<Run, RenderError> {
+    debug_assert!(!job.count, "the wide layout has no counters");
+    let params = settings.wide_params.with_arity(2);
+    let start = Instant::now();
+    let tris: Vec<Triangle> = job
+        .scene
+        .shapes
+        .iter()
+        .filter_map(|s| match s {
+            Shape::Triangle(t) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    let wide = match builder {
+        BuilderKind::BinnedSah => WideBvh::build_with(&tris, &params, WideBuilder::Binned)?,
+        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?,
+        _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
+    };
+    let build_seconds = start.elapsed().as_secs_f64();
+    let traced = trace(job, &wide);
+    Ok(Run {
+        wide_tree: Some(WideTreeStats {
+            nodes: wide.nodes().len(),
+            max_depth: wide.depth(),
+            sah_cost: wide.sah_cost(&params),
+            bytes: wide.memory_bytes(),
+            triangle_bytes: wide.triangle_bytes(),
+        }),
+        hierarchy_groups: hierarchy_groups(job.scene, builder),
+        ..Run::new(traced, build_seconds)
+    })
+}
+
+/// The number of groups of the scene's own hierarchy that `builder` uses, if it uses one.
+fn hierarchy_groups(scene: &Scene, builder: BuilderKind) -> Option<usize> {
+    match (&scene.hierarchy, builder) {
+        (Some(h), BuilderKind::SceneGraph) => Some(h.nodes.len()),
+        _ => None,
+    }
+}
+
+/// Builds the tree of `prims` (the scene's shapes, or their triangles) with `builder`. The
+/// scene-graph builder takes the file's own grouping ([`Scene::hierarchy`]: glTF nodes, OBJ
+/// groups) when it has one; without one (NFF) it is [`BuilderKind::build`]'s flat fallback,
+/// the binned SAH's tree.
+fn build_tree<V: BoundingVolume, P: crate::geometry::Primitive>(
+    scene: &Scene,
+    prims: &[P],
+    builder: BuilderKind,
+    params: &BuildParams,
+) -> Result<Bvh<V>, BuildError> {
+    match (&scene.hierarchy, builder) {
+        (Some(hierarchy), BuilderKind::SceneGraph) => {
+            let binary = build_from_hierarchy(prims, hierarchy, params)?;
+            Ok(collapse(binary, params.arity))
+        }
+        _ => builder.build(prims, params),
+    }
 }

@@ -95,6 +95,113 @@ impl FromStr for BuilderChoice {
     }
 }
 
+/// The ray–primitive test: the speed/accuracy knob of `--intersect`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum IntersectKind {
+    /// The watertight test of each primitive ([`Primitive::intersect`]): for triangles,
+    /// Woop–Benthin–Wald with its double-precision fallback, so a ray through a shared edge
+    /// or vertex never slips between the triangles.
+    ///
+    /// [`Primitive::intersect`]: crate::geometry::Primitive::intersect
+    #[default]
+    Watertight,
+    /// Möller–Trumbore for triangles ([`Fast`](crate::geometry::Fast)); other shapes keep
+    /// their test. Not watertight: rays aimed at shared edges can miss both triangles.
+    Fast,
+}
+
+impl IntersectKind {
+    /// Both, default first.
+    pub const ALL: [IntersectKind; 2] = [IntersectKind::Watertight, IntersectKind::Fast];
+
+    /// The name `--intersect` uses.
+    pub const fn name(self) -> &'static str {
+        match self {
+            IntersectKind::Watertight => "watertight",
+            IntersectKind::Fast => "fast",
+        }
+    }
+}
+
+/// How the tree is laid out for tracing: `--layout`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Layout {
+    /// [`Layout::Wide`] where it applies ([`Layout::wide_obstacle`] is `None`) and no
+    /// traversal counters are wanted, else [`Layout::Generic`].
+    #[default]
+    Auto,
+    /// The generic tree ([`Bvh`](crate::bvh::Bvh)) of any volume kind and arity, traversed
+    /// by the chosen strategy, with or without counters.
+    Generic,
+    /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
+    /// compiled into 4-wide SIMD nodes with triangles pre-arranged in blocks of four, traced
+    /// nearest child first. Same hits as the generic path, no counters.
+    Wide,
+}
+
+impl Layout {
+    /// All three, default first.
+    pub const ALL: [Layout; 3] = [Layout::Auto, Layout::Generic, Layout::Wide];
+
+    /// The name `--layout` uses.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Layout::Auto => "auto",
+            Layout::Generic => "generic",
+            Layout::Wide => "wide",
+        }
+    }
+
+    /// Why the wide layout cannot trace `scene` with `settings`, or `None` if it can.
+    pub fn wide_obstacle(scene: &Scene, settings: &RenderSettings) -> Option<&'static str> {
+        use crate::geometry::Shape;
+        if settings.builder == BuilderChoice::BruteForce {
+            Some("--builder brute uses no tree")
+        } else if settings.bv != BvKind::Aabb {
+            Some("it holds boxes only (--bv aabb)")
+        } else if settings.traverse != TraversalKind::Ordered {
+            Some("its traversal is ordered (--traverse ordered)")
+        } else if settings.params.arity > 4 {
+            Some("its nodes are 4 wide (--arity 2 or 4)")
+        } else if settings.intersect != IntersectKind::Watertight {
+            Some("its triangle test is the watertight one (--intersect watertight)")
+        } else if !scene.shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {
+            Some("it holds triangles only, and the scene has other shapes")
+        } else {
+            None
+        }
+    }
+}
+
+macro_rules! named_choice {
+    ($ty:ty, $what:literal) => {
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                Self::ALL
+                    .into_iter()
+                    .find(|k| k.name() == s)
+                    .ok_or_else(|| {
+                        let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
+                        format!(
+                            concat!("unknown ", $what, " '{}' (one of: {})"),
+                            s,
+                            names.join(", ")
+                        )
+                    })
+            }
+        }
+    };
+}
+named_choice!(IntersectKind, "intersection test");
+named_choice!(Layout, "layout");
+
 /// Everything about a render that is not the scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
@@ -104,8 +211,17 @@ pub struct RenderSettings {
     pub traverse: TraversalKind,
     /// The bounding-volume kind of the tree's nodes.
     pub bv: BvKind,
-    /// Leaf size, bins and SAH constants.
+    /// Leaf size, bins, arity and SAH constants of the generic layout.
     pub params: BuildParams,
+    /// The same for the wide layout, whose leaf blocks and SIMD node test want other SAH
+    /// constants and larger leaves ([`wide::DEFAULT_PARAMS`](crate::bvh::wide::DEFAULT_PARAMS)
+    /// by default; `--leaf-size`, `--bins`, `--seed`, `--ploc-radius` and
+    /// `--sah-leaf-termination` set both).
+    pub wide_params: BuildParams,
+    /// The ray–primitive test.
+    pub intersect: IntersectKind,
+    /// The tree's layout for tracing.
+    pub layout: Layout,
     /// Worker threads; `None` for one per core.
     pub threads: Option<usize>,
     /// Whether shadow rays are cast.
@@ -117,7 +233,9 @@ pub struct RenderSettings {
     /// Whether to count BV and primitive tests (per pixel for the primary ray, in total for
     /// the statistics). Off, the traversal is compiled without counting code; on, tracing
     /// took within ±5 % of the uncounted CPU time on gears, teapot and balls4 (the
-    /// difference was below the measurement's noise; `measure_counting_overhead`).
+    /// difference was below the measurement's noise; `measure_counting_overhead`). With
+    /// [`Layout::Auto`] counting selects the generic layout; [`Layout::Wide`] has no counters
+    /// and ignores it ([`Frame::has_counts`] is then false).
     pub count: bool,
 }
 
@@ -144,6 +262,9 @@ impl Default for RenderSettings {
             traverse: Self::DEFAULT_TRAVERSAL,
             bv: Self::DEFAULT_BV,
             params: BuildParams::new(),
+            wide_params: crate::bvh::wide::DEFAULT_PARAMS,
+            intersect: IntersectKind::Watertight,
+            layout: Layout::Auto,
             threads: None,
             shadows: true,
             size: None,
@@ -230,6 +351,8 @@ pub enum RenderError {
     Build(BuildError),
     /// The worker threads could not be started.
     Threads(String),
+    /// `--layout wide` was asked for where it does not apply.
+    WideLayout(&'static str),
 }
 
 impl fmt::Display for RenderError {
@@ -239,6 +362,12 @@ impl fmt::Display for RenderError {
             RenderError::Camera { origin, error } => write!(f, "{origin}: {error}"),
             RenderError::Build(e) => write!(f, "cannot build the BVH: {e}"),
             RenderError::Threads(e) => write!(f, "cannot start the worker threads: {e}"),
+            RenderError::WideLayout(why) => {
+                write!(
+                    f,
+                    "--layout wide cannot trace this: {why}; use --layout auto or generic"
+                )
+            }
         }
     }
 }
@@ -285,6 +414,8 @@ pub fn render_with_progress(
     let camera = camera::resolve(scene, &settings.camera, settings.size)
         .map_err(|(origin, error)| RenderError::Camera { origin, error })?;
     let lighting = Lighting::for_scene(scene, &camera, settings.shadows);
+    let layout = resolve_layout(scene, settings)?;
+    let count = settings.count && layout == Layout::Generic;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads.unwrap_or(0))
         .build()
@@ -293,15 +424,21 @@ pub fn render_with_progress(
         scene,
         camera: &camera,
         lighting: &lighting,
-        count: settings.count,
+        count,
         progress,
     };
-    let run = pool.install(|| dispatch::run(&job, settings))?;
+    let run = pool.install(|| dispatch::run(&job, settings, layout))?;
     let stats = RenderStats {
         builder: settings.builder,
         traverse: settings.traverse,
         bv: settings.bv,
-        params: settings.params,
+        params: match layout {
+            Layout::Wide => settings.wide_params,
+            _ => settings.params,
+        },
+        layout,
+        intersect: settings.intersect,
+        hierarchy_groups: run.hierarchy_groups,
         threads: pool.current_num_threads(),
         width: camera.width(),
         height: camera.height(),
@@ -311,8 +448,9 @@ pub fn render_with_progress(
         trace_seconds: run.traced.seconds,
         primary_rays: run.traced.totals.primary_rays,
         shadow_rays: run.traced.totals.shadow_rays,
-        counts: settings.count.then_some(run.traced.totals.counts),
+        counts: count.then_some(run.traced.totals.counts),
         tree: run.tree,
+        wide_tree: run.wide_tree,
     };
     Ok(Frame {
         width: camera.width(),
@@ -320,6 +458,17 @@ pub fn render_with_progress(
         pixels: run.traced.pixels,
         stats,
     })
+}
+
+/// The layout `settings` ask for, with [`Layout::Auto`] made concrete.
+fn resolve_layout(scene: &Scene, settings: &RenderSettings) -> Result<Layout, RenderError> {
+    let obstacle = Layout::wide_obstacle(scene, settings);
+    match (settings.layout, obstacle) {
+        (Layout::Wide, Some(why)) => Err(RenderError::WideLayout(why)),
+        (Layout::Wide, None) => Ok(Layout::Wide),
+        (Layout::Auto, None) if !settings.count => Ok(Layout::Wide),
+        _ => Ok(Layout::Generic),
+    }
 }
 
 #[cfg(test)]

@@ -4,19 +4,26 @@
 //!
 //! One flat object. Configuration: `scene` (the path given), `builder`, `traverse`, `bv`
 //! (`traverse` and `bv` are `null` for `--builder brute`), `leaf_size`, `bins`, `arity`,
-//! `threads`, `width`, `height`, `primitives`, `shadows`.
+//! `threads`, `width`, `height`, `primitives`, `shadows`, `layout` (`generic` or `wide`: the
+//! layout that traced, `--layout auto` resolved), `intersect` (`watertight` or `fast`),
+//! `hierarchy_groups` (the groups of the file's own hierarchy that `--builder scene-graph`
+//! used; `null` otherwise, and for a file without one).
 //! Times: `build_seconds` (the BVH build; 0 for brute force), `trace_seconds` (casting and
 //! shading all primary and shadow rays; excludes loading, building and writing).
 //! Rays: `primary_rays`, `shadow_rays`, `rays_per_second` (both kinds over `trace_seconds`).
 //! Counters, means per ray over all rays: `bv_tests_per_ray` (the lecture's `n`),
 //! `bv_hits_per_ray` (`m`), `prim_tests_per_ray`, `nodes_visited_per_ray`; the same four
 //! with a `primary_` or `shadow_` prefix for each kind of ray alone (`null` where there are
-//! no rays of that kind). Tree (all `null` for brute force): `nodes`, `leaves`, `max_depth`,
-//! `mean_leaf_depth`, `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`.
+//! no rays of that kind; all `null` for the wide layout, which does not count). Tree (all
+//! `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
+//! `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
+//! counts its 4-wide nodes, `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
+//! triangles copied in SIMD order; `null` for the generic layout, which holds indices into
+//! the scene's own shapes), and the leaf keys are `null`.
 
 use std::fmt::{self, Write as _};
 
-use super::BuilderChoice;
+use super::{BuilderChoice, IntersectKind, Layout};
 use crate::bvh::build::BuildParams;
 use crate::bvh::traverse::Counts;
 use crate::bvh::volume::BvKind;
@@ -62,8 +69,31 @@ pub struct RenderStats {
     pub shadow_rays: u64,
     /// Traversal counters, when the render counted.
     pub counts: Option<RayCounts>,
-    /// The tree's shape and SAH cost; `None` for brute force.
+    /// The tree's shape and SAH cost; `None` for brute force and the wide layout.
     pub tree: Option<TreeStats>,
+    /// The layout that traced ([`Layout::Generic`] or [`Layout::Wide`]).
+    pub layout: Layout,
+    /// The ray–primitive test.
+    pub intersect: IntersectKind,
+    /// Groups of the scene's own hierarchy that the scene-graph builder used.
+    pub hierarchy_groups: Option<usize>,
+    /// The wide layout's tree.
+    pub wide_tree: Option<WideTreeStats>,
+}
+
+/// The shape of a [`WideBvh`](crate::bvh::wide::WideBvh).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WideTreeStats {
+    /// 4-wide nodes.
+    pub nodes: usize,
+    /// Deepest node level (root = 1).
+    pub max_depth: usize,
+    /// SAH cost with the wide layout's build constants.
+    pub sah_cost: f64,
+    /// Bytes of the nodes.
+    pub bytes: usize,
+    /// Bytes of the leaf blocks (the triangles, copied).
+    pub triangle_bytes: usize,
 }
 
 /// The four counter means of `counts` over `rays` rays (`None` for no rays).
@@ -130,6 +160,9 @@ impl RenderStats {
         j.number("height", self.height);
         j.number("primitives", self.primitives);
         j.raw("shadows", self.shadows);
+        j.string("layout", self.layout.name());
+        j.string("intersect", self.intersect.name());
+        j.opt_number("hierarchy_groups", self.hierarchy_groups);
         j.number("build_seconds", self.build_seconds);
         j.number("trace_seconds", self.trace_seconds);
         j.number("primary_rays", self.primary_rays);
@@ -150,15 +183,19 @@ impl RenderStats {
                 j.opt_number(&format!("{prefix}{key}"), values.map(|v| v[i]));
             }
         }
-        let t = self.tree;
-        j.opt_number("nodes", t.map(|t| t.nodes));
+        let (t, w) = (self.tree, self.wide_tree);
+        j.opt_number("nodes", t.map(|t| t.nodes).or(w.map(|w| w.nodes)));
         j.opt_number("leaves", t.map(|t| t.leaves));
-        j.opt_number("max_depth", t.map(|t| t.max_depth));
+        j.opt_number(
+            "max_depth",
+            t.map(|t| t.max_depth).or(w.map(|w| w.max_depth)),
+        );
         j.opt_number("mean_leaf_depth", t.map(|t| t.mean_leaf_depth));
         j.opt_number("max_leaf_size", t.map(|t| t.max_leaf_size));
         j.opt_number("mean_leaf_size", t.map(|t| t.mean_leaf_size));
-        j.opt_number("sah_cost", t.map(|t| t.sah_cost));
-        j.opt_number("bvh_bytes", t.map(|t| t.bytes));
+        j.opt_number("sah_cost", t.map(|t| t.sah_cost).or(w.map(|w| w.sah_cost)));
+        j.opt_number("bvh_bytes", t.map(|t| t.bytes).or(w.map(|w| w.bytes)));
+        j.opt_number("triangle_bytes", w.map(|w| w.triangle_bytes));
         j.finish()
     }
 
@@ -187,6 +224,18 @@ impl RenderStats {
                 self.params.arity
             )?,
             BuilderChoice::BruteForce => writeln!(s, "bvh        none (brute force)")?,
+        }
+        if let Some(groups) = self.hierarchy_groups {
+            writeln!(s, "hierarchy  the file's own: {groups} groups")?;
+        }
+        match self.layout {
+            Layout::Wide => writeln!(
+                s,
+                "layout     wide (4-wide SIMD nodes, triangles in blocks of 4; no counters: \
+                 --layout generic counts), intersect {}",
+                self.intersect
+            )?,
+            _ => writeln!(s, "layout     generic, intersect {}", self.intersect)?,
         }
         writeln!(s, "build      {:.6} s", self.build_seconds)?;
         writeln!(
@@ -226,6 +275,14 @@ impl RenderStats {
                 t.mean_leaf_size,
                 t.sah_cost,
                 t.bytes
+            )?;
+        }
+        if let Some(w) = self.wide_tree {
+            writeln!(
+                s,
+                "tree       {} wide nodes, depth {}, SAH cost {:.3}, {} bytes of nodes, {} bytes \
+                 of triangle blocks",
+                w.nodes, w.max_depth, w.sah_cost, w.bytes, w.triangle_bytes
             )?;
         }
         Ok(())

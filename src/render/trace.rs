@@ -1,5 +1,6 @@
-//! The parallel pixel loop, generic over volume kind, traversal and counter so that each
-//! combination is compiled on its own and the hot loop holds no dynamic dispatch.
+//! The parallel pixel loop, generic over the queries (a tree of one volume kind, traversal
+//! and primitive test, or the wide layout) and the counter, so that each combination is
+//! compiled on its own and the hot loop holds no dynamic dispatch.
 
 use std::marker::PhantomData;
 use std::ops::AddAssign;
@@ -12,8 +13,9 @@ use super::shade::{shade, Lighting};
 use super::{Pixel, Progress};
 use crate::bvh::traverse::{Counter, Counts, NoCount, Traversal};
 use crate::bvh::volume::BoundingVolume;
+use crate::bvh::wide::WideBvh;
 use crate::bvh::Bvh;
-use crate::geometry::{Ray, Shape};
+use crate::geometry::{Hit, Primitive, Ray};
 use crate::scene::Scene;
 
 /// A counter the pixel loop can start afresh per ray and read back.
@@ -70,20 +72,67 @@ pub(crate) struct Traced {
     pub seconds: f64,
 }
 
-/// The two queries shading needs, bound to one tree and one traversal.
-struct Queries<'a, V, T> {
-    bvh: &'a Bvh<V>,
-    shapes: &'a [Shape],
-    traversal: PhantomData<fn() -> T>,
+/// The two queries shading needs, bound to one tree: what the pixel loop is generic over.
+pub(crate) trait Queries: Sync {
+    /// The closest hit of `ray`.
+    fn closest_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit>;
+    /// Whether anything is hit within the ray's range.
+    fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool;
 }
 
-impl<V: BoundingVolume, T: Traversal> Queries<'_, V, T> {
+/// A generic tree of volume kind `V` over primitives `P` (the scene's shapes, or their
+/// [`Fast`](crate::geometry::Fast) view), traversed by `T`.
+pub(crate) struct TreeQueries<'a, V, T, P> {
+    pub bvh: &'a Bvh<V>,
+    pub prims: &'a [P],
+    pub traversal: PhantomData<fn() -> T>,
+}
+
+impl<'a, V, T, P> TreeQueries<'a, V, T, P> {
+    pub fn new(bvh: &'a Bvh<V>, prims: &'a [P]) -> Self {
+        Self {
+            bvh,
+            prims,
+            traversal: PhantomData,
+        }
+    }
+}
+
+impl<V: BoundingVolume, T: Traversal, P: Primitive + Sync> Queries for TreeQueries<'_, V, T, P> {
+    #[inline]
+    fn closest_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        T::closest_hit(self.bvh, self.prims, ray, counter)
+    }
+    #[inline]
+    fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        T::any_hit(self.bvh, self.prims, ray, counter)
+    }
+}
+
+/// The wide layout counts nothing: it is traced only with [`NoCount`].
+impl Queries for WideBvh {
+    #[inline]
+    fn closest_hit<C: Counter>(&self, ray: &Ray, _: &mut C) -> Option<Hit> {
+        WideBvh::closest_hit(self, ray)
+    }
+    #[inline]
+    fn any_hit<C: Counter>(&self, ray: &Ray, _: &mut C) -> bool {
+        WideBvh::any_hit(self, ray)
+    }
+}
+
+/// The pixel loop over one set of queries.
+struct Tracer<'a, Q> {
+    queries: &'a Q,
+}
+
+impl<Q: Queries> Tracer<'_, Q> {
     /// Traces and shades the primary ray of pixel `(x, y)`.
     #[inline]
     fn pixel<C: RayCounter>(&self, job: &Job<'_>, x: u32, y: u32, totals: &mut Totals) -> Pixel {
         let ray = job.camera.ray(x, y);
         let mut primary = C::default();
-        let hit = T::closest_hit(self.bvh, self.shapes, &ray, &mut primary);
+        let hit = self.queries.closest_hit(&ray, &mut primary);
         let mut shadow = C::default();
         let mut shadow_rays = 0;
         let pixel = match hit {
@@ -91,7 +140,7 @@ impl<V: BoundingVolume, T: Traversal> Queries<'_, V, T> {
             Some(hit) => {
                 let occluded = |r: &Ray| {
                     shadow_rays += 1;
-                    T::any_hit(self.bvh, self.shapes, r, &mut shadow)
+                    self.queries.any_hit(r, &mut shadow)
                 };
                 Pixel {
                     color: shade(job.scene, job.lighting, &ray, &hit, occluded),
@@ -150,16 +199,12 @@ fn saturate(n: u64) -> u32 {
     u32::try_from(n).unwrap_or(u32::MAX)
 }
 
-/// Traces `job` through `bvh` with traversal `T`, counting only if the job asks to.
-pub(crate) fn trace<V: BoundingVolume, T: Traversal>(job: &Job<'_>, bvh: &Bvh<V>) -> Traced {
-    let queries = Queries::<V, T> {
-        bvh,
-        shapes: &job.scene.shapes,
-        traversal: PhantomData,
-    };
+/// Traces `job` through `queries`, counting only if the job asks to.
+pub(crate) fn trace<Q: Queries>(job: &Job<'_>, queries: &Q) -> Traced {
+    let tracer = Tracer { queries };
     if job.count {
-        queries.frame::<Counts>(job)
+        tracer.frame::<Counts>(job)
     } else {
-        queries.frame::<NoCount>(job)
+        tracer.frame::<NoCount>(job)
     }
 }

@@ -212,9 +212,10 @@ fn percent_decode(s: &str) -> Result<String, String> {
     String::from_utf8(out).map_err(|_| bad())
 }
 
-/// A node reached by the walk, with its world transform.
+/// A node reached by the walk, with its world transform and the node it was reached from.
 struct Instance {
     node: usize,
+    parent: Option<usize>,
     world: Mat4,
 }
 
@@ -223,7 +224,7 @@ struct Instance {
 /// the current path again is a cycle, a node reached twice otherwise has two parents.
 fn walk(document: &Document, roots: &[usize]) -> Result<Vec<Instance>, String> {
     enum Step {
-        Enter(usize, Mat4),
+        Enter(usize, Option<usize>, Mat4),
         Leave(usize),
     }
     let nodes: Vec<gltf::Node<'_>> = document.nodes().collect();
@@ -232,18 +233,18 @@ fn walk(document: &Document, roots: &[usize]) -> Result<Vec<Instance>, String> {
     let mut stack: Vec<Step> = roots
         .iter()
         .rev()
-        .map(|&n| Step::Enter(n, Mat4::IDENTITY))
+        .map(|&n| Step::Enter(n, None, Mat4::IDENTITY))
         .collect();
     let mut out = Vec::new();
     while let Some(step) = stack.pop() {
-        let (index, parent) = match step {
+        let (index, parent_node, parent) = match step {
             Step::Leave(index) => {
                 if let Some(flag) = on_path.get_mut(index) {
                     *flag = false;
                 }
                 continue;
             }
-            Step::Enter(index, parent) => (index, parent),
+            Step::Enter(index, parent_node, parent) => (index, parent_node, parent),
         };
         let node = nodes
             .get(index)
@@ -262,10 +263,19 @@ fn walk(document: &Document, roots: &[usize]) -> Result<Vec<Instance>, String> {
         if !world.is_finite() {
             return Err(format!("node {index} has a non-finite transform"));
         }
-        out.push(Instance { node: index, world });
+        out.push(Instance {
+            node: index,
+            parent: parent_node,
+            world,
+        });
         stack.push(Step::Leave(index));
         let children: Vec<usize> = node.children().map(|c| c.index()).collect();
-        stack.extend(children.into_iter().rev().map(|c| Step::Enter(c, world)));
+        stack.extend(
+            children
+                .into_iter()
+                .rev()
+                .map(|c| Step::Enter(c, Some(index), world)),
+        );
     }
     Ok(out)
 }
@@ -288,6 +298,8 @@ struct Loader<'a> {
     materials: Vec<Option<u32>>,
     default_material: Option<u32>,
     lights: Vec<Light>,
+    /// The scene-graph group of each node the walk has entered (walks visit parents first).
+    group_of: Vec<Option<u32>>,
 }
 
 impl<'a> Loader<'a> {
@@ -300,6 +312,7 @@ impl<'a> Loader<'a> {
             materials: vec![None; document.materials().len()],
             default_material: None,
             lights: Vec::new(),
+            group_of: vec![None; document.nodes().len()],
         }
     }
 
@@ -307,6 +320,13 @@ impl<'a> Loader<'a> {
         let Some(node) = self.document.nodes().nth(instance.node) else {
             return Ok(());
         };
+        let parent = instance
+            .parent
+            .and_then(|p| self.group_of.get(p).copied().flatten());
+        let group = self.out.open_group(parent);
+        if let Some(slot) = self.group_of.get_mut(instance.node) {
+            *slot = Some(group);
+        }
         if let Some(mesh) = node.mesh() {
             self.mesh_instance(&mesh, instance.world)?;
         }

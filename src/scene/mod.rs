@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
+use crate::bvh::build::Hierarchy;
 use crate::geometry::Shape;
 
 /// A diffuse material.
@@ -93,6 +94,12 @@ pub struct Scene {
     pub camera: Option<CameraSpec>,
     /// Background colour (linear RGB) for rays that hit nothing.
     pub background: Option<Vec3>,
+    /// The modeller's grouping of `shapes`, for `--builder scene-graph`
+    /// ([`build_from_hierarchy`](crate::bvh::build::build_from_hierarchy)): the glTF node tree
+    /// (one group per node reached from the scene's roots, holding the triangles of its mesh
+    /// instance), or OBJ's objects and groups (`o`/`g`, one level). `None` for NFF, which has
+    /// no grouping.
+    pub hierarchy: Option<Hierarchy>,
 }
 
 /// A scene file that could not be loaded: which file, which line (text formats), and what.

@@ -65,6 +65,8 @@ fn build(
     let mut default_material = None;
     out.reserve(models.iter().map(|m| m.mesh.indices.len() / 3).sum());
     for model in models {
+        // tobj makes one model per `o`/`g` name: the modeller's grouping, one level deep.
+        out.open_group(None);
         let mesh = &model.mesh;
         let material = match mesh.material_id.filter(|&i| i < materials.len()) {
             Some(i) => u32::try_from(i).unwrap_or(u32::MAX),

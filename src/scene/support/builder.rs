@@ -2,17 +2,22 @@
 
 use glam::Vec3;
 
+use crate::bvh::build::Hierarchy;
 use crate::geometry::Shape;
 use crate::scene::{Material, Scene};
 
 /// Builds a [`Scene`] shape by shape.
 ///
 /// Vertex normals are created lazily: the first shape that has some back-fills zero normals for
-/// every shape before it, so a file without normals never pays for the array.
+/// every shape before it, so a file without normals never pays for the array. Likewise the
+/// modeller's grouping ([`Scene::hierarchy`]) exists only once a loader opens a group.
 #[derive(Default)]
 pub(crate) struct SceneBuilder {
     scene: Scene,
     normals: Option<Vec<[Vec3; 3]>>,
+    hierarchy: Option<Hierarchy>,
+    /// The group that shapes pushed now belong to.
+    open_group: Option<u32>,
 }
 
 impl SceneBuilder {
@@ -43,8 +48,33 @@ impl SceneBuilder {
         if let Some(all) = &mut self.normals {
             all.push(normals.unwrap_or([Vec3::ZERO; 3]));
         }
+        if let (Some(h), Some(g)) = (&mut self.hierarchy, self.open_group) {
+            let index = u32::try_from(self.scene.shapes.len()).unwrap_or(u32::MAX);
+            h.nodes[g as usize].prims.push(index);
+        }
         self.scene.shapes.push(shape);
         self.scene.material_of.push(material);
+    }
+
+    /// Opens a new group of the modeller's hierarchy under `parent` (a group this returned
+    /// before), or as a root; the shapes pushed from now on belong to it. Returns its index.
+    pub(crate) fn open_group(&mut self, parent: Option<u32>) -> u32 {
+        let h = self.hierarchy.get_or_insert_with(|| {
+            // Shapes pushed before the first group get a root group of their own, so that
+            // the hierarchy still holds every shape.
+            let mut h = Hierarchy::new();
+            if !self.scene.shapes.is_empty() {
+                let n = u32::try_from(self.scene.shapes.len()).unwrap_or(u32::MAX);
+                h.push(Vec::new(), (0..n).collect());
+            }
+            h
+        });
+        let group = h.push(Vec::new(), Vec::new());
+        if let Some(parent) = parent.and_then(|p| h.nodes.get_mut(p as usize)) {
+            parent.children.push(group);
+        }
+        self.open_group = Some(group);
+        group
     }
 
     /// Number of shapes so far.
@@ -60,6 +90,7 @@ impl SceneBuilder {
     /// The finished scene.
     pub(crate) fn finish(mut self) -> Scene {
         self.scene.vertex_normals = self.normals;
+        self.scene.hierarchy = self.hierarchy;
         self.scene
     }
 }
