@@ -40,6 +40,40 @@ proptest! {
     }
 }
 
+/// Ray origins 1e2 to 1e10 scene sizes away from the scene, with the scene at the world
+/// origin and moved as far away itself: every volume kind keeps every hit. (A box's slab
+/// distances `(bound − origin) · inv_dir` round relative to themselves, not to the origin's
+/// magnitude, so boxes need no origin-magnitude slack — unlike k-DOPs and OBBs, whose
+/// projections `n · origin` round relative to `|origin|`.)
+#[test]
+fn far_ray_origins_lose_no_hit() {
+    use bvhrender::bvh::volume::{Kdop14, Obb};
+    use common::assert_agreement_for;
+    let mut rng = Rng(99);
+    for exp in [2, 4, 6, 8, 10] {
+        let distance = 10f32.powi(exp);
+        for scene_offset in [Vec3::ZERO, Vec3::new(0.6, -0.8, 0.0) * distance] {
+            let prims = scaled_scene(&mut rng, 1.0, scene_offset, 60);
+            let mut points = Vec::new();
+            let rays: Vec<Ray> = (0..120)
+                .map(|i| {
+                    points.clear();
+                    prims[i % prims.len()].sample_points(&mut points);
+                    let target = points[rng.next_u64() as usize % points.len()];
+                    let origin = target - rng.unit() * distance;
+                    Ray::new(origin, target - origin)
+                })
+                .collect();
+            let what = format!("origins 1e{exp} away, scene at {scene_offset}");
+            let params = BuildParams::new();
+            assert_agreement_for::<Aabb, _>(&prims, &rays, &params, &what);
+            assert_agreement_for::<Sphere, _>(&prims, &rays, &params, &what);
+            assert_agreement_for::<Obb, _>(&prims, &rays, &params, &what);
+            assert_agreement_for::<Kdop14, _>(&prims, &rays, &params, &what);
+        }
+    }
+}
+
 /// Coordinates near `f32::MAX`, denormals, and both in one scene: builds and queries return
 /// a defined answer equal to brute force, no panic.
 #[test]

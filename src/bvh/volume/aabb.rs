@@ -3,7 +3,7 @@
 use glam::Vec3;
 
 use super::{BoundingVolume, Interval};
-use crate::geometry::float::widen_interval;
+use crate::geometry::float::{widen_interval, MACHINE_EPSILON};
 use crate::geometry::{Primitive, Ray};
 
 /// An axis-aligned box `[min, max]`. The empty box has `min = +∞`, `max = −∞`, so that
@@ -121,8 +121,40 @@ impl Aabb {
     ///   `(bound − origin) · inv_dir` — plus `γ(6)` for the enclosed primitive's own rounding,
     ///   both of the slab's larger distance ([`widen_interval`]), so a ray that hits an
     ///   enclosed primitive is never rejected by rounding, even at `t ≈ 0`.
+    ///
+    /// - each slab is also widened by [`Aabb::origin_pad`]: 8 ulps of the origin's largest
+    ///   coordinate, spatially, for the hit point a primitive test reports. A triangle test
+    ///   works on `v − origin` and then shears, mixing the axes, so its hit point is off by
+    ///   ulps of the *largest* origin coordinate in every direction; from 1e7 scene sizes away
+    ///   that is more than a small triangle, and a hit that brute force reports could lie
+    ///   outside the exact box (`far_ray_origins_lose_no_hit` in tests/robustness.rs lost 1 in
+    ///   1000 rays at 1e7–1e8 before this term). The k-DOP and OBB tests have the same term
+    ///   (the `planes` module).
     #[inline]
     pub fn slab_interval(&self, ray: &Ray, t_max: f32) -> Option<Interval> {
+        self.slab_interval_padded(ray, Aabb::origin_pad(ray), t_max)
+    }
+
+    /// The per-axis widening in `t` of [`Aabb::slab_interval`] for `ray`: 8 ulps of its
+    /// origin's largest coordinate, times `|1/d|` on each axis. Computed once per ray (it is
+    /// the box's [`BoundingVolume::RayCache`]). Zero for a ray from the world origin.
+    #[inline]
+    pub fn origin_pad(ray: &Ray) -> Vec3 {
+        const MARGIN: f32 = 8.0 * MACHINE_EPSILON;
+        let m = MARGIN * ray.origin.abs().max_element();
+        if m > 0.0 {
+            // An infinite `1/d` (a zero or denormal component) gives an infinite pad, which
+            // leaves that slab unrestricted or is never read (a zero component is decided by
+            // the origin alone).
+            ray.inv_dir.abs() * m
+        } else {
+            Vec3::ZERO
+        }
+    }
+
+    /// [`Aabb::slab_interval`] with the origin pad given ([`Aabb::origin_pad`]).
+    #[inline]
+    pub fn slab_interval_padded(&self, ray: &Ray, pad: Vec3, t_max: f32) -> Option<Interval> {
         let mut near = ray.t_min;
         let mut far = t_max;
         for axis in 0..3 {
@@ -136,6 +168,7 @@ impl Aabb {
             }
             let (t0, t1) = ((lo - o) * inv, (hi - o) * inv);
             let (t0, t1) = widen_interval(t0.min(t1), t0.max(t1));
+            let (t0, t1) = (t0 - pad[axis], t1 + pad[axis]);
             // Written so that a NaN (from ∞ − ∞ on a box with infinite corners) leaves the
             // bound unchanged: such a box is treated as unbounded on that axis.
             if t0 > near {
@@ -151,9 +184,13 @@ impl Aabb {
 
 impl BoundingVolume for Aabb {
     const NAME: &'static str = "aabb";
-    type RayCache = ();
+    /// [`Aabb::origin_pad`].
+    type RayCache = Vec3;
 
-    fn prepare_ray(_: &Ray) {}
+    #[inline]
+    fn prepare_ray(ray: &Ray) -> Vec3 {
+        Aabb::origin_pad(ray)
+    }
 
     fn fit_points(points: &[Vec3]) -> Self {
         Aabb::from_points(points)
@@ -173,8 +210,9 @@ impl BoundingVolume for Aabb {
         Aabb::is_empty(self)
     }
 
-    fn ray_interval(&self, ray: &Ray, _: &(), t_max: f32) -> Option<Interval> {
-        self.slab_interval(ray, t_max)
+    #[inline]
+    fn ray_interval(&self, ray: &Ray, pad: &Vec3, t_max: f32) -> Option<Interval> {
+        self.slab_interval_padded(ray, *pad, t_max)
     }
 
     fn surface_area(&self) -> f32 {

@@ -25,7 +25,7 @@
 //!   *largest* origin coordinate in *every* direction. For a ray nearly parallel to a plane
 //!   that becomes a long stretch of `t` — and a ray from far away can hit a triangle that its
 //!   exact line misses by that much, which no relative widening of `t` covers. (The axis
-//!   slab of [`Aabb`] has no such term; it is exact for rays that start near what they hit.)
+//!   slab of [`Aabb`] has the same term: [`Aabb::origin_pad`].)
 //!
 //! The primitives' own magnitude is covered at fit time instead: [`support_upper`] pads every
 //! support by `8ε` of the primitive's coordinate magnitude ([`pad_by_magnitude`]), so a volume
