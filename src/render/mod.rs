@@ -25,6 +25,7 @@
 //! one place where run-time choices become generic instantiations), [`output`] (PNG, EXR,
 //! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags).
 
+pub mod auto;
 pub mod camera;
 pub mod cli;
 mod dispatch;

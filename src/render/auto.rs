@@ -1,0 +1,808 @@
+//! `--bv auto` and `--builder auto`: pick a configuration for a scene from the lecture's cost
+//! model `T = n·B + m·l`, measured on a sample of the camera's rays.
+//!
+//! # The picker
+//!
+//! [`choose`] estimates, for each candidate `(BV kind, builder)`, what a render would pay:
+//!
+//! ```text
+//! total = build + (render rays / sample rays) · Σ_sample rays (n·B + p·l)
+//! ```
+//!
+//! - `n`, `p`: ray–BV and ray–primitive tests of the sample rays through the candidate's tree
+//!   (counted with [`Counts`]), primary rays by closest hit and, when shadows are on, the
+//!   shadow rays their hits cast, by any hit — the renderer's two queries;
+//! - `B`, `l`: ns per BV test and per primitive test, timed on the sample in tight loops
+//!   over the tests an unpruned walk makes (the method of `examples/bv_costs.rs`), once per
+//!   BV kind;
+//! - `build`: the candidate's build time, measured.
+//!
+//! Everything is single-threaded CPU time; the renderer traces on every core, so on `k` cores
+//! its trace share is about `1/k` of this (the ranking of the candidates changes only where
+//! build and trace are of the same size).
+//!
+//! To cost a small fraction of a render it stays small three ways:
+//!
+//! 1. **A sparse ray sample**: about [`AutoAxes::sample_rays`] primary rays (default 512)
+//!    on an even sub-grid of the camera's pixels;
+//! 2. **A primitive subset** on big scenes: above [`AutoAxes::max_prims`] primitives (default
+//!    8192), every `k`-th primitive is kept, the candidates are built and traced on that
+//!    subset, and the build time is scaled by `N·ln N / (K·ln K)`; the per-ray counts are taken
+//!    as they are (a heuristic, measured against the full scenes in `docs/trade-report.md`);
+//! 3. **Two stages and a bound**: with both axes free, all BV kinds are tried with the
+//!    binned SAH, then all builders with the best kind (25 candidates rather than 154); and a
+//!    candidate whose build alone — estimated from a build over at most 1024 primitives —
+//!    already costs more than the best total so far is not built at all (it cannot win).
+//!
+//! # Measuring
+//!
+//! The same machinery measures configurations for the trade report
+//! (`examples/trade_report.rs`): [`RaySample`] makes the rays, [`measure`] (or
+//! [`measure_typed`] for any primitive type, e.g. [`Fast`](crate::geometry::Fast)) builds a
+//! tree, counts and times.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use super::camera::Camera;
+use super::shade::{Lighting, SHADOW_T_MIN};
+use super::{RenderError, RenderSettings};
+use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
+use crate::bvh::traverse::{Counts, Dfs, NoCount, Ordered, PriorityQueue, Traversal};
+use crate::bvh::volume::{
+    Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
+    Shell, Sphere,
+};
+use crate::bvh::{Bvh, TraversalKind, TreeStats};
+use crate::geometry::{offset_ray_origin, Primitive, Ray, Shape};
+use crate::scene::{LightKind, Scene};
+
+/// Runs `$m!(Type)` for the volume type of a [`BvKind`] (the dispatch of the renderer, once
+/// more: a run-time kind becomes a type in one `match`).
+macro_rules! for_kind {
+    ($kind:expr, $m:ident) => {
+        match $kind {
+            BvKind::Aabb => $m!(Aabb),
+            BvKind::Sphere => $m!(Sphere),
+            BvKind::Obb => $m!(Obb),
+            BvKind::Kdop14 => $m!(Kdop14),
+            BvKind::Kdop18 => $m!(Kdop18),
+            BvKind::Kdop26 => $m!(Kdop26),
+            BvKind::Cylinder => $m!(Cylinder),
+            BvKind::Hull => $m!(Hull),
+            BvKind::Prism => $m!(Prism),
+            BvKind::Shell => $m!(Shell),
+            BvKind::AabbSphere => $m!(Intersection<Aabb, Sphere>),
+            BvKind::AabbObb => $m!(Intersection<Aabb, Obb>),
+            BvKind::SphereObb => $m!(Intersection<Sphere, Obb>),
+            BvKind::Kdop18Sphere => $m!(Intersection<Kdop18, Sphere>),
+        }
+    };
+}
+
+/// The primitives a build-time probe uses at most.
+pub const PROBE_PRIMS: usize = 1024;
+
+/// What [`choose`] may pick from, and how hard it looks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AutoAxes {
+    /// Candidate BV kinds; one kind fixes the axis (`--bv aabb --builder auto`).
+    pub bvs: Vec<BvKind>,
+    /// Candidate builders; one builder fixes the axis (`--bv auto --builder sah`).
+    pub builders: Vec<BuilderKind>,
+    /// The traversal the render will use (not chosen).
+    pub traversal: TraversalKind,
+    /// Whether the render casts shadow rays (they are part of the cost).
+    pub shadows: bool,
+    /// About how many primary rays to sample (at least 1).
+    pub sample_rays: u32,
+    /// Scenes with more primitives are evaluated on every `k`-th primitive, keeping at most
+    /// this many (at least [`PROBE_PRIMS`]).
+    pub max_prims: usize,
+}
+
+impl AutoAxes {
+    /// Both axes free: every BV kind and every builder.
+    pub fn both(traversal: TraversalKind) -> Self {
+        Self {
+            bvs: BvKind::ALL.to_vec(),
+            builders: BuilderKind::ALL.to_vec(),
+            traversal,
+            shadows: true,
+            sample_rays: 512,
+            max_prims: 8192,
+        }
+    }
+
+    /// `--bv auto` with a fixed builder.
+    pub fn bv_only(builder: BuilderKind, traversal: TraversalKind) -> Self {
+        Self {
+            builders: vec![builder],
+            ..Self::both(traversal)
+        }
+    }
+
+    /// `--builder auto` with a fixed BV kind.
+    pub fn builder_only(bv: BvKind, traversal: TraversalKind) -> Self {
+        Self {
+            bvs: vec![bv],
+            ..Self::both(traversal)
+        }
+    }
+
+    /// The axes a render's settings leave open: `bv_auto` and `builder_auto` say which of
+    /// `settings.bv` and `settings.builder` the user wrote as `auto` (brute force counts as the
+    /// default builder). Traversal and shadows follow the settings.
+    pub fn for_settings(settings: &RenderSettings, bv_auto: bool, builder_auto: bool) -> Self {
+        let builder = match settings.builder {
+            super::BuilderChoice::Bvh(b) => b,
+            super::BuilderChoice::BruteForce => RenderSettings::DEFAULT_BUILDER,
+        };
+        Self {
+            bvs: if bv_auto {
+                BvKind::ALL.to_vec()
+            } else {
+                vec![settings.bv]
+            },
+            builders: if builder_auto {
+                BuilderKind::ALL.to_vec()
+            } else {
+                vec![builder]
+            },
+            shadows: settings.shadows,
+            ..Self::both(settings.traverse)
+        }
+    }
+}
+
+/// The predicted cost of one candidate for the whole render (single-threaded seconds).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// The build, for the whole scene.
+    pub build_seconds: f64,
+    /// Tracing the render's rays: `(render rays / sample rays) · Σ (n·B + p·l)`.
+    pub trace_seconds: f64,
+    /// BV tests per sample ray (primary and shadow rays together).
+    pub n: f64,
+    /// BV hits per sample ray.
+    pub m: f64,
+    /// Primitive tests per sample ray.
+    pub p: f64,
+    /// ns per BV test.
+    pub b_ns: f64,
+    /// ns per primitive test.
+    pub l_ns: f64,
+}
+
+impl Estimate {
+    /// Build plus trace: the objective.
+    pub fn total_seconds(&self) -> f64 {
+        self.build_seconds + self.trace_seconds
+    }
+}
+
+/// One candidate and what became of it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// Its BV kind.
+    pub bv: BvKind,
+    /// Its builder.
+    pub builder: BuilderKind,
+    /// The prediction; `Err` with the reason when it was not evaluated (pruned by the bound).
+    pub estimate: Result<Estimate, String>,
+}
+
+/// What [`choose`] picked, with the evidence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AutoChoice {
+    /// The chosen BV kind.
+    pub bv: BvKind,
+    /// The chosen builder.
+    pub builder: BuilderKind,
+    /// Every candidate considered, in the order tried (the chosen one among them).
+    pub candidates: Vec<Candidate>,
+    /// Primary rays sampled.
+    pub sample_primary: usize,
+    /// Shadow rays their hits cast.
+    pub sample_shadow: usize,
+    /// Primitives the candidates were built on (the scene's count, or the subset's).
+    pub evaluated_prims: usize,
+    /// Wall-clock seconds [`choose`] took.
+    pub seconds: f64,
+}
+
+impl AutoChoice {
+    /// The chosen candidate's estimate.
+    pub fn estimate(&self) -> Option<Estimate> {
+        self.candidates
+            .iter()
+            .find(|c| c.bv == self.bv && c.builder == self.builder)
+            .and_then(|c| c.estimate.clone().ok())
+    }
+
+    /// A table of the candidates for `--stats`, best first, one line each.
+    pub fn table(&self) -> String {
+        let mut rows: Vec<&Candidate> = self.candidates.iter().collect();
+        let key = |c: &Candidate| {
+            c.estimate
+                .as_ref()
+                .map_or(f64::INFINITY, |e| e.total_seconds())
+        };
+        rows.sort_by(|a, b| key(a).total_cmp(&key(b)));
+        let mut out = format!(
+            "auto: {} rays sampled ({} primary, {} shadow) on {} primitives in {:.3} s; \
+             predicted single-thread seconds:\n",
+            self.sample_primary + self.sample_shadow,
+            self.sample_primary,
+            self.sample_shadow,
+            self.evaluated_prims,
+            self.seconds
+        );
+        out.push_str(&format!(
+            "  {:<16} {:<18} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>6}\n",
+            "bv", "builder", "total", "build", "trace", "n", "p", "B ns", "l ns"
+        ));
+        for c in rows {
+            let chosen = if c.bv == self.bv && c.builder == self.builder {
+                "*"
+            } else {
+                " "
+            };
+            match &c.estimate {
+                Ok(e) => out.push_str(&format!(
+                    "{chosen} {:<16} {:<18} {:>8.4} {:>8.4} {:>8.4} {:>7.1} {:>7.1} {:>6.1} {:>6.1}\n",
+                    c.bv.name(),
+                    c.builder.name(),
+                    e.total_seconds(),
+                    e.build_seconds,
+                    e.trace_seconds,
+                    e.n,
+                    e.p,
+                    e.b_ns,
+                    e.l_ns
+                )),
+                Err(why) => out.push_str(&format!(
+                    "{chosen} {:<16} {:<18} skipped: {why}\n",
+                    c.bv.name(),
+                    c.builder.name()
+                )),
+            }
+        }
+        out
+    }
+}
+
+/// Picks the BV kind and builder for rendering `scene` through `camera` with `params`
+/// (leaf size, bins, arity…), among `which`, by the cost model of the module documentation.
+///
+/// An empty candidate list stands for the renderer's default ([`RenderSettings::DEFAULT_BV`],
+/// [`RenderSettings::DEFAULT_BUILDER`]). Fails on an empty scene
+/// ([`RenderError::EmptyScene`]) and on a primitive the builders reject.
+///
+/// ```
+/// use bvhrender::bvh::{build::BuildParams, TraversalKind};
+/// use bvhrender::geometry::{Shape, SpherePrim};
+/// use bvhrender::render::auto::{choose, AutoAxes};
+/// use bvhrender::render::camera::Camera;
+/// use bvhrender::scene::Scene;
+/// use glam::Vec3;
+///
+/// let scene = Scene {
+///     shapes: (0..64).map(|i| Shape::Sphere(SpherePrim::new(Vec3::new(i as f32, 0.0, 0.0), 0.4))).collect(),
+///     ..Scene::default()
+/// };
+/// let camera = Camera::new(Vec3::new(32.0, 0.0, 60.0), Vec3::new(32.0, 0.0, 0.0), Vec3::Y, 60.0, (64, 48)).unwrap();
+/// let mut axes = AutoAxes::both(TraversalKind::Ordered);
+/// axes.sample_rays = 64;
+/// let choice = choose(&scene, &camera, &BuildParams::new(), &axes).unwrap();
+/// assert!(choice.estimate().is_some());
+/// ```
+pub fn choose(
+    scene: &Scene,
+    camera: &Camera,
+    params: &BuildParams,
+    which: &AutoAxes,
+) -> Result<AutoChoice, RenderError> {
+    let start = Instant::now();
+    if scene.shapes.is_empty() {
+        return Err(RenderError::EmptyScene);
+    }
+    let bvs = non_empty(&which.bvs, RenderSettings::DEFAULT_BV);
+    let builders = non_empty(&which.builders, RenderSettings::DEFAULT_BUILDER);
+    let full = scene.shapes.len();
+    let cap = which.max_prims.max(PROBE_PRIMS);
+    let subset: Vec<Shape>;
+    let prims: &[Shape] = if full > cap {
+        subset = every_kth(&scene.shapes, cap);
+        &subset
+    } else {
+        &scene.shapes
+    };
+    let build_scale = nlogn(full) / nlogn(prims.len());
+    let probe: Vec<Shape> = every_kth(prims, PROBE_PRIMS);
+    let probe_scale = nlogn(full) / nlogn(probe.len());
+
+    let pixels = camera.width() as f64 * camera.height() as f64;
+    let stride = ((pixels / which.sample_rays.max(1) as f64).sqrt().floor() as u32).max(1);
+    let sample = RaySample::with_prims(scene, prims, camera, stride, which.shadows)?;
+    let ray_scale = pixels / sample.primary.len().max(1) as f64;
+
+    let timing = Timing::QUICK;
+    let mut costs: Vec<(BvKind, (f64, f64))> = Vec::new();
+    let mut candidates: Vec<Candidate> = Vec::new();
+    let mut best = f64::INFINITY;
+    let mut evaluate = |bv: BvKind, builder: BuilderKind, candidates: &mut Vec<Candidate>| {
+        if candidates
+            .iter()
+            .any(|c| c.bv == bv && c.builder == builder)
+        {
+            return Ok(());
+        }
+        let guess = probe_build_seconds(&probe, bv, builder, params)? * probe_scale;
+        let estimate = if guess > best {
+            Err(format!(
+                "estimated build {guess:.3} s alone exceeds the best total {best:.3} s"
+            ))
+        } else {
+            let known = costs.iter().find(|(k, _)| *k == bv).map(|&(_, c)| c);
+            let timing = Timing {
+                test_costs: known.is_none(),
+                ..timing
+            };
+            let m = measure(
+                prims,
+                &sample,
+                bv,
+                builder,
+                which.traversal,
+                params,
+                &timing,
+            )?;
+            let (b_ns, l_ns) = known.unwrap_or((m.b_ns, m.l_ns));
+            if known.is_none() {
+                costs.push((bv, (b_ns, l_ns)));
+            }
+            let c = m.counts();
+            let rays = (m.primary_rays + m.shadow_rays).max(1) as f64;
+            let e = Estimate {
+                build_seconds: m.build_seconds * build_scale,
+                trace_seconds: ray_scale
+                    * (c.bv_tests as f64 * b_ns + c.prim_tests as f64 * l_ns)
+                    * 1e-9,
+                n: c.bv_tests as f64 / rays,
+                m: c.bv_hits as f64 / rays,
+                p: c.prim_tests as f64 / rays,
+                b_ns,
+                l_ns,
+            };
+            best = best.min(e.total_seconds());
+            Ok(e)
+        };
+        candidates.push(Candidate {
+            bv,
+            builder,
+            estimate,
+        });
+        Ok::<(), BuildError>(())
+    };
+    let lowest = |cands: &[Candidate]| {
+        cands
+            .iter()
+            .filter_map(|c| Some((c.estimate.as_ref().ok()?.total_seconds(), c.bv, c.builder)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, bv, builder)| (bv, builder))
+    };
+    if bvs.len() > 1 && builders.len() > 1 {
+        let first = if builders.contains(&BuilderKind::BinnedSah) {
+            BuilderKind::BinnedSah
+        } else {
+            builders[0]
+        };
+        for &bv in &bvs {
+            evaluate(bv, first, &mut candidates)?;
+        }
+        let (bv, _) = lowest(&candidates).unwrap_or((bvs[0], first));
+        for &builder in &builders {
+            evaluate(bv, builder, &mut candidates)?;
+        }
+    } else {
+        for &bv in &bvs {
+            for &builder in &builders {
+                evaluate(bv, builder, &mut candidates)?;
+            }
+        }
+    }
+    // The first candidate is never pruned (the bound starts at infinity), so there is a pick.
+    let (bv, builder) = lowest(&candidates).unwrap_or((bvs[0], builders[0]));
+    Ok(AutoChoice {
+        bv,
+        builder,
+        candidates,
+        sample_primary: sample.primary.len(),
+        sample_shadow: sample.shadow.len(),
+        evaluated_prims: prims.len(),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn non_empty<T: Copy>(list: &[T], default: T) -> Vec<T> {
+    if list.is_empty() {
+        vec![default]
+    } else {
+        list.to_vec()
+    }
+}
+
+fn nlogn(n: usize) -> f64 {
+    let n = n.max(2) as f64;
+    n * n.ln()
+}
+
+/// At most `cap` of `prims`: every `k`-th, `k = ⌈len / cap⌉` (all of them when they fit).
+pub fn every_kth<P: Clone>(prims: &[P], cap: usize) -> Vec<P> {
+    let k = prims.len().div_ceil(cap.max(1)).max(1);
+    prims.iter().step_by(k).cloned().collect()
+}
+
+/// Seconds to build `(bv, builder)` over `prims`, once (a probe: scale it yourself).
+pub fn probe_build_seconds(
+    prims: &[Shape],
+    bv: BvKind,
+    builder: BuilderKind,
+    params: &BuildParams,
+) -> Result<f64, BuildError> {
+    fn build<V: BoundingVolume>(
+        prims: &[Shape],
+        builder: BuilderKind,
+        params: &BuildParams,
+    ) -> Result<f64, BuildError> {
+        let start = Instant::now();
+        black_box(Bvh::<V>::build(prims, builder, params)?);
+        Ok(start.elapsed().as_secs_f64())
+    }
+    macro_rules! probe {
+        ($v:ty) => {
+            build::<$v>(prims, builder, params)
+        };
+    }
+    for_kind!(bv, probe)
+}
+
+/// The rays of a sample: primary rays through an even sub-grid of the camera's pixels, and
+/// the shadow rays their hits cast towards the scene's lights (or the default light).
+///
+/// Shadow rays are made as shading makes them — from the hit point offset along the
+/// geometric normal, towards each light in front of the surface — except that the shading
+/// normal's own test is left out (it only drops a few rays near silhouettes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RaySample {
+    /// Primary rays.
+    pub primary: Vec<Ray>,
+    /// Shadow rays (empty with shadows off).
+    pub shadow: Vec<Ray>,
+    /// Every `stride`-th pixel in x and y was sampled.
+    pub stride: u32,
+}
+
+impl RaySample {
+    /// The sample of `camera` over `scene`, every `stride`-th pixel (at least 1); the hits
+    /// come from a binned-SAH box tree built here.
+    pub fn new(
+        scene: &Scene,
+        camera: &Camera,
+        stride: u32,
+        shadows: bool,
+    ) -> Result<Self, RenderError> {
+        Self::with_prims(scene, &scene.shapes, camera, stride, shadows)
+    }
+
+    /// As [`RaySample::new`], with `prims` standing in for the scene's shapes (a subset).
+    fn with_prims(
+        scene: &Scene,
+        prims: &[Shape],
+        camera: &Camera,
+        stride: u32,
+        shadows: bool,
+    ) -> Result<Self, RenderError> {
+        let stride = stride.max(1);
+        let (w, h) = (camera.width(), camera.height());
+        let offset = |side: u32| (stride / 2).min(side - 1);
+        let primary: Vec<Ray> = (offset(h)..h)
+            .step_by(stride as usize)
+            .flat_map(|y| {
+                (offset(w)..w)
+                    .step_by(stride as usize)
+                    .map(move |x| camera.ray(x, y))
+            })
+            .collect();
+        let mut shadow = Vec::new();
+        if shadows && !prims.is_empty() {
+            let lights = Lighting::for_scene(scene, camera, true).lights;
+            let bvh = Bvh::<Aabb>::build(prims, BuilderKind::BinnedSah, &BuildParams::new())?;
+            for ray in &primary {
+                let Some(hit) = bvh.closest_hit(prims, ray) else {
+                    continue;
+                };
+                let (p, error) = prims[hit.prim as usize].hit_point(ray, &hit.prim_hit());
+                let normal = hit.facing(ray.dir);
+                for light in &lights {
+                    let (l, reach) = match light.kind {
+                        LightKind::Point(at) => {
+                            let d = at - p;
+                            (
+                                d.try_normalize(),
+                                d.length() * super::shade::POINT_LIGHT_REACH,
+                            )
+                        }
+                        LightKind::Directional(dir) => ((-dir).try_normalize(), f32::INFINITY),
+                    };
+                    let Some(l) = l else { continue };
+                    if normal.dot(l) <= 0.0 {
+                        continue;
+                    }
+                    let origin = offset_ray_origin(p, error, normal);
+                    shadow.push(Ray::with_interval(origin, l, SHADOW_T_MIN, reach));
+                }
+            }
+        }
+        Ok(Self {
+            primary,
+            shadow,
+            stride,
+        })
+    }
+}
+
+/// How hard [`measure`] times.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Timing {
+    /// Builds taking less than [`Timing::repeat_below`] seconds are repeated this many times
+    /// in all, and the fastest kept.
+    pub build_repeats: usize,
+    /// See [`Timing::build_repeats`].
+    pub repeat_below: f64,
+    /// Timed passes over the sample (uncounted), the fastest kept; 0 skips timing the trace.
+    pub trace_repeats: usize,
+    /// Whether to time `B` and `l` (else they are reported as 0).
+    pub test_costs: bool,
+    /// Seconds each of the three timed runs of a `B` or `l` loop lasts, about.
+    pub cost_seconds: f64,
+    /// Rays of the sample whose unpruned walks `B` and `l` are timed on, at most.
+    pub cost_rays: usize,
+}
+
+impl Timing {
+    /// What [`choose`] uses: one build, no trace timing, 1 ms `B`/`l` loops on 64 rays.
+    pub const QUICK: Timing = Timing {
+        build_repeats: 1,
+        repeat_below: 0.0,
+        trace_repeats: 0,
+        test_costs: true,
+        cost_seconds: 0.001,
+        cost_rays: 64,
+    };
+    /// What the trade report uses: best of 3 builds under 0.5 s, best of 3 traces, 10 ms
+    /// `B`/`l` loops on 512 rays.
+    pub const REPORT: Timing = Timing {
+        build_repeats: 3,
+        repeat_below: 0.5,
+        trace_repeats: 3,
+        test_costs: true,
+        cost_seconds: 0.01,
+        cost_rays: 512,
+    };
+}
+
+/// One configuration, measured on a [`RaySample`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measured {
+    /// Seconds to build the tree (the fastest of the repeats).
+    pub build_seconds: f64,
+    /// The tree's shape, SAH cost and bytes.
+    pub tree: TreeStats,
+    /// Counts of the primary rays (closest hit).
+    pub primary: Counts,
+    /// Counts of the shadow rays (any hit).
+    pub shadow: Counts,
+    /// Primary rays traced.
+    pub primary_rays: usize,
+    /// Shadow rays traced.
+    pub shadow_rays: usize,
+    /// ns per ray–BV test (0 when not timed).
+    pub b_ns: f64,
+    /// ns per ray–primitive test (0 when not timed).
+    pub l_ns: f64,
+    /// Seconds to trace every ray of the sample once, uncounted (0 when not timed).
+    pub trace_seconds: f64,
+}
+
+impl Measured {
+    /// Primary and shadow counts together.
+    pub fn counts(&self) -> Counts {
+        let mut c = self.primary;
+        c += self.shadow;
+        c
+    }
+
+    /// Rays traced, primary and shadow.
+    pub fn rays(&self) -> usize {
+        self.primary_rays + self.shadow_rays
+    }
+}
+
+/// Builds `(bv, builder)` over `prims`, traces `sample` through it with `traversal`, counting,
+/// and times what `timing` asks.
+pub fn measure(
+    prims: &[Shape],
+    sample: &RaySample,
+    bv: BvKind,
+    builder: BuilderKind,
+    traversal: TraversalKind,
+    params: &BuildParams,
+    timing: &Timing,
+) -> Result<Measured, BuildError> {
+    macro_rules! go {
+        ($v:ty) => {
+            match traversal {
+                TraversalKind::Dfs => {
+                    measure_typed::<$v, Dfs, Shape>(prims, sample, builder, params, timing)
+                }
+                TraversalKind::Ordered => {
+                    measure_typed::<$v, Ordered, Shape>(prims, sample, builder, params, timing)
+                }
+                TraversalKind::PriorityQueue => measure_typed::<$v, PriorityQueue, Shape>(
+                    prims, sample, builder, params, timing,
+                ),
+            }
+        };
+    }
+    for_kind!(bv, go)
+}
+
+/// [`measure`] for any volume type, traversal and primitive type.
+pub fn measure_typed<V: BoundingVolume, T: Traversal, P: Primitive>(
+    prims: &[P],
+    sample: &RaySample,
+    builder: BuilderKind,
+    params: &BuildParams,
+    timing: &Timing,
+) -> Result<Measured, BuildError> {
+    let start = Instant::now();
+    let mut bvh = Bvh::<V>::build(prims, builder, params)?;
+    let mut build_seconds = start.elapsed().as_secs_f64();
+    if build_seconds < timing.repeat_below {
+        for _ in 1..timing.build_repeats {
+            let start = Instant::now();
+            bvh = Bvh::<V>::build(prims, builder, params)?;
+            build_seconds = build_seconds.min(start.elapsed().as_secs_f64());
+        }
+    }
+    let (mut primary, mut shadow) = (Counts::default(), Counts::default());
+    for r in &sample.primary {
+        T::closest_hit(&bvh, prims, r, &mut primary);
+    }
+    for r in &sample.shadow {
+        T::any_hit(&bvh, prims, r, &mut shadow);
+    }
+    let trace = || {
+        for r in &sample.primary {
+            black_box(T::closest_hit(&bvh, prims, black_box(r), &mut NoCount));
+        }
+        for r in &sample.shadow {
+            black_box(T::any_hit(&bvh, prims, black_box(r), &mut NoCount));
+        }
+    };
+    let trace_seconds = (0..timing.trace_repeats)
+        .map(|_| {
+            let start = Instant::now();
+            trace();
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    let (b_ns, l_ns) = if timing.test_costs {
+        test_costs(&bvh, prims, sample, timing)
+    } else {
+        (0.0, 0.0)
+    };
+    Ok(Measured {
+        build_seconds,
+        tree: bvh.stats(params),
+        primary,
+        shadow,
+        primary_rays: sample.primary.len(),
+        shadow_rays: sample.shadow.len(),
+        b_ns,
+        l_ns,
+        trace_seconds: if timing.trace_repeats == 0 {
+            0.0
+        } else {
+            trace_seconds
+        },
+    })
+}
+
+/// The tests an unpruned walk of the tree makes for one ray: every node whose parent the ray
+/// enters (the root too), and every primitive of every leaf it enters.
+fn walk<V: BoundingVolume>(bvh: &Bvh<V>, ray: &Ray, cache: &V::RayCache) -> (Vec<u32>, Vec<u32>) {
+    let (mut nodes, mut prims) = (Vec::new(), Vec::new());
+    let mut stack = if bvh.nodes().is_empty() {
+        vec![]
+    } else {
+        vec![0u32]
+    };
+    while let Some(i) = stack.pop() {
+        nodes.push(i);
+        let node = &bvh.nodes()[i as usize];
+        if node.bv.ray_interval(ray, cache, ray.t_max).is_none() {
+            continue;
+        }
+        if node.is_leaf {
+            prims.extend_from_slice(bvh.leaf_prims(node));
+        } else {
+            stack.extend(node.range().map(|c| c as u32));
+        }
+    }
+    (nodes, prims)
+}
+
+/// `B` and `l` in ns: the BV and primitive tests of [`walk`] for up to `timing.cost_rays`
+/// rays of the sample (primary and shadow alike, evenly picked), timed in tight loops.
+fn test_costs<V: BoundingVolume, P: Primitive>(
+    bvh: &Bvh<V>,
+    prims: &[P],
+    sample: &RaySample,
+    timing: &Timing,
+) -> (f64, f64) {
+    let all: Vec<&Ray> = sample.primary.iter().chain(&sample.shadow).collect();
+    let rays: Vec<Ray> = all
+        .iter()
+        .step_by((all.len() / timing.cost_rays.max(1)).max(1))
+        .map(|r| **r)
+        .collect();
+    let caches: Vec<V::RayCache> = rays.iter().map(V::prepare_ray).collect();
+    let tests: Vec<(Vec<u32>, Vec<u32>)> = rays
+        .iter()
+        .zip(&caches)
+        .map(|(r, c)| walk(bvh, r, c))
+        .collect();
+    let node_tests: usize = tests.iter().map(|t| t.0.len()).sum();
+    let prim_tests: usize = tests.iter().map(|t| t.1.len()).sum();
+    let bv = fastest(node_tests, timing.cost_seconds, || {
+        for ((r, c), (nodes, _)) in rays.iter().zip(&caches).zip(&tests) {
+            for &n in nodes {
+                let bv = black_box(&bvh.nodes()[n as usize].bv);
+                black_box(bv.ray_interval(r, c, r.t_max));
+            }
+        }
+    });
+    let prim = fastest(prim_tests, timing.cost_seconds, || {
+        for (r, (_, ps)) in rays.iter().zip(&tests) {
+            for &p in ps {
+                black_box(black_box(&prims[p as usize]).intersect(r));
+            }
+        }
+    });
+    (bv, prim)
+}
+
+/// ns per item of `f`, which does `items` of them: the fastest of three runs, each repeating
+/// `f` for about `seconds` (0 when there are no items).
+fn fastest(items: usize, seconds: f64, mut f: impl FnMut()) -> f64 {
+    if items == 0 {
+        return 0.0;
+    }
+    let start = Instant::now();
+    f();
+    let once = start.elapsed().as_secs_f64();
+    let repeats = (seconds / once.max(1e-9)).ceil().clamp(1.0, 1e6) as usize;
+    let best = (0..3)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..repeats {
+                f();
+            }
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    best * 1e9 / (items * repeats) as f64
+}
