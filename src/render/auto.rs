@@ -6,40 +6,52 @@
 //! [`choose`] estimates, for each candidate `(BV kind, builder)`, what a render would pay:
 //!
 //! ```text
-//! total = build + (render rays / sample rays) · Σ_sample rays (n·B + p·l)
+//! total = build + (render pixels / sampled pixels) · Σ_sample rays (n·(B + c) + p·l)
 //! ```
 //!
 //! - `n`, `p`: ray–BV and ray–primitive tests of the sample rays through the candidate's tree
-//!   (counted with [`Counts`]), primary rays by closest hit and, when shadows are on, the
+//!   (counted with [`Counts`]): primary rays by closest hit and, when shadows are on, the
 //!   shadow rays their hits cast, by any hit — the renderer's two queries;
 //! - `B`, `l`: ns per BV test and per primitive test, timed on the sample in tight loops
 //!   over the tests an unpruned walk makes (the method of `examples/bv_costs.rs`), once per
 //!   BV kind;
+//! - `c`: the traversal's own bookkeeping per BV test (stack, child ordering, queue), which
+//!   the tight loops leave out — without it the model reads 30–60 % low and overrates cheap
+//!   builds. It is measured once, on a *reference* tree (box, binned SAH: the renderer's
+//!   default), as its measured sample time minus its `n·B + p·l`, over its `n`;
 //! - `build`: the candidate's build time, measured.
 //!
 //! Everything is single-threaded CPU time; the renderer traces on every core, so on `k` cores
-//! its trace share is about `1/k` of this (the ranking of the candidates changes only where
-//! build and trace are of the same size).
+//! its trace share is about `1/k` of this (the ranking changes only where build and trace are
+//! of the same size).
 //!
-//! To cost a small fraction of a render it stays small three ways:
+//! Auto has to cost a fraction of a render, so:
 //!
 //! 1. **A sparse ray sample**: about [`AutoAxes::sample_rays`] primary rays (default 512)
-//!    on an even sub-grid of the camera's pixels;
-//! 2. **A primitive subset** on big scenes: above [`AutoAxes::max_prims`] primitives (default
-//!    8192), every `k`-th primitive is kept, the candidates are built and traced on that
-//!    subset, and the build time is scaled by `N·ln N / (K·ln K)`; the per-ray counts are taken
-//!    as they are (a heuristic, measured against the full scenes in `docs/trade-report.md`);
-//! 3. **Two stages and a bound**: with both axes free, all BV kinds are tried with the
-//!    binned SAH, then all builders with the best kind (25 candidates rather than 154); and a
-//!    candidate whose build alone — estimated from a build over at most 1024 primitives —
-//!    already costs more than the best total so far is not built at all (it cannot win).
+//!    on an even sub-grid of the camera's pixels, and their shadow rays;
+//! 2. **Primitive subsets, screened in levels**: every candidate is first built and traced
+//!    on at most [`PROBE_PRIMS`] primitives (level 0), evenly picked from the scene's order;
+//!    those predicted within 25 % of the level's best (at most 4) go on to level 1, four
+//!    times the primitives, and so on (at most 2 finalists from then on) up to
+//!    [`AutoAxes::max_prims`] primitives (default 16384) or the whole scene, which decides.
+//!    The reference (box, binned SAH) goes on at every level: its estimate is the whole
+//!    scene's own measurement. At each level the reference is built too, and the ratios
+//!    of the whole scene's reference build and trace times to the level's carry the level's
+//!    figures to the scene (the exact bottom-up clustering's build scales with its quadratic
+//!    work instead); the reference over the whole scene costs one default build;
+//! 3. **Two stages**: with both axes free, all BV kinds are tried with the binned SAH, then
+//!    all builders with the best kind (25 candidates rather than 154).
+//!
+//! `docs/trade-report.md` compares the pick with the best of a measured sweep, scene by
+//! scene, and says what auto cost.
 //!
 //! # Measuring
 //!
 //! The same machinery measures configurations for the trade report
 //! (`examples/trade_report.rs`): [`RaySample`] makes the rays, [`measure`] (or
 //! [`measure_typed`] for any primitive type, e.g. [`Fast`](crate::geometry::Fast)) builds a
-//! tree, counts and times.
+//! tree, counts and times; [`measure_tree`] and [`trace_time`] do the same for a tree already
+//! built.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -47,7 +59,9 @@ use std::time::Instant;
 use super::camera::Camera;
 use super::shade::{Lighting, SHADOW_T_MIN};
 use super::{RenderError, RenderSettings};
-use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
+use crate::bvh::build::{
+    BuildError, BuildParams, BuilderKind, BOTTOM_UP_GROUP, BOTTOM_UP_MAX_PRIMS,
+};
 use crate::bvh::traverse::{Counts, Dfs, NoCount, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{
     Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
@@ -80,7 +94,8 @@ macro_rules! for_kind {
     };
 }
 
-/// The primitives a build-time probe uses at most.
+/// The primitives of auto's first screening level (and of the trade report's build-time
+/// probe), at most.
 pub const PROBE_PRIMS: usize = 1024;
 
 /// What [`choose`] may pick from, and how hard it looks.
@@ -96,8 +111,8 @@ pub struct AutoAxes {
     pub shadows: bool,
     /// About how many primary rays to sample (at least 1).
     pub sample_rays: u32,
-    /// Scenes with more primitives are evaluated on every `k`-th primitive, keeping at most
-    /// this many (at least [`PROBE_PRIMS`]).
+    /// Scenes with more primitives are evaluated on this many of them, evenly picked (at
+    /// least [`PROBE_PRIMS`]).
     pub max_prims: usize,
 }
 
@@ -110,7 +125,7 @@ impl AutoAxes {
             traversal,
             shadows: true,
             sample_rays: 512,
-            max_prims: 8192,
+            max_prims: 16384,
         }
     }
 
@@ -310,119 +325,276 @@ pub fn choose(
     let bvs = non_empty(&which.bvs, RenderSettings::DEFAULT_BV);
     let builders = non_empty(&which.builders, RenderSettings::DEFAULT_BUILDER);
     let full = scene.shapes.len();
-    let cap = which.max_prims.max(PROBE_PRIMS);
-    let subset: Vec<Shape>;
-    let prims: &[Shape] = if full > cap {
-        subset = every_kth(&scene.shapes, cap);
-        &subset
-    } else {
-        &scene.shapes
-    };
-    let build_scale = nlogn(full) / nlogn(prims.len());
-    let probe: Vec<Shape> = every_kth(prims, PROBE_PRIMS);
-    let probe_scale = nlogn(full) / nlogn(probe.len());
-
     let pixels = camera.width() as f64 * camera.height() as f64;
     let stride = ((pixels / which.sample_rays.max(1) as f64).sqrt().floor() as u32).max(1);
-    let sample = RaySample::with_prims(scene, prims, camera, stride, which.shadows)?;
-    let ray_scale = pixels / sample.primary.len().max(1) as f64;
 
-    let timing = Timing::QUICK;
+    // The reference over the whole scene: its build and trace times are what the levels'
+    // figures are carried to.
+    // Its build is timed twice when short (a busy machine can stretch one run several times).
+    let start_full = Instant::now();
+    let mut full_tree = Bvh::<Aabb>::build(&scene.shapes, BuilderKind::BinnedSah, params)?;
+    let mut full_build = start_full.elapsed().as_secs_f64();
+    if full_build < 0.25 {
+        let again = Instant::now();
+        full_tree = Bvh::<Aabb>::build(&scene.shapes, BuilderKind::BinnedSah, params)?;
+        full_build = full_build.min(again.elapsed().as_secs_f64());
+    }
+    let full_sample = RaySample::from_tree(
+        scene,
+        &scene.shapes,
+        &full_tree,
+        camera,
+        stride,
+        which.shadows,
+    );
+    let full_trace = time_trace(which.traversal, &full_tree, &scene.shapes, &full_sample, 3);
+    drop(full_tree);
+
+    // Level 0 (at most PROBE_PRIMS primitives) screens every candidate; each level after it
+    // has four times the primitives (the last one at most max_prims, or the whole scene) and
+    // screens the finalists of the one before. A small scene is a single level: itself.
+    let cap = which.max_prims.max(PROBE_PRIMS);
+    let mut sizes = Vec::new();
+    let mut size = PROBE_PRIMS;
+    while size < full.min(cap) {
+        sizes.push(size);
+        size *= 4;
+    }
+    sizes.push(full.min(cap));
+    let mut levels = Vec::new();
+    for &size in &sizes {
+        levels.push(Level::new(
+            scene,
+            camera,
+            params,
+            which,
+            stride,
+            size,
+            (full_build, full_trace),
+            pixels,
+        )?);
+    }
+
     let mut costs: Vec<(BvKind, (f64, f64))> = Vec::new();
     let mut candidates: Vec<Candidate> = Vec::new();
-    let mut best = f64::INFINITY;
-    let mut evaluate = |bv: BvKind, builder: BuilderKind, candidates: &mut Vec<Candidate>| {
-        if candidates
-            .iter()
-            .any(|c| c.bv == bv && c.builder == builder)
-        {
-            return Ok(());
-        }
-        let guess = probe_build_seconds(&probe, bv, builder, params)? * probe_scale;
-        let estimate = if guess > best {
-            Err(format!(
-                "estimated build {guess:.3} s alone exceeds the best total {best:.3} s"
-            ))
-        } else {
-            let known = costs.iter().find(|(k, _)| *k == bv).map(|&(_, c)| c);
-            let timing = Timing {
-                test_costs: known.is_none(),
-                ..timing
-            };
-            let m = measure(
-                prims,
-                &sample,
-                bv,
-                builder,
-                which.traversal,
-                params,
-                &timing,
-            )?;
-            let (b_ns, l_ns) = known.unwrap_or((m.b_ns, m.l_ns));
-            if known.is_none() {
-                costs.push((bv, (b_ns, l_ns)));
+    let mut evaluate = |pairs: &[(BvKind, BuilderKind)],
+                        candidates: &mut Vec<Candidate>|
+     -> Result<(BvKind, BuilderKind), BuildError> {
+        let mut pool: Vec<(BvKind, BuilderKind)> = pairs.to_vec();
+        for (depth, level) in levels.iter().enumerate() {
+            let last = depth + 1 == levels.len();
+            let mut scored = Vec::new();
+            for &(bv, builder) in &pool {
+                let e = level.estimate(bv, builder, which.traversal, params, &mut costs)?;
+                scored.push((e.total_seconds(), bv, builder, e));
             }
-            let c = m.counts();
-            let rays = (m.primary_rays + m.shadow_rays).max(1) as f64;
-            let e = Estimate {
-                build_seconds: m.build_seconds * build_scale,
-                trace_seconds: ray_scale
-                    * (c.bv_tests as f64 * b_ns + c.prim_tests as f64 * l_ns)
-                    * 1e-9,
-                n: c.bv_tests as f64 / rays,
-                m: c.bv_hits as f64 / rays,
-                p: c.prim_tests as f64 / rays,
-                b_ns,
-                l_ns,
-            };
-            best = best.min(e.total_seconds());
-            Ok(e)
-        };
-        candidates.push(Candidate {
-            bv,
-            builder,
-            estimate,
-        });
-        Ok::<(), BuildError>(())
+            scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let best = scored[0].0;
+            let limit = if depth == 0 { FINALISTS } else { FINALISTS / 2 };
+            let keep = scored
+                .iter()
+                .take_while(|c| c.0 <= FINALIST_MARGIN * best)
+                .count()
+                .clamp(1, limit);
+            // The reference's estimate is the whole scene's own measurement at every level,
+            // the one exact figure: it stays a finalist.
+            let is_reference =
+                |bv, builder| (bv, builder) == (BvKind::Aabb, BuilderKind::BinnedSah);
+            let finalist = |k: usize, bv, builder| k < keep || is_reference(bv, builder);
+            for (k, &(_, bv, builder, e)) in scored.iter().enumerate() {
+                let estimate = if last {
+                    Ok(e)
+                } else if finalist(k, bv, builder) {
+                    continue;
+                } else {
+                    Err(format!(
+                        "screened out on {} primitives: predicted {:.3} s against the best {:.3} s",
+                        level.prims.len(),
+                        e.total_seconds(),
+                        best
+                    ))
+                };
+                candidates.retain(|c| (c.bv, c.builder) != (bv, builder));
+                candidates.push(Candidate {
+                    bv,
+                    builder,
+                    estimate,
+                });
+            }
+            pool = scored
+                .iter()
+                .enumerate()
+                .filter(|&(k, c)| finalist(k, c.1, c.2))
+                .map(|(_, c)| (c.1, c.2))
+                .collect();
+        }
+        // The last level's scores, best first: the pool's first is its best.
+        Ok(pool[0])
     };
-    let lowest = |cands: &[Candidate]| {
-        cands
-            .iter()
-            .filter_map(|c| Some((c.estimate.as_ref().ok()?.total_seconds(), c.bv, c.builder)))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map(|(_, bv, builder)| (bv, builder))
-    };
-    if bvs.len() > 1 && builders.len() > 1 {
+    let (bv, builder) = if bvs.len() > 1 && builders.len() > 1 {
         let first = if builders.contains(&BuilderKind::BinnedSah) {
             BuilderKind::BinnedSah
         } else {
             builders[0]
         };
-        for &bv in &bvs {
-            evaluate(bv, first, &mut candidates)?;
-        }
-        let (bv, _) = lowest(&candidates).unwrap_or((bvs[0], first));
-        for &builder in &builders {
-            evaluate(bv, builder, &mut candidates)?;
-        }
+        let stage_a: Vec<_> = bvs.iter().map(|&bv| (bv, first)).collect();
+        let (bv, _) = evaluate(&stage_a, &mut candidates)?;
+        let stage_b: Vec<_> = builders.iter().map(|&b| (bv, b)).collect();
+        evaluate(&stage_b, &mut candidates)?
     } else {
-        for &bv in &bvs {
-            for &builder in &builders {
-                evaluate(bv, builder, &mut candidates)?;
-            }
-        }
-    }
-    // The first candidate is never pruned (the bound starts at infinity), so there is a pick.
-    let (bv, builder) = lowest(&candidates).unwrap_or((bvs[0], builders[0]));
+        let all: Vec<_> = bvs
+            .iter()
+            .flat_map(|&bv| builders.iter().map(move |&b| (bv, b)))
+            .collect();
+        evaluate(&all, &mut candidates)?
+    };
+    let last = levels.last().expect("at least one level");
     Ok(AutoChoice {
         bv,
         builder,
         candidates,
-        sample_primary: sample.primary.len(),
-        sample_shadow: sample.shadow.len(),
-        evaluated_prims: prims.len(),
+        sample_primary: last.sample.primary.len(),
+        sample_shadow: last.sample.shadow.len(),
+        evaluated_prims: last.prims.len(),
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// A screening level keeps the candidates predicted within this factor of its best…
+const FINALIST_MARGIN: f64 = 1.25;
+/// …and at most this many after the first level, half as many after the others (besides the
+/// reference).
+const FINALISTS: usize = 4;
+
+/// One level of the screening: a subset of the primitives (or all), the sample traced over
+/// it, and the reference that carries its figures to the whole scene.
+struct Level {
+    prims: Vec<Shape>,
+    sample: RaySample,
+    /// Whole-scene reference trace time over this level's.
+    trace_ratio: f64,
+    /// Whole-scene reference build time over this level's.
+    build_ratio: f64,
+    /// `c`: ns of bookkeeping per BV test.
+    overhead_ns: f64,
+    reference: Measured,
+    full: usize,
+    pixels: f64,
+}
+
+impl Level {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        scene: &Scene,
+        camera: &Camera,
+        params: &BuildParams,
+        which: &AutoAxes,
+        stride: u32,
+        size: usize,
+        (full_build, full_trace): (f64, f64),
+        pixels: f64,
+    ) -> Result<Self, BuildError> {
+        let prims = every_kth(&scene.shapes, size);
+        let timing = Timing {
+            trace_repeats: 3,
+            ..Timing::QUICK
+        };
+        let mut build = f64::INFINITY;
+        let mut tree = None;
+        for _ in 0..2 {
+            let start = Instant::now();
+            tree = Some(Bvh::<Aabb>::build(&prims, BuilderKind::BinnedSah, params)?);
+            build = build.min(start.elapsed().as_secs_f64());
+        }
+        let tree = tree.expect("built");
+        let sample = RaySample::from_tree(scene, &prims, &tree, camera, stride, which.shadows);
+        let reference = measure_aabb(
+            which.traversal,
+            tree,
+            build,
+            &prims,
+            &sample,
+            params,
+            &timing,
+        );
+        let c = reference.counts();
+        let overhead_ns = ((reference.trace_seconds * 1e9
+            - c.bv_tests as f64 * reference.b_ns
+            - c.prim_tests as f64 * reference.l_ns)
+            / c.bv_tests.max(1) as f64)
+            .max(0.0);
+        Ok(Self {
+            trace_ratio: full_trace / reference.trace_seconds.max(1e-12),
+            build_ratio: full_build / reference.build_seconds.max(1e-12),
+            overhead_ns,
+            reference,
+            full: scene.shapes.len(),
+            pixels,
+            prims,
+            sample,
+        })
+    }
+
+    /// How a build time on this level grows to the whole scene: the reference's ratio, with
+    /// the exact bottom-up clustering's quadratic work in place of `n log n` for it.
+    fn build_scale(&self, builder: BuilderKind) -> f64 {
+        let n = self.prims.len();
+        if builder == BuilderKind::BottomUp {
+            self.build_ratio * (bottom_up_work(self.full) / bottom_up_work(n))
+                / (nlogn(self.full) / nlogn(n))
+        } else {
+            self.build_ratio
+        }
+    }
+
+    /// The candidate's estimate on this level; `costs` holds `(B, l)` per kind, measured on
+    /// the first level that builds the kind.
+    fn estimate(
+        &self,
+        bv: BvKind,
+        builder: BuilderKind,
+        traversal: TraversalKind,
+        params: &BuildParams,
+        costs: &mut Vec<(BvKind, (f64, f64))>,
+    ) -> Result<Estimate, BuildError> {
+        let known = costs.iter().find(|(k, _)| *k == bv).map(|&(_, c)| c);
+        let m = if (bv, builder) == (BvKind::Aabb, BuilderKind::BinnedSah) {
+            self.reference
+        } else {
+            let timing = Timing {
+                test_costs: known.is_none(),
+                ..Timing::QUICK
+            };
+            measure(
+                &self.prims,
+                &self.sample,
+                bv,
+                builder,
+                traversal,
+                params,
+                &timing,
+            )?
+        };
+        let (b_ns, l_ns) = known.unwrap_or((m.b_ns, m.l_ns));
+        if known.is_none() {
+            costs.push((bv, (b_ns, l_ns)));
+        }
+        let c = m.counts();
+        let rays = m.rays().max(1) as f64;
+        let ray_scale = self.pixels / self.sample.primary.len().max(1) as f64;
+        Ok(Estimate {
+            build_seconds: m.build_seconds * self.build_scale(builder),
+            trace_seconds: self.trace_ratio
+                * ray_scale
+                * (c.bv_tests as f64 * (b_ns + self.overhead_ns) + c.prim_tests as f64 * l_ns)
+                * 1e-9,
+            n: c.bv_tests as f64 / rays,
+            m: c.bv_hits as f64 / rays,
+            p: c.prim_tests as f64 / rays,
+            b_ns,
+            l_ns,
+        })
+    }
 }
 
 fn non_empty<T: Copy>(list: &[T], default: T) -> Vec<T> {
@@ -438,10 +610,69 @@ fn nlogn(n: usize) -> f64 {
     n * n.ln()
 }
 
-/// At most `cap` of `prims`: every `k`-th, `k = ⌈len / cap⌉` (all of them when they fit).
+/// The exact clustering's work: quadratic up to [`BOTTOM_UP_MAX_PRIMS`], then that many per
+/// group of [`BOTTOM_UP_GROUP`].
+fn bottom_up_work(n: usize) -> f64 {
+    let n = n.max(2) as f64;
+    if n <= BOTTOM_UP_MAX_PRIMS as f64 {
+        n * n
+    } else {
+        n * BOTTOM_UP_GROUP as f64
+    }
+}
+
+/// Seconds to trace `sample` through a box tree with `traversal`, the fastest of `repeats`.
+fn time_trace(
+    traversal: TraversalKind,
+    bvh: &Bvh<Aabb>,
+    prims: &[Shape],
+    sample: &RaySample,
+    repeats: usize,
+) -> f64 {
+    match traversal {
+        TraversalKind::Dfs => trace_time::<Aabb, Dfs, Shape>(bvh, prims, sample, repeats),
+        TraversalKind::Ordered => trace_time::<Aabb, Ordered, Shape>(bvh, prims, sample, repeats),
+        TraversalKind::PriorityQueue => {
+            trace_time::<Aabb, PriorityQueue, Shape>(bvh, prims, sample, repeats)
+        }
+    }
+}
+
+/// [`measure_tree`] for a box tree already built, with a run-time traversal.
+fn measure_aabb(
+    traversal: TraversalKind,
+    bvh: Bvh<Aabb>,
+    build_seconds: f64,
+    prims: &[Shape],
+    sample: &RaySample,
+    params: &BuildParams,
+    timing: &Timing,
+) -> Measured {
+    match traversal {
+        TraversalKind::Dfs => {
+            measure_tree::<Aabb, Dfs, Shape>(&bvh, build_seconds, prims, sample, params, timing)
+        }
+        TraversalKind::Ordered => {
+            measure_tree::<Aabb, Ordered, Shape>(&bvh, build_seconds, prims, sample, params, timing)
+        }
+        TraversalKind::PriorityQueue => measure_tree::<Aabb, PriorityQueue, Shape>(
+            &bvh,
+            build_seconds,
+            prims,
+            sample,
+            params,
+            timing,
+        ),
+    }
+}
+
+/// At most `cap` of `prims`, evenly spread over the slice (all of them when they fit).
 pub fn every_kth<P: Clone>(prims: &[P], cap: usize) -> Vec<P> {
-    let k = prims.len().div_ceil(cap.max(1)).max(1);
-    prims.iter().step_by(k).cloned().collect()
+    let (n, cap) = (prims.len(), cap.max(1));
+    if n <= cap {
+        return prims.to_vec();
+    }
+    (0..cap).map(|i| prims[i * n / cap].clone()).collect()
 }
 
 /// Seconds to build `(bv, builder)` over `prims`, once (a probe: scale it yourself).
@@ -493,17 +724,27 @@ impl RaySample {
         stride: u32,
         shadows: bool,
     ) -> Result<Self, RenderError> {
-        Self::with_prims(scene, &scene.shapes, camera, stride, shadows)
+        let bvh = Bvh::<Aabb>::build(&scene.shapes, BuilderKind::BinnedSah, &BuildParams::new())?;
+        Ok(Self::from_tree(
+            scene,
+            &scene.shapes,
+            &bvh,
+            camera,
+            stride,
+            shadows,
+        ))
     }
 
-    /// As [`RaySample::new`], with `prims` standing in for the scene's shapes (a subset).
-    fn with_prims(
+    /// As [`RaySample::new`], with `prims` (the scene's shapes, or a subset) and a tree over
+    /// them to find the hits with.
+    fn from_tree(
         scene: &Scene,
         prims: &[Shape],
+        bvh: &Bvh<Aabb>,
         camera: &Camera,
         stride: u32,
         shadows: bool,
-    ) -> Result<Self, RenderError> {
+    ) -> Self {
         let stride = stride.max(1);
         let (w, h) = (camera.width(), camera.height());
         let offset = |side: u32| (stride / 2).min(side - 1);
@@ -518,7 +759,6 @@ impl RaySample {
         let mut shadow = Vec::new();
         if shadows && !prims.is_empty() {
             let lights = Lighting::for_scene(scene, camera, true).lights;
-            let bvh = Bvh::<Aabb>::build(prims, BuilderKind::BinnedSah, &BuildParams::new())?;
             for ray in &primary {
                 let Some(hit) = bvh.closest_hit(prims, ray) else {
                     continue;
@@ -545,11 +785,11 @@ impl RaySample {
                 }
             }
         }
-        Ok(Self {
+        Self {
             primary,
             shadow,
             stride,
-        })
+        }
     }
 }
 
@@ -572,10 +812,11 @@ pub struct Timing {
 }
 
 impl Timing {
-    /// What [`choose`] uses: one build, no trace timing, 1 ms `B`/`l` loops on 64 rays.
+    /// What [`choose`] uses: the better of two builds under 50 ms, no trace timing, 1 ms
+    /// `B`/`l` loops on 64 rays.
     pub const QUICK: Timing = Timing {
-        build_repeats: 1,
-        repeat_below: 0.0,
+        build_repeats: 2,
+        repeat_below: 0.05,
         trace_repeats: 0,
         test_costs: true,
         cost_seconds: 0.001,
@@ -677,34 +918,38 @@ pub fn measure_typed<V: BoundingVolume, T: Traversal, P: Primitive>(
             build_seconds = build_seconds.min(start.elapsed().as_secs_f64());
         }
     }
+    Ok(measure_tree::<V, T, P>(
+        &bvh,
+        build_seconds,
+        prims,
+        sample,
+        params,
+        timing,
+    ))
+}
+
+/// [`measure_typed`] of a tree already built (in `build_seconds`).
+pub fn measure_tree<V: BoundingVolume, T: Traversal, P: Primitive>(
+    bvh: &Bvh<V>,
+    build_seconds: f64,
+    prims: &[P],
+    sample: &RaySample,
+    params: &BuildParams,
+    timing: &Timing,
+) -> Measured {
     let (mut primary, mut shadow) = (Counts::default(), Counts::default());
     for r in &sample.primary {
-        T::closest_hit(&bvh, prims, r, &mut primary);
+        T::closest_hit(bvh, prims, r, &mut primary);
     }
     for r in &sample.shadow {
-        T::any_hit(&bvh, prims, r, &mut shadow);
+        T::any_hit(bvh, prims, r, &mut shadow);
     }
-    let trace = || {
-        for r in &sample.primary {
-            black_box(T::closest_hit(&bvh, prims, black_box(r), &mut NoCount));
-        }
-        for r in &sample.shadow {
-            black_box(T::any_hit(&bvh, prims, black_box(r), &mut NoCount));
-        }
-    };
-    let trace_seconds = (0..timing.trace_repeats)
-        .map(|_| {
-            let start = Instant::now();
-            trace();
-            start.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min);
     let (b_ns, l_ns) = if timing.test_costs {
-        test_costs(&bvh, prims, sample, timing)
+        test_costs(bvh, prims, sample, timing)
     } else {
         (0.0, 0.0)
     };
-    Ok(Measured {
+    Measured {
         build_seconds,
         tree: bvh.stats(params),
         primary,
@@ -713,12 +958,38 @@ pub fn measure_typed<V: BoundingVolume, T: Traversal, P: Primitive>(
         shadow_rays: sample.shadow.len(),
         b_ns,
         l_ns,
-        trace_seconds: if timing.trace_repeats == 0 {
-            0.0
-        } else {
-            trace_seconds
-        },
-    })
+        trace_seconds: trace_time::<V, T, P>(bvh, prims, sample, timing.trace_repeats),
+    }
+}
+
+/// Seconds to trace every ray of `sample` once, uncounted: the fastest of `repeats` (0 when
+/// `repeats` is 0).
+pub fn trace_time<V: BoundingVolume, T: Traversal, P: Primitive>(
+    bvh: &Bvh<V>,
+    prims: &[P],
+    sample: &RaySample,
+    repeats: usize,
+) -> f64 {
+    let trace = || {
+        for r in &sample.primary {
+            black_box(T::closest_hit(bvh, prims, black_box(r), &mut NoCount));
+        }
+        for r in &sample.shadow {
+            black_box(T::any_hit(bvh, prims, black_box(r), &mut NoCount));
+        }
+    };
+    let best = (0..repeats)
+        .map(|_| {
+            let start = Instant::now();
+            trace();
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    if repeats == 0 {
+        0.0
+    } else {
+        best
+    }
 }
 
 /// The tests an unpruned walk of the tree makes for one ray: every node whose parent the ray
