@@ -56,6 +56,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use rayon::ThreadPoolBuilder;
+
 use super::camera::Camera;
 use super::shade::{Lighting, SHADOW_T_MIN};
 use super::{RenderError, RenderSettings};
@@ -222,7 +224,7 @@ pub struct AutoChoice {
     pub sample_shadow: usize,
     /// Primitives the candidates were built on (the scene's count, or the subset's).
     pub evaluated_prims: usize,
-    /// Wall-clock seconds [`choose`] took.
+    /// Seconds [`choose`] took, on its one thread ([`Stopwatch`]: CPU time where Linux tells).
     pub seconds: f64,
 }
 
@@ -318,7 +320,82 @@ pub fn choose(
     params: &BuildParams,
     which: &AutoAxes,
 ) -> Result<AutoChoice, RenderError> {
-    let start = Instant::now();
+    on_one_thread(|| choose_here(scene, camera, params, which))
+}
+
+/// Runs `f` on a pool of one thread of its own, so that every build and trace in it is
+/// single-threaded and its [`Stopwatch`] reads that thread's CPU time (falls back to the
+/// calling thread if no thread can be started).
+pub fn on_one_thread<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    match ThreadPoolBuilder::new().num_threads(1).build() {
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
+    }
+}
+
+/// A timer of the current thread's CPU time where the platform reports it (64-bit Linux),
+/// else of wall-clock time: on a shared machine the CPU time leaves out the time other
+/// processes had the core.
+#[derive(Clone, Copy, Debug)]
+pub struct Stopwatch {
+    wall: Instant,
+    cpu: Option<u64>,
+}
+
+impl Stopwatch {
+    /// Starts timing.
+    pub fn start() -> Self {
+        Self {
+            cpu: thread_cpu_ns(),
+            wall: Instant::now(),
+        }
+    }
+
+    /// Seconds since [`Stopwatch::start`]: CPU seconds of this thread, or wall-clock seconds.
+    /// Read it on the thread that started it.
+    pub fn seconds(&self) -> f64 {
+        match (self.cpu, thread_cpu_ns()) {
+            (Some(a), Some(b)) if b >= a => (b - a) as f64 * 1e-9,
+            _ => self.wall.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// ns this thread has run on a CPU: `clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on 64-bit Linux
+/// (the C library is linked there anyway), `None` elsewhere.
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+fn thread_cpu_ns() -> Option<u64> {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    extern "C" {
+        fn clock_gettime(clock: i32, tp: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut t = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec of the platform's layout (two 64-bit fields
+    // on 64-bit Linux), and clock_gettime writes nothing else.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    (rc == 0).then(|| t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64)
+}
+
+#[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+fn thread_cpu_ns() -> Option<u64> {
+    None
+}
+
+fn choose_here(
+    scene: &Scene,
+    camera: &Camera,
+    params: &BuildParams,
+    which: &AutoAxes,
+) -> Result<AutoChoice, RenderError> {
+    let start = Stopwatch::start();
     if scene.shapes.is_empty() {
         return Err(RenderError::EmptyScene);
     }
@@ -331,13 +408,13 @@ pub fn choose(
     // The reference over the whole scene: its build and trace times are what the levels'
     // figures are carried to.
     // Its build is timed twice when short (a busy machine can stretch one run several times).
-    let start_full = Instant::now();
+    let start_full = Stopwatch::start();
     let mut full_tree = Bvh::<Aabb>::build(&scene.shapes, BuilderKind::BinnedSah, params)?;
-    let mut full_build = start_full.elapsed().as_secs_f64();
+    let mut full_build = start_full.seconds();
     if full_build < 0.25 {
-        let again = Instant::now();
+        let again = Stopwatch::start();
         full_tree = Bvh::<Aabb>::build(&scene.shapes, BuilderKind::BinnedSah, params)?;
-        full_build = full_build.min(again.elapsed().as_secs_f64());
+        full_build = full_build.min(again.seconds());
     }
     let full_sample = RaySample::from_tree(
         scene,
@@ -456,7 +533,7 @@ pub fn choose(
         sample_primary: last.sample.primary.len(),
         sample_shadow: last.sample.shadow.len(),
         evaluated_prims: last.prims.len(),
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: start.seconds(),
     })
 }
 
@@ -494,7 +571,7 @@ impl Level {
         (full_build, full_trace): (f64, f64),
         pixels: f64,
     ) -> Result<Self, BuildError> {
-        let prims = every_kth(&scene.shapes, size);
+        let prims = evenly_spread(&scene.shapes, size);
         let timing = Timing {
             trace_repeats: 3,
             ..Timing::QUICK
@@ -502,9 +579,9 @@ impl Level {
         let mut build = f64::INFINITY;
         let mut tree = None;
         for _ in 0..2 {
-            let start = Instant::now();
+            let start = Stopwatch::start();
             tree = Some(Bvh::<Aabb>::build(&prims, BuilderKind::BinnedSah, params)?);
-            build = build.min(start.elapsed().as_secs_f64());
+            build = build.min(start.seconds());
         }
         let tree = tree.expect("built");
         let sample = RaySample::from_tree(scene, &prims, &tree, camera, stride, which.shadows);
@@ -667,7 +744,7 @@ fn measure_aabb(
 }
 
 /// At most `cap` of `prims`, evenly spread over the slice (all of them when they fit).
-pub fn every_kth<P: Clone>(prims: &[P], cap: usize) -> Vec<P> {
+pub fn evenly_spread<P: Clone>(prims: &[P], cap: usize) -> Vec<P> {
     let (n, cap) = (prims.len(), cap.max(1));
     if n <= cap {
         return prims.to_vec();
@@ -687,9 +764,9 @@ pub fn probe_build_seconds(
         builder: BuilderKind,
         params: &BuildParams,
     ) -> Result<f64, BuildError> {
-        let start = Instant::now();
+        let start = Stopwatch::start();
         black_box(Bvh::<V>::build(prims, builder, params)?);
-        Ok(start.elapsed().as_secs_f64())
+        Ok(start.seconds())
     }
     macro_rules! probe {
         ($v:ty) => {
@@ -908,14 +985,14 @@ pub fn measure_typed<V: BoundingVolume, T: Traversal, P: Primitive>(
     params: &BuildParams,
     timing: &Timing,
 ) -> Result<Measured, BuildError> {
-    let start = Instant::now();
+    let start = Stopwatch::start();
     let mut bvh = Bvh::<V>::build(prims, builder, params)?;
-    let mut build_seconds = start.elapsed().as_secs_f64();
+    let mut build_seconds = start.seconds();
     if build_seconds < timing.repeat_below {
         for _ in 1..timing.build_repeats {
-            let start = Instant::now();
+            let start = Stopwatch::start();
             bvh = Bvh::<V>::build(prims, builder, params)?;
-            build_seconds = build_seconds.min(start.elapsed().as_secs_f64());
+            build_seconds = build_seconds.min(start.seconds());
         }
     }
     Ok(measure_tree::<V, T, P>(
@@ -980,9 +1057,9 @@ pub fn trace_time<V: BoundingVolume, T: Traversal, P: Primitive>(
     };
     let best = (0..repeats)
         .map(|_| {
-            let start = Instant::now();
+            let start = Stopwatch::start();
             trace();
-            start.elapsed().as_secs_f64()
+            start.seconds()
         })
         .fold(f64::INFINITY, f64::min);
     if repeats == 0 {
@@ -1062,17 +1139,17 @@ fn fastest(items: usize, seconds: f64, mut f: impl FnMut()) -> f64 {
     if items == 0 {
         return 0.0;
     }
-    let start = Instant::now();
+    let start = Stopwatch::start();
     f();
-    let once = start.elapsed().as_secs_f64();
+    let once = start.seconds();
     let repeats = (seconds / once.max(1e-9)).ceil().clamp(1.0, 1e6) as usize;
     let best = (0..3)
         .map(|_| {
-            let start = Instant::now();
+            let start = Stopwatch::start();
             for _ in 0..repeats {
                 f();
             }
-            start.elapsed().as_secs_f64()
+            start.seconds()
         })
         .fold(f64::INFINITY, f64::min);
     best * 1e9 / (items * repeats) as f64
