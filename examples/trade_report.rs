@@ -671,7 +671,7 @@ fn scene_report(path: &Path, o: &Options) -> Result<(String, String), String> {
     .unwrap();
 
     if !o.auto_only {
-        knobs(&mut text, &scene, &sample, scale, &params, &rows);
+        knobs(&mut text, &scene, &sample, scale, &params);
     }
 
     // Auto.
@@ -739,14 +739,7 @@ fn scene_report(path: &Path, o: &Options) -> Result<(String, String), String> {
 
 /// The accuracy knobs: binned-SAH bins against the full sweep, and fast against watertight
 /// triangle tests (box tree, ordered traversal, binary).
-fn knobs(
-    text: &mut String,
-    scene: &Scene,
-    sample: &RaySample,
-    scale: f64,
-    params: &BuildParams,
-    rows: &[Row],
-) {
+fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, params: &BuildParams) {
     writeln!(text, "### Accuracy knobs (aabb, ordered, binary)\n").unwrap();
     writeln!(
         text,
@@ -769,49 +762,72 @@ fn knobs(
         )
         .unwrap();
     };
-    let go = |p: &BuildParams, b: BuilderKind| {
-        measure(
-            &scene.shapes,
-            sample,
-            BvKind::Aabb,
-            b,
-            TraversalKind::Ordered,
-            p,
-            &Timing::REPORT,
+    // Every knob in three interleaved rounds, each keeping its fastest build, trace and
+    // B, l: a disturbance of the machine then hits one round of a knob, not all of them.
+    let mut knobs: Vec<(String, Option<Measured>)> = [4, 8, 16, 32, 64]
+        .iter()
+        .map(|b| (format!("binned SAH, {b} bins"), None))
+        .chain(
+            [
+                "full-sweep SAH",
+                "watertight triangle test (default)",
+                "fast triangle test (Möller–Trumbore, `Fast<P>`)",
+            ]
+            .map(|l| (l.to_string(), None)),
         )
-        .ok()
-    };
-    for bins in [4, 8, 16, 32, 64] {
-        if let Some(m) = go(&params.with_bins(bins), BuilderKind::BinnedSah) {
-            line(text, &format!("binned SAH, {bins} bins"), &m);
+        .collect();
+    for _ in 0..3 {
+        for (k, (_, best)) in knobs.iter_mut().enumerate() {
+            let m = match k {
+                0..=4 => measure(
+                    &scene.shapes,
+                    sample,
+                    BvKind::Aabb,
+                    BuilderKind::BinnedSah,
+                    TraversalKind::Ordered,
+                    &params.with_bins([4, 8, 16, 32, 64][k]),
+                    &Timing::REPORT,
+                ),
+                5 | 6 => measure(
+                    &scene.shapes,
+                    sample,
+                    BvKind::Aabb,
+                    if k == 5 {
+                        BuilderKind::Sah
+                    } else {
+                        BuilderKind::BinnedSah
+                    },
+                    TraversalKind::Ordered,
+                    params,
+                    &Timing::REPORT,
+                ),
+                _ => measure_typed::<Aabb, Ordered, Fast<Shape>>(
+                    Fast::slice(&scene.shapes),
+                    sample,
+                    BuilderKind::BinnedSah,
+                    params,
+                    &Timing::REPORT,
+                ),
+            };
+            let Ok(m) = m else { continue };
+            *best = Some(match *best {
+                None => m,
+                Some(b) => Measured {
+                    build_seconds: b.build_seconds.min(m.build_seconds),
+                    trace_seconds: b.trace_seconds.min(m.trace_seconds),
+                    b_ns: b.b_ns.min(m.b_ns),
+                    l_ns: b.l_ns.min(m.l_ns),
+                    ..b
+                },
+            });
         }
     }
-    let sweep = rows.iter().find(|r| {
-        r.config == Config::new(BvKind::Aabb, BuilderKind::Sah, TraversalKind::Ordered, 2)
-    });
-    match sweep {
-        Some(r) => line(text, "full-sweep SAH", &r.m),
-        None => {
-            if let Some(m) = go(params, BuilderKind::Sah) {
-                line(text, "full-sweep SAH", &m);
-            }
+    for (label, m) in &knobs {
+        if let Some(m) = m {
+            line(text, label, m);
         }
     }
-    let watertight = go(params, BuilderKind::BinnedSah);
-    let fast = measure_typed::<Aabb, Ordered, Fast<Shape>>(
-        Fast::slice(&scene.shapes),
-        sample,
-        BuilderKind::BinnedSah,
-        params,
-        &Timing::REPORT,
-    )
-    .ok();
-    if let Some(m) = &watertight {
-        line(text, "watertight triangle test (default)", m);
-    }
-    if let Some(m) = &fast {
-        line(text, "fast triangle test (Möller–Trumbore, `Fast<P>`)", m);
-    }
+    let (watertight, fast) = (knobs[6].1, knobs[7].1);
     let tris = scene
         .shapes
         .iter()
@@ -820,13 +836,14 @@ fn knobs(
     if let (Some(w), Some(f)) = (watertight, fast) {
         writeln!(
             text,
-            "\nBins buy build time for SAH quality (the full sweep is the limit). The fast \
-             triangle test traces {:+.0} % faster here ({} of the {} primitives are triangles; \
-             l = {:.1} ns fast against {:.1} ns watertight) and buys that with leaks: on the \
+            "\nBins buy build time for SAH quality (the full sweep is the limit). With the fast \
+             triangle test the trace takes {:.0} % of the watertight test's time here ({} of \
+             the {} primitives are triangles; l = {:.1} ns fast against {:.1} ns watertight), \
+             and it buys that with leaks: on the \
              rays of `tests/watertight.rs` (from inside closed meshes at shared vertices and \
              edges) the watertight test leaks 0 of ~1.2 million rays, Möller–Trumbore 8 990 – \
              114 011 depending on the mesh (README, Robustness).\n",
-            100.0 * (w.trace_seconds / f.trace_seconds - 1.0),
+            100.0 * f.trace_seconds / w.trace_seconds,
             tris,
             scene.shapes.len(),
             f.l_ns,
