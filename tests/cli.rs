@@ -625,6 +625,51 @@ fn the_build_and_layout_flags_reach_the_render() {
 }
 
 #[test]
+fn auto_picks_a_volume_and_builder_and_says_what_it_cost() {
+    let dir = TempDir::new("auto");
+    dir.write("s.nff", SMALL_NFF);
+    let o = bvhrender(
+        &dir,
+        &[
+            "s.nff",
+            "--out",
+            "s.png",
+            "--bv",
+            "auto",
+            "--builder",
+            "auto",
+            "--stats",
+            "--stats-json",
+            "s.json",
+        ],
+    );
+    assert_ok(&o);
+    let out = stdout(&o);
+    assert!(
+        out.contains("predicted single-thread seconds") && out.contains("* "),
+        "{out}"
+    );
+    assert!(out.contains("s choosing"), "{out}");
+    let json = fs::read_to_string(dir.path("s.json")).unwrap();
+    assert!(!json.contains("\"auto_seconds\": null"), "{json}");
+    let o = bvhrender(
+        &dir,
+        &[
+            "s.nff",
+            "--out",
+            "b.png",
+            "--builder",
+            "brute",
+            "--bv",
+            "auto",
+        ],
+    );
+    assert_error(&o, 2, &["--bv auto", "brute"]);
+    let o = bvhrender(&dir, &["s.nff", "--out", "b.png", "--bv", "tight"]);
+    assert_error(&o, 2, &["'tight'", "auto"]);
+}
+
+#[test]
 fn a_camera_made_degenerate_by_an_override_is_named() {
     let dir = TempDir::new("camera");
     dir.write("s.nff", SMALL_NFF);

@@ -16,10 +16,13 @@ use clap::builder::{PossibleValue, TypedValueParser};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use super::auto::{self, AutoAxes, AutoChoice};
+use super::camera;
 use super::camera::{parse_size, CameraOverride};
 use super::output::{self, ImageFormat, OutputError, OutputFile};
 use super::{
-    render_with_progress, BuilderChoice, Frame, IntersectKind, Layout, Progress, RenderSettings,
+    render_with_progress, BuilderChoice, Frame, IntersectKind, Layout, Progress, RenderError,
+    RenderSettings,
 };
 use crate::bvh::build::BuildParams;
 use crate::bvh::volume::BvKind;
@@ -59,7 +62,7 @@ auto), unless counters are wanted. --builder scene-graph takes the file's own gr
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
 --stats-json keys: scene, builder, traverse, bv, leaf_size, bins, arity, threads, width, \
-height, primitives, shadows, layout, intersect, hierarchy_groups, build_seconds, trace_seconds (primary + shadow ray casting and \
+height, primitives, shadows, layout, intersect, hierarchy_groups, auto_seconds, build_seconds, trace_seconds (primary + shadow ray casting and \
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
 rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
@@ -135,9 +138,42 @@ where
     }
 }
 
-/// `--builder` values: the library's builders, then `brute`.
-fn builder_parser() -> LibraryNames<BuilderChoice> {
-    LibraryNames::new(BuilderChoice::all().map(BuilderChoice::name))
+/// A flag value that is either `auto` (chosen by [`auto::choose`]) or one the library names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OrAuto<T> {
+    /// Let the cost model pick.
+    Auto,
+    /// This one.
+    Given(T),
+}
+
+impl<T: FromStr<Err = String>> FromStr for OrAuto<T> {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == AUTO {
+            return Ok(OrAuto::Auto);
+        }
+        s.parse::<T>()
+            .map(OrAuto::Given)
+            .map_err(|e| format!("{e}, or {AUTO}"))
+    }
+}
+
+impl<T> OrAuto<T> {
+    fn given_or(self, default: T) -> T {
+        match self {
+            OrAuto::Auto => default,
+            OrAuto::Given(t) => t,
+        }
+    }
+}
+
+/// The value of `--bv` and `--builder` that leaves the choice to the cost model.
+const AUTO: &str = "auto";
+
+/// `--builder` values: the library's builders, `brute`, then `auto`.
+fn builder_parser() -> LibraryNames<OrAuto<BuilderChoice>> {
+    LibraryNames::new(BuilderChoice::all().map(BuilderChoice::name).chain([AUTO]))
 }
 
 /// `--traverse` values, from [`TraversalKind::ALL`].
@@ -146,9 +182,9 @@ fn traversal_parser() -> LibraryNames<TraversalKind> {
 }
 
 /// `--bv` values, from [`BvKind::ALL`] (the parse also takes `kdop6` for `aabb` and an
-/// intersection's parts in either order).
-fn bv_parser() -> LibraryNames<BvKind> {
-    LibraryNames::new(BvKind::ALL.map(BvKind::name))
+/// intersection's parts in either order), then `auto`.
+fn bv_parser() -> LibraryNames<OrAuto<BvKind>> {
+    LibraryNames::new(BvKind::ALL.map(BvKind::name).into_iter().chain([AUTO]))
 }
 
 /// `--intersect` values.
@@ -170,10 +206,12 @@ pub struct Args {
     #[arg(value_name = "SCENE")]
     pub scene: PathBuf,
 
-    /// The BVH builder; `brute` builds no tree and tests every primitive.
+    /// The BVH builder; `brute` builds no tree and tests every primitive; `auto` picks the
+    /// builder whose build plus predicted trace time is least (the cost model T = n·B + p·l on
+    /// a sample of the camera's rays; --stats prints every candidate).
     #[arg(long, value_name = "NAME", value_parser = builder_parser(),
           default_value = RenderSettings::DEFAULT_BUILDER.name())]
-    pub builder: BuilderChoice,
+    pub builder: OrAuto<BuilderChoice>,
 
     /// The traversal strategy: depth-first, ordered (nearer child first) or priority queue.
     #[arg(long, value_name = "NAME", value_parser = traversal_parser(),
@@ -181,10 +219,10 @@ pub struct Args {
     pub traverse: TraversalKind,
 
     /// The bounding-volume kind of the tree's nodes (`kdop6` = `aabb`; an intersection
-    /// `a,b` in either order).
+    /// `a,b` in either order); `auto` picks the kind as --builder auto picks the builder.
     #[arg(long, value_name = "KIND", value_parser = bv_parser(),
           default_value = RenderSettings::DEFAULT_BV.name())]
-    pub bv: BvKind,
+    pub bv: OrAuto<BvKind>,
 
     /// The largest number of primitives in a leaf [default: 4; 8 in the wide layout, whose
     /// leaves are blocks of four triangles].
@@ -450,11 +488,15 @@ fn with_flags(base: BuildParams, args: &Args) -> BuildParams {
         .with_ploc_radius(args.ploc_radius as usize)
 }
 
+/// The settings of `args`, with the defaults where a flag says `auto` ([`choose_auto`]
+/// replaces them).
 fn settings_of(args: &Args, count: bool) -> RenderSettings {
     RenderSettings {
-        builder: args.builder,
+        builder: args
+            .builder
+            .given_or(BuilderChoice::Bvh(RenderSettings::DEFAULT_BUILDER)),
         traverse: args.traverse,
-        bv: args.bv,
+        bv: args.bv.given_or(RenderSettings::DEFAULT_BV),
         params: with_flags(BuildParams::new(), args).with_arity(args.arity as usize),
         wide_params: with_flags(wide::DEFAULT_PARAMS, args),
         intersect: args.intersect,
@@ -512,6 +554,32 @@ fn write_outputs(outputs: Outputs, frame: &Frame, args: &Args) -> Result<(), Cli
     Ok(())
 }
 
+/// Replaces the `auto` choices of `args` in `settings` by the cost model's picks; returns what
+/// it found, or `None` if nothing was `auto`.
+fn choose_auto(
+    args: &Args,
+    scene: &scene::Scene,
+    settings: &mut RenderSettings,
+) -> Result<Option<AutoChoice>, CliError> {
+    let (bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
+    if !bv_auto && !builder_auto {
+        return Ok(None);
+    }
+    if settings.builder == BuilderChoice::BruteForce {
+        return Err(CliError::usage(
+            "--bv auto chooses a tree's volume kind, and --builder brute builds no tree",
+        ));
+    }
+    let failed = |e: RenderError| CliError::failure(format!("{}: {e}", args.scene.display()));
+    let camera = camera::resolve(scene, &settings.camera, settings.size)
+        .map_err(|(origin, error)| failed(RenderError::Camera { origin, error }))?;
+    let axes = AutoAxes::for_settings(settings, bv_auto, builder_auto);
+    let choice = auto::choose(scene, &camera, &settings.params, &axes).map_err(failed)?;
+    settings.bv = choice.bv;
+    settings.builder = BuilderChoice::Bvh(choice.builder);
+    Ok(Some(choice))
+}
+
 /// One run of `bvhrender` with parsed flags.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
@@ -523,11 +591,18 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     }
     check_readable(&args.scene)?;
     let scene = scene::load(&args.scene).map_err(CliError::failure)?;
-    let settings = settings_of(args, outputs.need_counts(args));
+    let mut settings = settings_of(args, outputs.need_counts(args));
+    let auto = choose_auto(args, &scene, &mut settings)?;
     let bar = Bar::new();
-    let frame = render_with_progress(&scene, &settings, &bar)
+    let mut frame = render_with_progress(&scene, &settings, &bar)
         .map_err(|e| CliError::failure(format!("{}: {e}", args.scene.display())))?;
     bar.0.finish_and_clear();
+    if let Some(choice) = &auto {
+        frame.stats.auto_seconds = Some(choice.seconds);
+        if args.stats {
+            print!("{}", choice.table());
+        }
+    }
     write_outputs(outputs, &frame, args)
 }
 
@@ -598,9 +673,14 @@ mod tests {
             "kdop6",
         ])
         .unwrap();
-        assert_eq!(a.builder, BuilderChoice::Bvh(crate::bvh::BuilderKind::Sah));
+        assert_eq!(
+            a.builder,
+            OrAuto::Given(BuilderChoice::Bvh(crate::bvh::BuilderKind::Sah))
+        );
         assert_eq!(a.traverse, TraversalKind::PriorityQueue);
-        assert_eq!(a.bv, BvKind::Aabb);
+        assert_eq!(a.bv, OrAuto::Given(BvKind::Aabb));
+        let auto = Args::try_parse_from(["bvhrender", "s.obj", "--bv", "auto"]).unwrap();
+        assert_eq!(auto.bv, OrAuto::Auto);
         let d = Args::try_parse_from(["bvhrender", "s.obj"]).unwrap();
         let s = settings_of(&d, false);
         assert_eq!(s, RenderSettings::default());

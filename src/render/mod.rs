@@ -452,6 +452,7 @@ pub fn render_with_progress(
         counts: count.then_some(run.traced.totals.counts),
         tree: run.tree,
         wide_tree: run.wide_tree,
+        auto_seconds: None,
     };
     Ok(Frame {
         width: camera.width(),

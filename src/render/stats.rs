@@ -7,7 +7,8 @@
 //! `threads`, `width`, `height`, `primitives`, `shadows`, `layout` (`generic` or `wide`: the
 //! layout that traced, `--layout auto` resolved), `intersect` (`watertight` or `fast`),
 //! `hierarchy_groups` (the groups of the file's own hierarchy that `--builder scene-graph`
-//! used; `null` otherwise, and for a file without one).
+//! used; `null` otherwise, and for a file without one), `auto_seconds` (what `--bv auto` or
+//! `--builder auto` spent choosing; `null` without them).
 //! Times: `build_seconds` (the BVH build; 0 for brute force), `trace_seconds` (casting and
 //! shading all primary and shadow rays; excludes loading, building and writing).
 //! Rays: `primary_rays`, `shadow_rays`, `rays_per_second` (both kinds over `trace_seconds`).
@@ -79,6 +80,9 @@ pub struct RenderStats {
     pub hierarchy_groups: Option<usize>,
     /// The wide layout's tree.
     pub wide_tree: Option<WideTreeStats>,
+    /// Seconds `--bv auto` / `--builder auto` spent choosing ([`crate::render::auto::choose`],
+    /// one thread), when they did; not part of `build_seconds`.
+    pub auto_seconds: Option<f64>,
 }
 
 /// The shape of a [`WideBvh`](crate::bvh::wide::WideBvh).
@@ -163,6 +167,7 @@ impl RenderStats {
         j.string("layout", self.layout.name());
         j.string("intersect", self.intersect.name());
         j.opt_number("hierarchy_groups", self.hierarchy_groups);
+        j.opt_number("auto_seconds", self.auto_seconds);
         j.number("build_seconds", self.build_seconds);
         j.number("trace_seconds", self.trace_seconds);
         j.number("primary_rays", self.primary_rays);
@@ -236,6 +241,12 @@ impl RenderStats {
                 self.intersect
             )?,
             _ => writeln!(s, "layout     generic, intersect {}", self.intersect)?,
+        }
+        if let Some(auto) = self.auto_seconds {
+            writeln!(
+                s,
+                "auto       {auto:.6} s choosing (the candidates are listed above)"
+            )?;
         }
         writeln!(s, "build      {:.6} s", self.build_seconds)?;
         writeln!(
