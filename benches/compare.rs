@@ -24,6 +24,14 @@
 //! watertight: it misses the nearer surface and finds one behind it, or none); those rays
 //! are counted and printed, and may be at most 1 in 10⁴.
 //!
+//! With `--features bench-embree` (needs the system's Embree 3: Debian's `libembree-dev`),
+//! `embree-medium` joins the build, closest and shadow groups: Embree 3's scene of
+//! `RTC_BUILD_QUALITY_MEDIUM`, built on a device of one thread, traced with `rtcIntersect1`
+//! and `rtcOccluded1` with the same `tnear`/`tfar` as ours (no culling, as ours). Its
+//! triangle test is neither watertight nor our rounding, so like `-mt` it may disagree on
+//! rays through shared edges (counted, at most 1 in 10⁴ + 1). The binding is
+//! `benches/embree/mod.rs`.
+//!
 //! Scenes: `bunny`, `armadillo`, `samurai` (from `../shared/meshes`), `gears` (SPD), and
 //! the bunny subdivided (each triangle split into four) once and twice: `bunny-x4` (302k)
 //! and `bunny-x16` (1.2M). Without `../shared` the scenes are skipped with a message.
@@ -62,6 +70,9 @@ use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
 use obvhs::BvhBuildParams;
+
+#[cfg(feature = "bench-embree")]
+mod embree;
 
 /// One scene: its triangles and the rays of its two query groups.
 struct Bench {
@@ -395,6 +406,9 @@ struct Built {
     cw: Vec<(&'static str, CwBvh)>,
     bvh2: Vec<(&'static str, Bvh2)>,
     ob_tris: Vec<obvhs::triangle::Triangle>,
+    /// Embree 3's scene of medium build quality.
+    #[cfg(feature = "bench-embree")]
+    embree: embree::Scene,
 }
 
 fn time<T>(f: impl FnOnce() -> T) -> (T, Duration) {
@@ -474,6 +488,17 @@ fn build_all(b: &Bench) -> Built {
         cw.push((name, c));
         bvh2.push((name, b2));
     }
+    #[cfg(feature = "bench-embree")]
+    let embree = {
+        let device = embree::Device::new(1);
+        let (scene, t) = time(|| device.scene(&b.tris));
+        eprintln!(
+            "  {:<28} build {:>9.2} ms  (one thread; SAH and tree size not exposed)",
+            "embree medium",
+            t.as_secs_f64() * 1e3
+        );
+        scene
+    };
     Built {
         generic,
         wide,
@@ -481,6 +506,8 @@ fn build_all(b: &Bench) -> Built {
         cw,
         bvh2,
         ob_tris,
+        #[cfg(feature = "bench-embree")]
+        embree,
     }
 }
 
@@ -532,6 +559,19 @@ fn build_configs<'a>(
                 build_cwbvh_from_tris(ob, preset(), &mut Duration::default())
                     .nodes
                     .len()
+            }),
+        ));
+    }
+    #[cfg(feature = "bench-embree")]
+    {
+        // One build thread; the copy into Embree's own buffers is inside the timing (a
+        // memcpy-like loop, well under 1 % of the build).
+        let device = std::sync::Arc::new(embree::Device::new(1));
+        out.push((
+            "embree-medium".into(),
+            Box::new(move || {
+                drop(device.scene(tris));
+                tris.len()
             }),
         ));
     }
@@ -709,6 +749,18 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
                 };
                 runs.push((format!("obvhs-cwbvh-{name}-mt"), f, rays.len() / 10_000));
             }
+        }
+        #[cfg(feature = "bench-embree")]
+        {
+            // Embree's triangle test is not watertight (nor the same rounding): like `-mt`,
+            // it may disagree on rays through shared edges, which are counted.
+            let scene = &built.embree;
+            let f: Run<'_> = if closest {
+                Box::new(move |r, _| scene.closest_hit(r))
+            } else {
+                Box::new(move |r, _| scene.any_hit(r).then_some((0.0, 0)))
+            };
+            runs.push(("embree-medium".into(), f, rays.len() / 10_000 + 1));
         }
         let want: Vec<Answer> = rays
             .iter()
