@@ -12,7 +12,8 @@
 //!   them (origin offset along the geometric normal, `t` in `[SHADOW_T_MIN, reach]`).
 //!
 //! Configurations: `wide` is the fast path ([`bvhrender::bvh::wide::WideBvh`], binned SAH,
-//! or `wide-sweep` from the full-sweep SAH), `generic` the generic ordered traversal of a
+//! or `wide-sweep` from the full-sweep SAH) in the layout it picks itself (8-wide AVX2 where
+//! the CPU has it), `wide4` the same tree forced to the 4-wide SSE2 layout, `generic` the generic ordered traversal of a
 //! binary binned-SAH `Bvh<Aabb>`; `obvhs-bvh2-*` and `obvhs-cwbvh-*` are obvhs's BVH2 and
 //! CWBVH traversals over its PLOC presets. obvhs is given this crate's watertight triangle
 //! test as its intersection callback (the `-wt` suffix) so that every configuration answers
@@ -56,7 +57,7 @@ use std::time::{Duration, Instant};
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Shape, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera, AUTO_FOV_DEGREES};
@@ -401,6 +402,7 @@ fn answer(h: Option<Hit>) -> Answer {
 struct Built {
     generic: Bvh<Aabb>,
     wide: WideBvh,
+    wide4: WideBvh,
     wide_sweep: WideBvh,
     /// obvhs's triangles in its primitive order, for the `-mt` callback.
     cw: Vec<(&'static str, CwBvh)>,
@@ -425,6 +427,9 @@ fn build_all(b: &Bench) -> Built {
     let (generic, t_generic) =
         time(|| Bvh::<Aabb>::build(&b.tris, BuilderKind::BinnedSah, &params).unwrap());
     let (wide, t_wide) = time(|| WideBvh::build(&b.tris, &DEFAULT_PARAMS).unwrap());
+    let (wide4, t_wide4) = time(|| {
+        WideBvh::build_as(&b.tris, &DEFAULT_PARAMS, WideBuilder::Binned, Layout::Four).unwrap()
+    });
     let (wide_sweep, t_sweep) =
         time(|| WideBvh::build_with(&b.tris, &DEFAULT_PARAMS, WideBuilder::Sweep).unwrap());
     let sweep_binary = Bvh::<Aabb>::build(&b.tris, BuilderKind::Sah, &params).unwrap();
@@ -447,13 +452,19 @@ fn build_all(b: &Bench) -> Built {
         generic.memory_bytes(),
     );
     line(
-        "wide binned (4-wide)",
+        &format!("wide binned ({}-wide)", wide.arity()),
         t_wide,
         wide.sah_cost(&params),
         wide.memory_bytes(),
     );
     line(
-        "wide sweep (4-wide)",
+        "wide4 binned (4-wide)",
+        t_wide4,
+        wide4.sah_cost(&params),
+        wide4.memory_bytes(),
+    );
+    line(
+        &format!("wide sweep ({}-wide)", wide_sweep.arity()),
         t_sweep,
         wide_sweep.sah_cost(&params),
         wide_sweep.memory_bytes(),
@@ -502,6 +513,7 @@ fn build_all(b: &Bench) -> Built {
     Built {
         generic,
         wide,
+        wide4,
         wide_sweep,
         cw,
         bvh2,
@@ -659,7 +671,7 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
         // Every configuration answers every ray, and must agree before it is timed.
         let mut runs: Vec<(String, Run<'_>, usize)> = Vec::new();
         let generic = &built.generic;
-        let (wide, wide_sweep) = (&built.wide, &built.wide_sweep);
+        let (wide, wide4, wide_sweep) = (&built.wide, &built.wide4, &built.wide_sweep);
         if closest {
             runs.push((
                 "generic".into(),
@@ -669,6 +681,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
             runs.push((
                 "wide".into(),
                 Box::new(|r, _| answer(wide.closest_hit(r))),
+                0,
+            ));
+            runs.push((
+                "wide4".into(),
+                Box::new(|r, _| answer(wide4.closest_hit(r))),
                 0,
             ));
             runs.push((
@@ -684,6 +701,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
                 0,
             ));
             runs.push(("wide".into(), Box::new(move |r, _| any(wide.any_hit(r))), 0));
+            runs.push((
+                "wide4".into(),
+                Box::new(move |r, _| any(wide4.any_hit(r))),
+                0,
+            ));
             runs.push((
                 "wide-sweep".into(),
                 Box::new(move |r, _| any(wide_sweep.any_hit(r))),

@@ -1,13 +1,24 @@
 //! The fast path (`bvh::wide`) against brute force and the generic traversal: the same hits
 //! bit for bit — `t`, `u`, `v`, normal and primitive (ties to the lower index) — on random
-//! soups, rays along the axes and through shared edges, degenerate trees and the real meshes.
+//! soups, rays along the axes and through shared edges, degenerate trees and the real meshes,
+//! in both layouts (4-wide SSE2 and, where the CPU has AVX2, 8-wide).
+
+/// Both layouts, the 8-wide one only where it runs (else it would repeat the 4-wide one).
+fn layouts() -> Vec<Layout> {
+    if Layout::eight_available() {
+        vec![Layout::Four, Layout::Eight]
+    } else {
+        eprintln!("wide: no AVX2 here, the 8-wide layout is not tested");
+        vec![Layout::Four]
+    }
+}
 
 use std::path::{Path, PathBuf};
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{WideBuilder, WideBvh};
+use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use glam::Vec3;
@@ -131,10 +142,14 @@ fn random_soups_agree_with_brute_force() {
         let tris = soup(n, size, &mut rng);
         let rays = rays(&tris, 600, &mut rng);
         for builder in WideBuilder::ALL {
-            let params = BuildParams::new().with_max_leaf_size(leaf);
-            let wide = WideBvh::build_with(&tris, &params, builder).unwrap();
-            assert_eq!(wide.len(), n);
-            check_against_brute(&tris, &wide, &rays, &format!("{n} tris, {builder}"));
+            for layout in layouts() {
+                let params = BuildParams::new().with_max_leaf_size(leaf);
+                let wide = WideBvh::build_as(&tris, &params, builder, layout).unwrap();
+                assert_eq!(wide.len(), n);
+                assert_eq!(wide.arity(), layout.width());
+                let what = format!("{n} tris, {builder}, {layout:?}");
+                check_against_brute(&tris, &wide, &rays, &what);
+            }
         }
     }
 }
@@ -148,8 +163,11 @@ fn every_builder_compiles_and_agrees() {
         for arity in [2, 4, 8] {
             let params = BuildParams::new().with_arity(arity);
             let bvh: Bvh<Aabb> = kind.build(&tris, &params).unwrap();
-            let wide = WideBvh::from_bvh(bvh, &tris);
-            check_against_brute(&tris, &wide, &rays, &format!("{kind} arity {arity}"));
+            for layout in layouts() {
+                let wide = WideBvh::from_bvh_as(bvh.clone(), &tris, layout);
+                let what = format!("{kind} arity {arity} {layout:?}");
+                check_against_brute(&tris, &wide, &rays, &what);
+            }
         }
     }
 }
@@ -168,7 +186,14 @@ fn shared_edges_and_vertices_never_leak() {
             tris.push(Triangle::new(p(i, j), p(i + 1, j + 1), p(i, j + 1)));
         }
     }
-    let wide = WideBvh::build(&tris, &BuildParams::new()).unwrap();
+    for layout in layouts() {
+        let wide =
+            WideBvh::build_as(&tris, &BuildParams::new(), WideBuilder::Binned, layout).unwrap();
+        grid_rays_never_leak(&tris, &wide, n);
+    }
+}
+
+fn grid_rays_never_leak(tris: &[Triangle], wide: &WideBvh, n: usize) {
     let mut rng = Rng(3);
     let mut rays = Vec::new();
     for _ in 0..2000 {
@@ -189,11 +214,7 @@ fn shared_edges_and_vertices_never_leak() {
             inner.contains(&p.x) && inner.contains(&p.y)
         };
         let hit = wide.closest_hit(ray);
-        assert_eq!(
-            hit,
-            BruteForce::closest(&tris, ray, &mut NoCount),
-            "ray {i}"
-        );
+        assert_eq!(hit, BruteForce::closest(tris, ray, &mut NoCount), "ray {i}");
         if inside {
             assert!(hit.is_some(), "ray {i} leaked through the grid");
         }
@@ -214,9 +235,14 @@ fn ties_go_to_the_lowest_index() {
     for k in [3, 17, 30, 44] {
         tris[k] = t;
     }
-    let wide = WideBvh::build(&tris, &BuildParams::new().with_max_leaf_size(1)).unwrap();
-    let hit = wide.closest_hit(&Ray::new(Vec3::ZERO, Vec3::Z)).unwrap();
-    assert_eq!((hit.prim, hit.t), (3, 2.0));
+    for layout in layouts() {
+        for leaf in [1, 4, 8] {
+            let params = BuildParams::new().with_max_leaf_size(leaf);
+            let wide = WideBvh::build_as(&tris, &params, WideBuilder::Binned, layout).unwrap();
+            let hit = wide.closest_hit(&Ray::new(Vec3::ZERO, Vec3::Z)).unwrap();
+            assert_eq!((hit.prim, hit.t), (3, 2.0), "{layout:?} leaf {leaf}");
+        }
+    }
 }
 
 #[test]
@@ -246,12 +272,11 @@ fn degenerate_inputs() {
         .collect();
     for (name, tris) in [("same", &same), ("flat", &flat), ("line", &line)] {
         let rays = rays(tris, 400, &mut rng);
-        check_against_brute(
-            tris,
-            &WideBvh::build(tris, &BuildParams::new()).unwrap(),
-            &rays,
-            name,
-        );
+        for layout in layouts() {
+            let wide =
+                WideBvh::build_as(tris, &BuildParams::new(), WideBuilder::Binned, layout).unwrap();
+            check_against_brute(tris, &wide, &rays, &format!("{name} {layout:?}"));
+        }
     }
     // A leaf too large for one code (more than 16 blocks) is split under an extra node.
     let tris = soup(300, 1.0, &mut rng);
@@ -262,9 +287,11 @@ fn degenerate_inputs() {
     )
     .unwrap();
     assert_eq!(one_leaf.nodes().len(), 1);
-    let wide = WideBvh::from_bvh(one_leaf, &tris);
     let rays = rays(&tris, 300, &mut rng);
-    check_against_brute(&tris, &wide, &rays, "one big leaf");
+    for layout in layouts() {
+        let wide = WideBvh::from_bvh_as(one_leaf.clone(), &tris, layout);
+        check_against_brute(&tris, &wide, &rays, &format!("one big leaf {layout:?}"));
+    }
 }
 
 /// A deep, unbalanced tree — a hand-made chain, each level holding one triangle and the rest
@@ -296,14 +323,16 @@ fn deep_trees_use_a_heap_stack() {
     }
     nodes.push(leaf(n - 1));
     let bvh = Bvh::from_parts(nodes, (0..n as u32).collect(), n).unwrap();
-    let wide = WideBvh::from_bvh(bvh, &tris);
     let rays = rays(&tris, 500, &mut rng);
-    check_against_brute(&tris, &wide, &rays, "deep");
-    assert!(
-        wide.depth() > 32,
-        "depth {}: the in-place stack would do",
-        wide.depth()
-    );
+    for layout in layouts() {
+        let wide = WideBvh::from_bvh_as(bvh.clone(), &tris, layout);
+        check_against_brute(&tris, &wide, &rays, &format!("deep {layout:?}"));
+        assert!(
+            wide.depth() > 32,
+            "depth {}: the in-place stack would do",
+            wide.depth()
+        );
+    }
 }
 
 /// Vertex and face lines of an OBJ file (fans for polygons): enough for the shared meshes,
@@ -364,8 +393,16 @@ fn real_meshes_agree_with_the_generic_traversal() {
         assert!(tris.len() > 10_000, "{name}");
         let params = BuildParams::new();
         let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &params).unwrap();
-        let wide = WideBvh::build(&tris, &params).unwrap();
-        let b = bounds(&tris);
+        for layout in layouts() {
+            let wide = WideBvh::build_as(&tris, &params, WideBuilder::Binned, layout).unwrap();
+            mesh_agrees(name, &tris, &generic, &wide);
+        }
+    }
+}
+
+fn mesh_agrees(name: &str, tris: &[Triangle], generic: &Bvh<Aabb>, wide: &WideBvh) {
+    {
+        let b = bounds(tris);
         let eye = b.center() + Vec3::new(0.3, 0.2, 1.0) * b.extent().length();
         let light = b.center() + Vec3::new(-1.0, 2.0, 1.5) * b.extent().length();
         let (mut hits, mut shadowed) = (0, 0);
@@ -380,7 +417,7 @@ fn real_meshes_agree_with_the_generic_traversal() {
                             0.5,
                         );
                 let ray = Ray::new(eye, (target - eye).normalize());
-                let want = generic.closest_hit(&tris, &ray);
+                let want = generic.closest_hit(tris, &ray);
                 assert_eq!(wide.closest_hit(&ray), want, "{name} pixel {x},{y}");
                 assert_eq!(wide.any_hit(&ray), want.is_some(), "{name} pixel {x},{y}");
                 if let Some(h) = want {
@@ -389,7 +426,7 @@ fn real_meshes_agree_with_the_generic_traversal() {
                     let n = h.facing(ray.dir);
                     let o = bvhrender::geometry::offset_ray_origin(p, err, n);
                     let shadow = Ray::with_interval(o, light - o, 0.0, 1.0);
-                    let occluded = generic.any_hit(&tris, &shadow);
+                    let occluded = generic.any_hit(tris, &shadow);
                     assert_eq!(wide.any_hit(&shadow), occluded, "{name} shadow {x},{y}");
                     shadowed += occluded as usize;
                 }

@@ -5,22 +5,23 @@ use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
 use crate::geometry::{Primitive, Triangle};
 
-use super::node::{leaf_code, Node4, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH};
+use super::node::{leaf_code, NodeLayout, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
 /// The compiled arrays and the deepest node level (root = 1), for sizing traversal stacks.
-pub(crate) struct Compiled {
-    pub nodes: Vec<Node4>,
+pub(crate) struct Compiled<N> {
+    pub nodes: Vec<N>,
     pub blocks: Vec<TriBlock>,
     pub depth: usize,
 }
 
-/// Compiles any tree over `tris` (binary or wider): inner nodes are collapsed to at most four
+/// Compiles any tree over `tris` (binary or wider) into nodes of `N::W` (4 or 8) children:
+/// inner nodes are collapsed to at most `N::W`
 /// children by the greedy of [`crate::bvh::build::collapse`] — open the child of largest
 /// surface area first, the child whose own box test the SAH prices highest — and every leaf
-/// becomes `⌈n/4⌉` blocks. A node's inner children are placed side by side right after it is
+/// becomes `⌈n/4⌉` blocks of four triangles. A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled {
+pub(crate) fn compile<N: NodeLayout>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled<N> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
@@ -36,7 +37,7 @@ pub(crate) fn compile(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled {
         out: &mut out,
     };
     let root = &wide.nodes()[0];
-    c.out.nodes.push(Node4::EMPTY);
+    c.out.nodes.push(N::EMPTY);
     c.out.depth = 1;
     if root.is_leaf {
         let code = c.leaf(wide.leaf_prims(root), 2);
@@ -68,13 +69,13 @@ impl Slot {
     }
 }
 
-struct Compiler<'a> {
+struct Compiler<'a, N> {
     src: &'a Bvh<Aabb>,
     tris: &'a [Triangle],
-    out: &'a mut Compiled,
+    out: &'a mut Compiled<N>,
 }
 
-impl Compiler<'_> {
+impl<N: NodeLayout> Compiler<'_, N> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -92,17 +93,18 @@ impl Compiler<'_> {
         let mut pending: Vec<(Kids, usize, usize)> = Vec::new();
         while let Some((kids, at, depth)) = work.pop() {
             self.out.depth = self.out.depth.max(depth);
-            let mut slots: Vec<Slot> = Vec::with_capacity(WIDTH);
+            let width = N::W;
+            let mut slots: Vec<Slot> = Vec::with_capacity(width);
             match kids {
-                Kids::Of(from) if src[from].count as usize <= WIDTH => {
-                    let mut children: [usize; WIDTH] = [0; WIDTH];
+                Kids::Of(from) if src[from].count as usize <= width => {
+                    let mut children: [usize; WIDTH8] = [0; WIDTH8];
                     let mut len = 0;
                     for c in src[from].range() {
                         children[len] = c;
                         len += 1;
                     }
                     loop {
-                        let room = WIDTH - len;
+                        let room = width - len;
                         let mut pick: Option<(usize, f32)> = None;
                         for (k, &c) in children[..len].iter().enumerate() {
                             let n = &src[c];
@@ -127,13 +129,13 @@ impl Compiler<'_> {
                 }
                 Kids::Of(from) => {
                     let all: Vec<usize> = src[from].range().collect();
-                    slots.extend(all.chunks(all.len().div_ceil(WIDTH)).map(Slot::group));
+                    slots.extend(all.chunks(all.len().div_ceil(width)).map(Slot::group));
                 }
-                Kids::List(list) if list.len() <= WIDTH => {
+                Kids::List(list) if list.len() <= width => {
                     slots.extend(list.iter().map(|&c| Slot::One(c)));
                 }
                 Kids::List(list) => {
-                    slots.extend(list.chunks(list.len().div_ceil(WIDTH)).map(Slot::group));
+                    slots.extend(list.chunks(list.len().div_ceil(width)).map(Slot::group));
                 }
             }
             for (k, slot) in slots.into_iter().enumerate() {
@@ -144,14 +146,14 @@ impl Compiler<'_> {
                     ),
                     Slot::One(c) => {
                         let index = self.out.nodes.len();
-                        self.out.nodes.push(Node4::EMPTY);
+                        self.out.nodes.push(N::EMPTY);
                         pending.push((Kids::Of(c), index, depth + 1));
                         (src[c].bv, index as u32)
                     }
                     Slot::Group(list) => {
                         let bv = list.iter().fold(Aabb::EMPTY, |b, &c| b.union(src[c].bv));
                         let index = self.out.nodes.len();
-                        self.out.nodes.push(Node4::EMPTY);
+                        self.out.nodes.push(N::EMPTY);
                         pending.push((Kids::List(list), index, depth + 1));
                         (bv, index as u32)
                     }
@@ -175,8 +177,8 @@ impl Compiler<'_> {
         }
         self.out.depth = self.out.depth.max(depth);
         let index = self.out.nodes.len();
-        self.out.nodes.push(Node4::EMPTY);
-        let part = prims.len().div_ceil(WIDTH);
+        self.out.nodes.push(N::EMPTY);
+        let part = prims.len().div_ceil(N::W);
         for (k, chunk) in prims.chunks(part).enumerate() {
             let bv = chunk
                 .iter()

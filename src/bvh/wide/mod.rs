@@ -1,4 +1,4 @@
-//! The fast path: a compiled 4-wide BVH over triangles, traced with SIMD.
+//! The fast path: a compiled 4- or 8-wide BVH over triangles, traced with SIMD.
 //!
 //! The generic [`Bvh`] answers for any volume kind and primitive through traits; this module
 //! trades that generality for speed on the common case — axis-aligned boxes over triangles —
@@ -11,7 +11,13 @@
 //! - **leaves** ([`TriBlock`]): up to four triangles per block, coordinates laid out so that
 //!   the watertight test's per-ray axis permutation selects whole rows, tested four at a time;
 //! - **traversal**: children visited nearest entry first, pending ones pruned by the closest
-//!   hit so far, a fixed stack in place (heap only for degenerate deep trees).
+//!   hit so far, a fixed stack in place (heap only for degenerate deep trees);
+//! - **8-wide** ([`Node8`], [`Layout`]): where the CPU has AVX2 (detected at run time with
+//!   `is_x86_feature_detected!`), the tree is compiled to nodes of eight children instead,
+//!   tested with one AVX2 slab test, and a leaf's blocks are tested two at a time in eight
+//!   lanes (`traverse8.rs`). The arithmetic per lane is the same, so are the hits. Measured
+//!   in `docs/benchmarks.md`: 1.05–1.3× the 4-wide layout's primary rays per second and
+//!   1.2–1.9× its shadow rays on the shared meshes.
 //!
 //! # Same answers as the generic traversal
 //!
@@ -65,8 +71,10 @@ mod build;
 mod node;
 mod simd;
 mod traverse;
+#[cfg(target_arch = "x86_64")]
+mod traverse8;
 
-pub use node::{Node4, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH};
+pub use node::{Node4, Node8, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
 use std::fmt;
 use std::str::FromStr;
@@ -131,11 +139,53 @@ impl FromStr for WideBuilder {
     }
 }
 
-/// A 4-wide BVH over triangles, compiled for fast SIMD traversal (see the [module
-/// documentation](self)).
+/// The node layout of a [`WideBvh`]: four children per node (SSE2, or plain arrays off
+/// x86_64), or eight (AVX2, x86_64 only).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Layout {
+    /// The best this CPU runs: [`Layout::Eight`] where `is_x86_feature_detected!("avx2")`,
+    /// else [`Layout::Four`].
+    #[default]
+    Auto,
+    /// [`Node4`]s, traced with SSE2 (or the portable fallback).
+    Four,
+    /// [`Node8`]s, traced with AVX2; falls back to [`Layout::Four`] on a CPU without AVX2
+    /// (or off x86_64), so it is always safe to ask for.
+    Eight,
+}
+
+impl Layout {
+    /// Whether this CPU can trace the 8-wide layout.
+    pub fn eight_available() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// The width this request gives on this CPU: 4 or 8.
+    pub fn width(self) -> usize {
+        match self {
+            Layout::Four => WIDTH,
+            Layout::Auto | Layout::Eight if Self::eight_available() => WIDTH8,
+            _ => WIDTH,
+        }
+    }
+}
+
+/// A 4- or 8-wide BVH over triangles, compiled for fast SIMD traversal (see the [module
+/// documentation](self)). Which width is chosen at build time ([`Layout`]; by default the
+/// widest this CPU runs), and every query dispatches on it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WideBvh {
+    /// The 4-wide nodes (empty when laid out 8-wide).
     nodes: Vec<Node4>,
+    /// The 8-wide nodes (empty when laid out 4-wide).
+    nodes8: Vec<Node8>,
     blocks: Vec<TriBlock>,
     /// Deepest node level (root = 1), for sizing the traversal stack.
     depth: usize,
@@ -157,24 +207,60 @@ impl WideBvh {
         params: &BuildParams,
         builder: WideBuilder,
     ) -> Result<Self, BuildError> {
+        Self::build_as(tris, params, builder, Layout::Auto)
+    }
+
+    /// Builds with a chosen builder into a chosen layout.
+    pub fn build_as(
+        tris: &[Triangle],
+        params: &BuildParams,
+        builder: WideBuilder,
+        layout: Layout,
+    ) -> Result<Self, BuildError> {
         let bvh: Bvh<Aabb> = match builder {
             WideBuilder::Binned => binned::build(tris, params)?,
             WideBuilder::Sweep => BuilderKind::Sah.build(tris, &params.with_arity(2))?,
         };
-        Ok(Self::from_bvh(bvh, tris))
+        Ok(Self::from_bvh_as(bvh, tris, layout))
     }
 
-    /// Compiles an existing box tree over `tris` (of any arity: wider nodes than four are
-    /// kept only if the tree has none; binary ones are collapsed). Panics if the tree names a
-    /// primitive outside `tris`.
+    /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
+    /// are split, narrower ones collapsed) into the widest layout this CPU runs. Panics if
+    /// the tree names a primitive outside `tris`.
     pub fn from_bvh(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Self {
+        Self::from_bvh_as(bvh, tris, Layout::Auto)
+    }
+
+    /// Compiles an existing box tree into a chosen layout (see [`Layout`]).
+    pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], layout: Layout) -> Self {
         let prims = bvh.prim_indices().len();
-        let c = build::compile(bvh, tris);
-        Self {
-            nodes: c.nodes,
-            blocks: c.blocks,
-            depth: c.depth,
-            prims,
+        if layout.width() == WIDTH8 {
+            let c = build::compile::<Node8>(bvh, tris);
+            Self {
+                nodes: Vec::new(),
+                nodes8: c.nodes,
+                blocks: c.blocks,
+                depth: c.depth,
+                prims,
+            }
+        } else {
+            let c = build::compile::<Node4>(bvh, tris);
+            Self {
+                nodes: c.nodes,
+                nodes8: Vec::new(),
+                blocks: c.blocks,
+                depth: c.depth,
+                prims,
+            }
+        }
+    }
+
+    /// Children per node of this tree's layout: 4 or 8.
+    pub fn arity(&self) -> usize {
+        if self.nodes8.is_empty() {
+            WIDTH
+        } else {
+            WIDTH8
         }
     }
 
@@ -182,18 +268,34 @@ impl WideBvh {
     /// triangles (smallest `t` in the ray's range, ties to the lower index).
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        #[cfg(target_arch = "x86_64")]
+        if !self.nodes8.is_empty() {
+            // SAFETY: an 8-wide tree is only built where AVX2 was detected (`Layout::width`).
+            return unsafe { self.closest_hit8(ray) };
+        }
         self.closest_hit_impl(ray)
     }
 
     /// Whether any triangle is hit within the ray's range (a shadow ray's question).
     #[inline]
     pub fn any_hit(&self, ray: &Ray) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if !self.nodes8.is_empty() {
+            // SAFETY: as in `closest_hit`.
+            return unsafe { self.any_hit8(ray) };
+        }
         self.any_hit_impl(ray)
     }
 
-    /// The inner nodes; node 0 is the root.
+    /// The inner nodes of a 4-wide tree; node 0 is the root. Empty for an 8-wide tree (see
+    /// [`WideBvh::nodes8`]).
     pub fn nodes(&self) -> &[Node4] {
         &self.nodes
+    }
+
+    /// The inner nodes of an 8-wide tree; node 0 is the root. Empty for a 4-wide tree.
+    pub fn nodes8(&self) -> &[Node8] {
+        &self.nodes8
     }
 
     /// The leaf blocks.
@@ -221,6 +323,7 @@ impl WideBvh {
     /// primitive indices.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node4>()
+            + self.nodes8.len() * std::mem::size_of::<Node8>()
     }
 
     /// Bytes of the leaf blocks: the copied triangles, padding lanes included.
@@ -232,10 +335,18 @@ impl WideBvh {
     /// (`Σ_inner A/A_root·C_trav·children + Σ_leaves A/A_root·C_isect·|leaf|`), with an inner
     /// node's box the union of its children's.
     pub fn sah_cost(&self, params: &BuildParams) -> f64 {
-        let Some(root) = self.nodes.first() else {
+        // (children of each node as (box, code)), whichever layout holds them.
+        let nodes: Vec<Vec<(Aabb, u32)>> = if self.nodes8.is_empty() {
+            let slots = |n: &Node4| (0..WIDTH).map(|k| (n.child_box(k), n.child[k])).collect();
+            self.nodes.iter().map(slots).collect()
+        } else {
+            let slots = |n: &Node8| (0..WIDTH8).map(|k| (n.child_box(k), n.child[k])).collect();
+            self.nodes8.iter().map(slots).collect()
+        };
+        let Some(root) = nodes.first() else {
             return 0.0;
         };
-        let node_box = |n: &Node4| (0..WIDTH).fold(Aabb::EMPTY, |b, k| b.union(n.child_box(k)));
+        let node_box = |n: &[(Aabb, u32)]| n.iter().fold(Aabb::EMPTY, |b, (c, _)| b.union(*c));
         let root_area = node_box(root).surface_area() as f64;
         let rel = |a: f32| {
             if root_area > 0.0 {
@@ -245,19 +356,13 @@ impl WideBvh {
             }
         };
         let mut cost = 0.0;
-        for n in &self.nodes {
-            let children = n.child.iter().zip(0..WIDTH).filter(|&(_, k)| {
-                let b = n.child_box(k);
-                !b.is_empty()
-            });
+        for n in &nodes {
             let mut count = 0;
-            for (&code, k) in children {
+            for (b, code) in n.iter().filter(|(b, _)| !b.is_empty()) {
                 count += 1;
                 if code & node::LEAF_BIT != 0 {
-                    let prims: usize = node::leaf_blocks(code).map(|b| self.blocks[b].len()).sum();
-                    cost += rel(n.child_box(k).surface_area())
-                        * params.intersection_cost as f64
-                        * prims as f64;
+                    let prims: usize = node::leaf_blocks(*code).map(|b| self.blocks[b].len()).sum();
+                    cost += rel(b.surface_area()) * params.intersection_cost as f64 * prims as f64;
                 }
             }
             cost += rel(node_box(n).surface_area()) * params.traversal_cost as f64 * count as f64;

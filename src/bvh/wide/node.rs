@@ -67,6 +67,73 @@ impl Node4 {
     }
 }
 
+/// Lanes of an 8-wide node ([`Node8`]).
+pub const WIDTH8: usize = 8;
+
+/// One inner node of the 8-wide layout (traced with AVX2): the boxes of up to eight children
+/// as in [`Node4`], one array per slab plane, and a code per child (the same codes: a node
+/// index, a leaf's blocks, or 0 for an empty slot). 224 bytes, 32-byte aligned. The leaves
+/// are the same 4-triangle [`TriBlock`]s; a leaf's blocks are tested two at a time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct Node8 {
+    /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the eight children.
+    pub bounds: [[f32; WIDTH8]; 6],
+    /// Per child: as [`Node4::child`].
+    pub child: [u32; WIDTH8],
+}
+
+/// What the compiler needs of a node layout.
+pub(crate) trait NodeLayout: Copy {
+    /// Children per node.
+    const W: usize;
+    /// A node with every slot empty.
+    const EMPTY: Self;
+    /// Puts `bv` and `code` in slot `k`.
+    fn set(&mut self, k: usize, bv: &Aabb, code: u32);
+}
+
+impl NodeLayout for Node4 {
+    const W: usize = WIDTH;
+    const EMPTY: Self = Node4::EMPTY;
+    fn set(&mut self, k: usize, bv: &Aabb, code: u32) {
+        Node4::set(self, k, bv, code)
+    }
+}
+
+impl NodeLayout for Node8 {
+    const W: usize = WIDTH8;
+    const EMPTY: Self = Node8 {
+        bounds: [
+            [f32::INFINITY; WIDTH8],
+            [f32::NEG_INFINITY; WIDTH8],
+            [f32::INFINITY; WIDTH8],
+            [f32::NEG_INFINITY; WIDTH8],
+            [f32::INFINITY; WIDTH8],
+            [f32::NEG_INFINITY; WIDTH8],
+        ],
+        child: [EMPTY_CHILD; WIDTH8],
+    };
+    fn set(&mut self, k: usize, bv: &Aabb, code: u32) {
+        for axis in 0..3 {
+            self.bounds[2 * axis][k] = bv.min[axis];
+            self.bounds[2 * axis + 1][k] = bv.max[axis];
+        }
+        self.child[k] = code;
+    }
+}
+
+impl Node8 {
+    /// The box of slot `k` (empty for an unused slot).
+    pub fn child_box(&self, k: usize) -> Aabb {
+        let b = &self.bounds;
+        Aabb::new(
+            glam::Vec3::new(b[0][k], b[2][k], b[4][k]),
+            glam::Vec3::new(b[1][k], b[3][k], b[5][k]),
+        )
+    }
+}
+
 /// Encodes a leaf of `count` blocks from `first` on.
 #[inline]
 pub(crate) fn leaf_code(first: usize, count: usize) -> u32 {
@@ -157,6 +224,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Node4>(), 128);
         assert_eq!(std::mem::align_of::<Node4>(), 64);
         assert_eq!(std::mem::size_of::<TriBlock>(), 160);
+        assert_eq!(std::mem::size_of::<Node8>(), 224);
     }
 
     #[test]

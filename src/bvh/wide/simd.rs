@@ -175,3 +175,117 @@ mod imp {
 }
 
 pub(crate) use imp::F4;
+
+/// Eight f32 lanes in an AVX register, for the 8-wide layout. Every method is compiled with
+/// AVX2 enabled, so it may only be called from code that has checked for it at run time
+/// (`is_x86_feature_detected!("avx2")`) — which is why they are all `target_feature`
+/// functions, callable without `unsafe` only from functions with the same features. The
+/// operations are the same correctly rounded IEEE 754 operations as [`F4`]'s, with the same
+/// NaN rule for `min`/`max`, so the two compute the same lanes bit for bit.
+#[cfg(target_arch = "x86_64")]
+mod imp8 {
+    use std::arch::x86_64::*;
+
+    /// Eight f32 lanes.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub(crate) struct F8(__m256);
+
+    // SAFETY (all blocks below): the functions are compiled with AVX2 enabled and called only
+    // once the CPU is known to have it; loads read eight (or twice four) in-bounds f32.
+    impl F8 {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn splat(x: f32) -> Self {
+            F8(_mm256_set1_ps(x))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn load(a: &[f32; 8]) -> Self {
+            unsafe { F8(_mm256_loadu_ps(a.as_ptr())) }
+        }
+        /// `lo` in lanes 0–3, `hi` in lanes 4–7.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
+            unsafe { F8(_mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())) }
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn to_array(self) -> [f32; 8] {
+            let mut out = [0.0f32; 8];
+            unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) };
+            out
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn add(self, o: Self) -> Self {
+            F8(_mm256_add_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn sub(self, o: Self) -> Self {
+            F8(_mm256_sub_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn mul(self, o: Self) -> Self {
+            F8(_mm256_mul_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn div(self, o: Self) -> Self {
+            F8(_mm256_div_ps(self.0, o.0))
+        }
+        /// `self < o ? self : o` per lane (NaN in either gives `o`).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn min(self, o: Self) -> Self {
+            F8(_mm256_min_ps(self.0, o.0))
+        }
+        /// `self > o ? self : o` per lane (NaN in either gives `o`).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn max(self, o: Self) -> Self {
+            F8(_mm256_max_ps(self.0, o.0))
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn abs(self) -> Self {
+            F8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0))
+        }
+        /// Bit `i` set where lane `i` satisfies `self <= o` (false for NaN).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn le_mask(self, o: Self) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) as u32
+        }
+        /// Bit `i` set where lane `i` satisfies `self < o`.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn lt_mask(self, o: Self) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) as u32
+        }
+        /// Bit `i` set where lane `i` satisfies `self > o`.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn gt_mask(self, o: Self) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0)) as u32
+        }
+        /// Bit `i` set where lane `i` satisfies `self == o`.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn eq_mask(self, o: Self) -> u32 {
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) as u32
+        }
+        /// Bit `i` set where lane `i` is finite (not NaN, not ±∞).
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub fn finite_mask(self) -> u32 {
+            self.abs().lt_mask(F8::splat(f32::INFINITY))
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use imp8::F8;

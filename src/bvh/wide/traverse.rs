@@ -11,7 +11,7 @@ use crate::geometry::{closer, Hit, Ray};
 
 /// The relative widening of both ends of a slab interval: `2γ(3)`, as in
 /// [`crate::bvh::volume::Aabb::slab_interval`].
-const SLACK: f32 = 2.0 * gamma(3);
+pub(crate) const SLACK: f32 = 2.0 * gamma(3);
 
 /// Stack entries held in place; deeper trees use a heap stack (see [`WideBvh::closest_hit`]).
 const INLINE_STACK: usize = 96;
@@ -176,7 +176,7 @@ fn intersect_block(b: &TriBlock, r: &RayData, s: &Shear, t_max: f32) -> BlockHit
 /// `Triangle::intersect_watertight`'s bound on the rounding error of `t` (pbrt-v4 §6.8.4),
 /// the same formula on the same f64 inputs: a hit whose `t` does not exceed it is rejected
 /// there, so it is here.
-fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], det: f64) -> f64 {
+pub(crate) fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], det: f64) -> f64 {
     let g = |n: i32| f64::from(gamma(n));
     let max_abs = |v: [f64; 3]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let (max_x, max_y, max_z, max_e) = (max_abs(x), max_abs(y), max_abs(z), max_abs(e));
