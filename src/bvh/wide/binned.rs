@@ -148,9 +148,11 @@ fn subtree(
     }];
     // (node, range start within `refs`, end, centroid box)
     let mut work = vec![(0usize, 0usize, refs.len(), centres)];
+    let mut table = Box::new([[[EMPTY_BIN; MAX_BINS]; 3]; 2]);
     while let Some((node, start, end, centres)) = work.pop() {
         let slice = &mut refs[start..end];
-        let Some((k, left, right)) = split(slice, nodes[node].bv, centres, params) else {
+        let Some((k, left, right)) = split(slice, nodes[node].bv, centres, params, &mut table)
+        else {
             continue;
         };
         let (lb, lc, rb, rc) = (left.0, left.1, right.0, right.1);
@@ -202,6 +204,15 @@ fn splice(nodes: &mut Vec<Node<Aabb>>, at: usize, sub: Subtree) {
 
 type Side = (Aabb, Aabb);
 
+/// Two bin tables (three axes each), reused from node to node: primitives alternate between
+/// them, so that two in a row falling into the same bin — the usual case, as neighbours in
+/// the array are neighbours in space — do not wait on each other's store.
+type Tables = [[[Bin; MAX_BINS]; 3]; 2];
+
+/// Below this many primitives a node is binned into one table (clearing the second costs
+/// more than it saves).
+const TWO_TABLES_MIN: usize = 64;
+
 /// Decides a node: `None` for a leaf, else the split point after partitioning `refs` in
 /// place, with each side's box and centroid box.
 fn split(
@@ -209,6 +220,7 @@ fn split(
     bounds: Aabb,
     centres: Aabb,
     params: &BuildParams,
+    tables: &mut Tables,
 ) -> Option<(usize, Side, Side)> {
     let n = refs.len();
     if n <= 1 {
@@ -218,7 +230,7 @@ fn split(
     let parent_area = bounds.surface_area();
     let extent = centres.max - centres.min;
     let bins = params.bins.clamp(2, MAX_BINS);
-    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, plane)
+    let mut best: Option<(f32, usize, usize)> = None; // (weighted area, axis, plane)
     let cmin = Vec3A::from(centres.min);
     // Per axis, bins per unit of centre coordinate (0 for a flat axis: everything in bin 0).
     let scale = Vec3A::select(
@@ -238,16 +250,42 @@ fn split(
         ]
     };
     if parent_area > 0.0 && extent.max_element() > 0.0 {
-        let mut table = [[EMPTY_BIN; MAX_BINS]; 3];
-        for r in refs.iter() {
-            let b = bin_of(r.centre());
+        let two = n >= TWO_TABLES_MIN;
+        for table in &mut tables[..1 + two as usize] {
+            for axis in table.iter_mut() {
+                axis[..bins].fill(EMPTY_BIN);
+            }
+        }
+        #[inline(always)]
+        fn add(table: &mut [[Bin; MAX_BINS]; 3], b: [usize; 3], r: &Ref) {
             for (axis, &bin) in table.iter_mut().zip(&b) {
                 let bin = &mut axis[bin];
                 bin.bounds.grow_ref(r);
                 bin.count += 1;
             }
         }
-        for (a, t) in table.iter().enumerate() {
+        let [t0, t1] = &mut *tables;
+        if two {
+            let mut pairs = refs.chunks_exact(2);
+            for pair in &mut pairs {
+                add(t0, bin_of(pair[0].centre()), &pair[0]);
+                add(t1, bin_of(pair[1].centre()), &pair[1]);
+            }
+            for r in pairs.remainder() {
+                add(t0, bin_of(r.centre()), r);
+            }
+            for (a0, a1) in t0.iter_mut().zip(t1.iter()) {
+                for (b0, b1) in a0[..bins].iter_mut().zip(&a1[..bins]) {
+                    b0.bounds = b0.bounds.union(b1.bounds);
+                    b0.count += b1.count;
+                }
+            }
+        } else {
+            for r in refs.iter() {
+                add(t0, bin_of(r.centre()), r);
+            }
+        }
+        for (a, t) in t0.iter().enumerate() {
             if !(extent[a] > 0.0) {
                 continue;
             }
@@ -266,15 +304,19 @@ fn split(
                 if left.count == 0 || rn == 0 {
                     continue;
                 }
+                // The cost is monotone in `weighted`: compare that, and divide once at the
+                // end (the division per plane was a tenth of the build's time).
                 let weighted = left.bounds.area() * left.count as f32 + ra * rn as f32;
-                let cost =
-                    params.traversal_cost + params.intersection_cost * weighted / parent_area;
-                if best.is_none_or(|(c, _, _)| cost < c) {
-                    best = Some((cost, a, plane));
+                if best.is_none_or(|(w, _, _)| weighted < w) {
+                    best = Some((weighted, a, plane));
                 }
             }
         }
     }
+    let best = best.map(|(weighted, a, plane)| {
+        let cost = params.traversal_cost + params.intersection_cost * weighted / parent_area;
+        (cost, a, plane)
+    });
     let leaf_ok = n <= max_leaf;
     match best {
         Some((cost, _, _))

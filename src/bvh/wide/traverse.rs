@@ -369,9 +369,17 @@ impl WideBvh {
             loop {
                 if cur & LEAF_BIT == 0 {
                     let node = self.node(cur);
-                    let (mask, near) = intersect_node(node, &r, ray.t_max);
+                    let (mask, _) = intersect_node(node, &r, ray.t_max);
                     if mask != 0 {
-                        cur = descend(node, mask, &near, &mut stack);
+                        // Any hit will do: no sorting, children in slot order (the sort
+                        // was a fifth of the shadow rays' time).
+                        let mut m = mask & (mask - 1);
+                        while m != 0 {
+                            let k = m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            stack.push(node.child[k], 0.0);
+                        }
+                        cur = node.child[mask.trailing_zeros() as usize];
                         continue;
                     }
                 } else {
