@@ -84,16 +84,18 @@ use super::volume::Aabb;
 use super::Bvh;
 use crate::geometry::{Hit, Ray, Triangle};
 
-/// The parameters the fast path is meant to be built with: leaves of up to 8 triangles (two
-/// blocks) and an SAH intersection cost of 0.3 node tests per triangle. A block tests four
-/// triangles in about the time of one node's four boxes, so the unit costs of
-/// [`BuildParams::new`] — made for one primitive per test — split leaves far too finely for
-/// this layout: measured on the bunny's primary rays (`benches/compare.rs`), these give
-/// 1.1–1.5× the rays per second of the unit costs with leaves of 4, and a third of the
-/// memory (13 instead of 37 bytes of nodes per triangle).
+/// The parameters the fast path is meant to be built with: leaves of up to 16 triangles (four
+/// blocks) and an SAH intersection cost of 0.2 node tests per triangle. A block tests four
+/// triangles in about the time of one node's boxes (and the 8-wide layout tests two blocks
+/// at once), so the unit costs of [`BuildParams::new`] — made for one primitive per test —
+/// split leaves far too finely for this layout. Measured on the shared meshes
+/// (`benches/compare.rs`, `docs/benchmarks.md`): against the earlier 0.3 and leaves of 8,
+/// these give the same rays per second (±4 %, both layouts), 30–35 % less memory (8–11
+/// bytes of nodes per triangle) and a 6–30 % faster build; against the unit costs with
+/// leaves of 4, 1.1–1.5× the rays per second.
 pub const DEFAULT_PARAMS: BuildParams = BuildParams {
-    intersection_cost: 0.3,
-    ..BuildParams::new().with_max_leaf_size(8)
+    intersection_cost: 0.2,
+    ..BuildParams::new().with_max_leaf_size(16)
 };
 
 /// Which binary tree [`WideBvh::build_with`] compiles.
@@ -193,10 +195,11 @@ pub struct WideBvh {
 }
 
 impl WideBvh {
-    /// Builds with the fast default builder ([`WideBuilder::Binned`]). `params.arity` is
-    /// ignored (the layout is 4-wide); `params.max_leaf_size` and the SAH constants shape the
-    /// binary tree that is compiled — [`DEFAULT_PARAMS`] are the ones tuned for it. Fails as [`Bvh::build`] fails (a non-finite vertex, too
-    /// many triangles); an empty slice gives a tree every ray misses.
+    /// Builds with the fast default builder ([`WideBuilder::Binned`]) into the widest layout
+    /// this CPU runs ([`Layout::Auto`]). `params.arity` is ignored (the layout decides);
+    /// `params.max_leaf_size` and the SAH constants shape the binary tree that is compiled —
+    /// [`DEFAULT_PARAMS`] are the ones tuned for it. Fails as [`Bvh::build`] fails (a
+    /// non-finite vertex, too many triangles); an empty slice gives a tree every ray misses.
     pub fn build(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         Self::build_with(tris, params, WideBuilder::Binned)
     }
