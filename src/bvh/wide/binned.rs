@@ -229,7 +229,9 @@ fn split(
     let max_leaf = params.max_leaf_size.max(1);
     let parent_area = bounds.surface_area();
     let extent = centres.max - centres.min;
-    let bins = params.bins.clamp(2, MAX_BINS);
+    // No more bins than primitives (but at least 4): a small node's plane sweep over empty
+    // bins was a fifth of the build; the SAH of the trees is unchanged to 0.05 %.
+    let bins = params.bins.clamp(2, MAX_BINS).min(n.max(4));
     let mut best: Option<(f32, usize, usize)> = None; // (weighted area, axis, plane)
     let cmin = Vec3A::from(centres.min);
     // Per axis, bins per unit of centre coordinate (0 for a flat axis: everything in bin 0).
