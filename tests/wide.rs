@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh};
+use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use glam::Vec3;
@@ -138,6 +138,8 @@ fn random_soups_agree_with_brute_force() {
         (100, 2.0, 4),
         (700, 1.0, 4),
         (3000, 0.5, 8),
+        (2000, 1.0, 16),
+        (257, 2.0, 12),
     ] {
         let tris = soup(n, size, &mut rng);
         let rays = rays(&tris, 600, &mut rng);
@@ -394,48 +396,50 @@ fn real_meshes_agree_with_the_generic_traversal() {
         let params = BuildParams::new();
         let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &params).unwrap();
         for layout in layouts() {
-            let wide = WideBvh::build_as(&tris, &params, WideBuilder::Binned, layout).unwrap();
-            mesh_agrees(name, &tris, &generic, &wide);
+            // Leaves of one block, and the fast path's own parameters (leaves of up to four
+            // blocks: pairs and a lone block in the 8-wide test).
+            for p in [params, DEFAULT_PARAMS] {
+                let wide = WideBvh::build_as(&tris, &p, WideBuilder::Binned, layout).unwrap();
+                mesh_agrees(name, &tris, &generic, &wide);
+            }
         }
     }
 }
 
 fn mesh_agrees(name: &str, tris: &[Triangle], generic: &Bvh<Aabb>, wide: &WideBvh) {
-    {
-        let b = bounds(tris);
-        let eye = b.center() + Vec3::new(0.3, 0.2, 1.0) * b.extent().length();
-        let light = b.center() + Vec3::new(-1.0, 2.0, 1.5) * b.extent().length();
-        let (mut hits, mut shadowed) = (0, 0);
-        let side = 96;
-        for y in 0..side {
-            for x in 0..side {
-                let target = b.min
-                    + b.extent()
-                        * Vec3::new(
-                            x as f32 / (side - 1) as f32,
-                            y as f32 / (side - 1) as f32,
-                            0.5,
-                        );
-                let ray = Ray::new(eye, (target - eye).normalize());
-                let want = generic.closest_hit(tris, &ray);
-                assert_eq!(wide.closest_hit(&ray), want, "{name} pixel {x},{y}");
-                assert_eq!(wide.any_hit(&ray), want.is_some(), "{name} pixel {x},{y}");
-                if let Some(h) = want {
-                    hits += 1;
-                    let (p, err) = tris[h.prim as usize].hit_point(&ray, &h.prim_hit());
-                    let n = h.facing(ray.dir);
-                    let o = bvhrender::geometry::offset_ray_origin(p, err, n);
-                    let shadow = Ray::with_interval(o, light - o, 0.0, 1.0);
-                    let occluded = generic.any_hit(tris, &shadow);
-                    assert_eq!(wide.any_hit(&shadow), occluded, "{name} shadow {x},{y}");
-                    shadowed += occluded as usize;
-                }
+    let b = bounds(tris);
+    let eye = b.center() + Vec3::new(0.3, 0.2, 1.0) * b.extent().length();
+    let light = b.center() + Vec3::new(-1.0, 2.0, 1.5) * b.extent().length();
+    let (mut hits, mut shadowed) = (0, 0);
+    let side = 96;
+    for y in 0..side {
+        for x in 0..side {
+            let target = b.min
+                + b.extent()
+                    * Vec3::new(
+                        x as f32 / (side - 1) as f32,
+                        y as f32 / (side - 1) as f32,
+                        0.5,
+                    );
+            let ray = Ray::new(eye, (target - eye).normalize());
+            let want = generic.closest_hit(tris, &ray);
+            assert_eq!(wide.closest_hit(&ray), want, "{name} pixel {x},{y}");
+            assert_eq!(wide.any_hit(&ray), want.is_some(), "{name} pixel {x},{y}");
+            if let Some(h) = want {
+                hits += 1;
+                let (p, err) = tris[h.prim as usize].hit_point(&ray, &h.prim_hit());
+                let n = h.facing(ray.dir);
+                let o = bvhrender::geometry::offset_ray_origin(p, err, n);
+                let shadow = Ray::with_interval(o, light - o, 0.0, 1.0);
+                let occluded = generic.any_hit(tris, &shadow);
+                assert_eq!(wide.any_hit(&shadow), occluded, "{name} shadow {x},{y}");
+                shadowed += occluded as usize;
             }
         }
-        assert!(hits > side * side / 10, "{name}: only {hits} hits");
-        eprintln!(
-            "{name}: {} tris, {hits} hits, {shadowed} shadowed",
-            tris.len()
-        );
     }
+    assert!(hits > side * side / 10, "{name}: only {hits} hits");
+    eprintln!(
+        "{name}: {} tris, {hits} hits, {shadowed} shadowed",
+        tris.len()
+    );
 }

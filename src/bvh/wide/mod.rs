@@ -16,8 +16,8 @@
 //!   `is_x86_feature_detected!`), the tree is compiled to nodes of eight children instead,
 //!   tested with one AVX2 slab test, and a leaf's blocks are tested two at a time in eight
 //!   lanes (`traverse8.rs`). The arithmetic per lane is the same, so are the hits. Measured
-//!   in `docs/benchmarks.md`: 1.05–1.3× the 4-wide layout's primary rays per second and
-//!   1.2–1.9× its shadow rays on the shared meshes.
+//!   in `docs/benchmarks.md`: 1.05–1.15× the 4-wide layout's primary rays per second and
+//!   1.3× its shadow rays on the shared meshes.
 //!
 //! # Same answers as the generic traversal
 //!
