@@ -99,9 +99,15 @@ struct Hits8 {
 
 /// `traverse::intersect_block` on two blocks at once (the same operations in the same
 /// order, lane for lane). `lanes` masks the lanes that count (0xf when `b1` is `b0`).
-#[inline]
-#[target_feature(enable = "avx2")]
-fn intersect_blocks(
+///
+/// Not a `target_feature` function itself, so that it can be `inline(always)` (LLVM would
+/// not inline it otherwise: a call per leaf, its 100-byte result through memory); it is
+/// only ever inlined into the AVX2 traversal functions below.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline(always)]
+unsafe fn intersect_blocks(
     b0: &TriBlock,
     b1: &TriBlock,
     lanes: u32,
@@ -109,57 +115,60 @@ fn intersect_blocks(
     s: &Shear8,
     t_max: f32,
 ) -> Hits8 {
-    let [kx, ky, kz] = s.k;
-    let [sx, sy, sz] = s.s;
-    let mut p = [[F8::splat(0.0); 3]; 3];
-    for (i, q) in p.iter_mut().enumerate() {
-        let a_x = F8::load2(&b0.v[i][kx], &b1.v[i][kx]).sub(r.origin[kx]);
-        let a_y = F8::load2(&b0.v[i][ky], &b1.v[i][ky]).sub(r.origin[ky]);
-        let a_z = F8::load2(&b0.v[i][kz], &b1.v[i][kz]).sub(r.origin[kz]);
-        *q = [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)];
-    }
-    let [[ax, ay, az], [bx, by, bz], [cx, cy, cz]] = p;
-    let u = cx.mul(by).sub(cy.mul(bx));
-    let v = ax.mul(cy).sub(ay.mul(cx));
-    let w = bx.mul(ay).sub(by.mul(ax));
-    let det = u.add(v).add(w);
-    let t_scaled = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
-    let zero = F8::splat(0.0);
-    let exact_zero = u.eq_mask(zero) | v.eq_mask(zero) | w.eq_mask(zero);
-    let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & lanes;
-    let negative = u.lt_mask(zero) | v.lt_mask(zero) | w.lt_mask(zero);
-    let positive = u.gt_mask(zero) | v.gt_mask(zero) | w.gt_mask(zero);
-    let inside = !(negative & positive) & !det.eq_mask(zero);
-    let inv_det = F8::splat(1.0).div(det);
-    let t = t_scaled.mul(inv_det);
-    let in_range = r.t_min.le_mask(t) & t.le_mask(F8::splat(t_max)) & t.finite_mask();
-    let mut hit = inside & in_range & !fallback & lanes;
-    let t_arr = t.to_array();
-    if hit != 0 {
-        // The scalar test's δt rejection, per candidate lane, in f64 (see traverse.rs).
-        let (xs, ys, zs) = (
-            [ax.to_array(), bx.to_array(), cx.to_array()],
-            [ay.to_array(), by.to_array(), cy.to_array()],
-            [az.to_array(), bz.to_array(), cz.to_array()],
-        );
-        let (es, dets) = ([u.to_array(), v.to_array(), w.to_array()], det.to_array());
-        let mut m = hit;
-        while m != 0 {
-            let lane = m.trailing_zeros() as usize;
-            m &= m - 1;
-            let f = |v: &[[f32; 8]; 3]| [0, 1, 2].map(|i| f64::from(v[i][lane]));
-            let bound = t_error_bound(f(&xs), f(&ys), f(&zs), f(&es), f64::from(dets[lane]));
-            if !(f64::from(t_arr[lane]) > bound) {
-                hit &= !(1 << lane);
+    // SAFETY: the caller guarantees AVX2, which every F8 method needs.
+    unsafe {
+        let [kx, ky, kz] = s.k;
+        let [sx, sy, sz] = s.s;
+        let mut p = [[F8::splat(0.0); 3]; 3];
+        for (i, q) in p.iter_mut().enumerate() {
+            let a_x = F8::load2(&b0.v[i][kx], &b1.v[i][kx]).sub(r.origin[kx]);
+            let a_y = F8::load2(&b0.v[i][ky], &b1.v[i][ky]).sub(r.origin[ky]);
+            let a_z = F8::load2(&b0.v[i][kz], &b1.v[i][kz]).sub(r.origin[kz]);
+            *q = [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)];
+        }
+        let [[ax, ay, az], [bx, by, bz], [cx, cy, cz]] = p;
+        let u = cx.mul(by).sub(cy.mul(bx));
+        let v = ax.mul(cy).sub(ay.mul(cx));
+        let w = bx.mul(ay).sub(by.mul(ax));
+        let det = u.add(v).add(w);
+        let t_scaled = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
+        let zero = F8::splat(0.0);
+        let exact_zero = u.eq_mask(zero) | v.eq_mask(zero) | w.eq_mask(zero);
+        let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & lanes;
+        let negative = u.lt_mask(zero) | v.lt_mask(zero) | w.lt_mask(zero);
+        let positive = u.gt_mask(zero) | v.gt_mask(zero) | w.gt_mask(zero);
+        let inside = !(negative & positive) & !det.eq_mask(zero);
+        let inv_det = F8::splat(1.0).div(det);
+        let t = t_scaled.mul(inv_det);
+        let in_range = r.t_min.le_mask(t) & t.le_mask(F8::splat(t_max)) & t.finite_mask();
+        let mut hit = inside & in_range & !fallback & lanes;
+        let t_arr = t.to_array();
+        if hit != 0 {
+            // The scalar test's δt rejection, per candidate lane, in f64 (see traverse.rs).
+            let (xs, ys, zs) = (
+                [ax.to_array(), bx.to_array(), cx.to_array()],
+                [ay.to_array(), by.to_array(), cy.to_array()],
+                [az.to_array(), bz.to_array(), cz.to_array()],
+            );
+            let (es, dets) = ([u.to_array(), v.to_array(), w.to_array()], det.to_array());
+            let mut m = hit;
+            while m != 0 {
+                let lane = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let f = |v: &[[f32; 8]; 3]| [0, 1, 2].map(|i| f64::from(v[i][lane]));
+                let bound = t_error_bound(f(&xs), f(&ys), f(&zs), f(&es), f64::from(dets[lane]));
+                if !(f64::from(t_arr[lane]) > bound) {
+                    hit &= !(1 << lane);
+                }
             }
         }
-    }
-    Hits8 {
-        hit,
-        fallback,
-        t: t_arr,
-        u: v.mul(inv_det).to_array(),
-        v: w.mul(inv_det).to_array(),
+        Hits8 {
+            hit,
+            fallback,
+            t: t_arr,
+            u: v.mul(inv_det).to_array(),
+            v: w.mul(inv_det).to_array(),
+        }
     }
 }
 
@@ -292,7 +301,8 @@ impl WideBvh {
                     let pair = bi + 1 < range.end;
                     let (b0, b1) = (self.block8(bi), self.block8(bi + pair as usize));
                     let lanes = if pair { 0xff } else { 0x0f };
-                    let h = intersect_blocks(b0, b1, lanes, &r, s, best.t);
+                    // SAFETY: this function runs only with AVX2.
+                    let h = unsafe { intersect_blocks(b0, b1, lanes, &r, s, best.t) };
                     let mut hits = h.hit | h.fallback;
                     while hits != 0 {
                         let lane = hits.trailing_zeros() as usize;
@@ -391,7 +401,8 @@ impl WideBvh {
                     let pair = bi + 1 < range.end;
                     let (b0, b1) = (self.block8(bi), self.block8(bi + pair as usize));
                     let lanes = if pair { 0xff } else { 0x0f };
-                    let h = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max);
+                    // SAFETY: this function runs only with AVX2.
+                    let h = unsafe { intersect_blocks(b0, b1, lanes, &r, s, ray.t_max) };
                     if h.hit != 0 {
                         return true;
                     }
