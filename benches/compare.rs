@@ -12,7 +12,8 @@
 //!   them (origin offset along the geometric normal, `t` in `[SHADOW_T_MIN, reach]`).
 //!
 //! Configurations: `wide` is the fast path ([`bvhrender::bvh::wide::WideBvh`], binned SAH,
-//! or `wide-sweep` from the full-sweep SAH), `generic` the generic ordered traversal of a
+//! or `wide-sweep` from the full-sweep SAH) in the layout it picks itself (8-wide AVX2 where
+//! the CPU has it), `wide4` the same tree forced to the 4-wide SSE2 layout, `generic` the generic ordered traversal of a
 //! binary binned-SAH `Bvh<Aabb>`; `obvhs-bvh2-*` and `obvhs-cwbvh-*` are obvhs's BVH2 and
 //! CWBVH traversals over its PLOC presets. obvhs is given this crate's watertight triangle
 //! test as its intersection callback (the `-wt` suffix) so that every configuration answers
@@ -23,6 +24,14 @@
 //! The `-mt` configuration may also disagree where a ray crosses a shared edge (MT is not
 //! watertight: it misses the nearer surface and finds one behind it, or none); those rays
 //! are counted and printed, and may be at most 1 in 10⁴.
+//!
+//! With `--features bench-embree` (needs the system's Embree 3: Debian's `libembree-dev`),
+//! `embree-medium` joins the build, closest and shadow groups: Embree 3's scene of
+//! `RTC_BUILD_QUALITY_MEDIUM`, built on a device of one thread, traced with `rtcIntersect1`
+//! and `rtcOccluded1` with the same `tnear`/`tfar` as ours (no culling, as ours). Its
+//! triangle test is neither watertight nor our rounding, so like `-mt` it may disagree on
+//! rays through shared edges (counted, at most 1 in 10⁴ + 1). The binding is
+//! `benches/embree/mod.rs`.
 //!
 //! Scenes: `bunny`, `armadillo`, `samurai` (from `../shared/meshes`), `gears` (SPD), and
 //! the bunny subdivided (each triangle split into four) once and twice: `bunny-x4` (302k)
@@ -48,7 +57,7 @@ use std::time::{Duration, Instant};
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Shape, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera, AUTO_FOV_DEGREES};
@@ -62,6 +71,9 @@ use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::RayHit;
 use obvhs::BvhBuildParams;
+
+#[cfg(feature = "bench-embree")]
+mod embree;
 
 /// One scene: its triangles and the rays of its two query groups.
 struct Bench {
@@ -390,11 +402,15 @@ fn answer(h: Option<Hit>) -> Answer {
 struct Built {
     generic: Bvh<Aabb>,
     wide: WideBvh,
+    wide4: WideBvh,
     wide_sweep: WideBvh,
     /// obvhs's triangles in its primitive order, for the `-mt` callback.
     cw: Vec<(&'static str, CwBvh)>,
     bvh2: Vec<(&'static str, Bvh2)>,
     ob_tris: Vec<obvhs::triangle::Triangle>,
+    /// Embree 3's scene of medium build quality.
+    #[cfg(feature = "bench-embree")]
+    embree: embree::Scene,
 }
 
 fn time<T>(f: impl FnOnce() -> T) -> (T, Duration) {
@@ -411,6 +427,9 @@ fn build_all(b: &Bench) -> Built {
     let (generic, t_generic) =
         time(|| Bvh::<Aabb>::build(&b.tris, BuilderKind::BinnedSah, &params).unwrap());
     let (wide, t_wide) = time(|| WideBvh::build(&b.tris, &DEFAULT_PARAMS).unwrap());
+    let (wide4, t_wide4) = time(|| {
+        WideBvh::build_as(&b.tris, &DEFAULT_PARAMS, WideBuilder::Binned, Layout::Four).unwrap()
+    });
     let (wide_sweep, t_sweep) =
         time(|| WideBvh::build_with(&b.tris, &DEFAULT_PARAMS, WideBuilder::Sweep).unwrap());
     let sweep_binary = Bvh::<Aabb>::build(&b.tris, BuilderKind::Sah, &params).unwrap();
@@ -433,13 +452,19 @@ fn build_all(b: &Bench) -> Built {
         generic.memory_bytes(),
     );
     line(
-        "wide binned (4-wide)",
+        &format!("wide binned ({}-wide)", wide.arity()),
         t_wide,
         wide.sah_cost(&params),
         wide.memory_bytes(),
     );
     line(
-        "wide sweep (4-wide)",
+        "wide4 binned (4-wide)",
+        t_wide4,
+        wide4.sah_cost(&params),
+        wide4.memory_bytes(),
+    );
+    line(
+        &format!("wide sweep ({}-wide)", wide_sweep.arity()),
         t_sweep,
         wide_sweep.sah_cost(&params),
         wide_sweep.memory_bytes(),
@@ -474,13 +499,27 @@ fn build_all(b: &Bench) -> Built {
         cw.push((name, c));
         bvh2.push((name, b2));
     }
+    #[cfg(feature = "bench-embree")]
+    let embree = {
+        let device = embree::Device::new(1);
+        let (scene, t) = time(|| device.scene(&b.tris));
+        eprintln!(
+            "  {:<28} build {:>9.2} ms  (one thread; SAH and tree size not exposed)",
+            "embree medium",
+            t.as_secs_f64() * 1e3
+        );
+        scene
+    };
     Built {
         generic,
         wide,
+        wide4,
         wide_sweep,
         cw,
         bvh2,
         ob_tris,
+        #[cfg(feature = "bench-embree")]
+        embree,
     }
 }
 
@@ -532,6 +571,19 @@ fn build_configs<'a>(
                 build_cwbvh_from_tris(ob, preset(), &mut Duration::default())
                     .nodes
                     .len()
+            }),
+        ));
+    }
+    #[cfg(feature = "bench-embree")]
+    {
+        // One build thread; the copy into Embree's own buffers is inside the timing (a
+        // memcpy-like loop, well under 1 % of the build).
+        let device = std::sync::Arc::new(embree::Device::new(1));
+        out.push((
+            "embree-medium".into(),
+            Box::new(move || {
+                drop(device.scene(tris));
+                tris.len()
             }),
         ));
     }
@@ -619,7 +671,7 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
         // Every configuration answers every ray, and must agree before it is timed.
         let mut runs: Vec<(String, Run<'_>, usize)> = Vec::new();
         let generic = &built.generic;
-        let (wide, wide_sweep) = (&built.wide, &built.wide_sweep);
+        let (wide, wide4, wide_sweep) = (&built.wide, &built.wide4, &built.wide_sweep);
         if closest {
             runs.push((
                 "generic".into(),
@@ -629,6 +681,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
             runs.push((
                 "wide".into(),
                 Box::new(|r, _| answer(wide.closest_hit(r))),
+                0,
+            ));
+            runs.push((
+                "wide4".into(),
+                Box::new(|r, _| answer(wide4.closest_hit(r))),
                 0,
             ));
             runs.push((
@@ -644,6 +701,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
                 0,
             ));
             runs.push(("wide".into(), Box::new(move |r, _| any(wide.any_hit(r))), 0));
+            runs.push((
+                "wide4".into(),
+                Box::new(move |r, _| any(wide4.any_hit(r))),
+                0,
+            ));
             runs.push((
                 "wide-sweep".into(),
                 Box::new(move |r, _| any(wide_sweep.any_hit(r))),
@@ -709,6 +771,18 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
                 };
                 runs.push((format!("obvhs-cwbvh-{name}-mt"), f, rays.len() / 10_000));
             }
+        }
+        #[cfg(feature = "bench-embree")]
+        {
+            // Embree's triangle test is not watertight (nor the same rounding): like `-mt`,
+            // it may disagree on rays through shared edges, which are counted.
+            let scene = &built.embree;
+            let f: Run<'_> = if closest {
+                Box::new(move |r, _| scene.closest_hit(r))
+            } else {
+                Box::new(move |r, _| scene.any_hit(r).then_some((0.0, 0)))
+            };
+            runs.push(("embree-medium".into(), f, rays.len() / 10_000 + 1));
         }
         let want: Vec<Answer> = rays
             .iter()
