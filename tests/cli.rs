@@ -603,7 +603,7 @@ fn the_build_and_layout_flags_reach_the_render() {
     // ... and the wide one when asked, with its own leaf size and no counters.
     let j = json(&["--layout", "wide"]);
     has(&j, "\"layout\": \"wide\"");
-    has(&j, "\"leaf_size\": 8,");
+    has(&j, "\"leaf_size\": 16,");
     has(&j, "\"bv_tests_per_ray\": null");
     has(&j, "\"triangle_bytes\": ");
     let j = json(&["--layout", "wide", "--leaf-size", "3"]);

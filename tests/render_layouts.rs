@@ -1,8 +1,8 @@
 //! The renderer's other layouts and tests, each against brute force (`id` and `Z` bits in
 //! every pixel):
 //!
-//! - the wide layout (`--layout wide`, the default for triangle scenes) for every builder at
-//!   arity 2 and 4, on SPD polygon scenes, the meshes in `../shared` and a glTF node tree;
+//! - the wide layout (`--layout wide`, the default for triangle scenes) for every builder from
+//!   trees of arity 2 and 4, on SPD polygon scenes, the meshes in `../shared` and a glTF node tree;
 //! - `--intersect fast` (Möller–Trumbore) for every BV kind and traversal, against brute force
 //!   with the same test;
 //! - `--builder scene-graph` with a file's own hierarchy (glTF nodes, OBJ groups) for every BV
@@ -274,7 +274,11 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
     assert_eq!(layout(&tetra, dfs), Layout::Generic, "dfs");
     let mut eight = default();
     eight.params = eight.params.with_arity(8);
-    assert_eq!(layout(&tetra, eight), Layout::Generic, "arity 8");
+    assert_eq!(
+        layout(&tetra, eight),
+        Layout::Wide,
+        "arity 8: the CPU's width decides"
+    );
     let sphere = RenderSettings {
         bv: BvKind::Sphere,
         ..default()

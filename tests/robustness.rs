@@ -70,6 +70,35 @@ fn far_ray_origins_lose_no_hit() {
             assert_agreement_for::<Sphere, _>(&prims, &rays, &params, &what);
             assert_agreement_for::<Obb, _>(&prims, &rays, &params, &what);
             assert_agreement_for::<Kdop14, _>(&prims, &rays, &params, &what);
+            assert_wide_agrees(&prims, &rays, &what);
+        }
+    }
+}
+
+/// The wide layouts (8- and 4-wide) over the scene's triangles equal brute force over them.
+fn assert_wide_agrees(prims: &[Shape], rays: &[Ray], what: &str) {
+    use bvhrender::bvh::wide::{Layout, WideBvh};
+    let tris: Vec<Triangle> = prims
+        .iter()
+        .filter_map(|p| match p {
+            Shape::Triangle(t) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    for layout in [Layout::Auto, Layout::Four] {
+        let bvh: Bvh<Aabb> = BuilderKind::BinnedSah
+            .build(&tris, &BuildParams::new())
+            .unwrap();
+        let wide = WideBvh::from_bvh_as(bvh, &tris, layout);
+        for (i, ray) in rays.iter().enumerate() {
+            let expect = key(BruteForce::closest(&tris, ray, &mut NoCount));
+            assert_eq!(
+                key(wide.closest_hit(ray)),
+                expect,
+                "{what}: wide {layout:?}, ray {i}"
+            );
+            let occluded = BruteForce::occluded(&tris, ray, &mut NoCount);
+            assert_eq!(wide.any_hit(ray), occluded, "{what}: wide any-hit, ray {i}");
         }
     }
 }

@@ -66,7 +66,7 @@ height, primitives, shadows, layout, intersect, hierarchy_groups, auto_seconds, 
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
 rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
-mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes (tree \
+mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
 keys are null for brute force; counters are null in the wide layout).
 
 Exit status: 0 on success, 2 for a usage error, 1 for any other error.";
@@ -224,7 +224,7 @@ pub struct Args {
           default_value = RenderSettings::DEFAULT_BV.name())]
     pub bv: OrAuto<BvKind>,
 
-    /// The largest number of primitives in a leaf [default: 4; 8 in the wide layout, whose
+    /// The largest number of primitives in a leaf [default: 4; 16 in the wide layout, whose
     /// leaves are blocks of four triangles].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub leaf_size: Option<u32>,
@@ -260,9 +260,9 @@ pub struct Args {
           default_value = IntersectKind::Watertight.name())]
     pub intersect: IntersectKind,
 
-    /// The tree's layout for tracing: `wide` compiles the box tree into 4-wide SIMD nodes
-    /// over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
-    /// --intersect watertight, --arity 2 or 4; no traversal counters); `generic` is the tree
+    /// The tree's layout for tracing: `wide` compiles the box tree into 8-wide AVX2 (4-wide
+    /// SSE2 without AVX2) SIMD nodes over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
+    /// --intersect watertight; its width is the CPU's, whatever --arity says; no traversal counters); `generic` is the tree
     /// of any volume kind and traversal, with counters; `auto` takes `wide` where it applies
     /// and no counters are wanted (--stats, --stats-json, .exr or --aov count).
     #[arg(long, value_name = "NAME", value_parser = layout_parser(),

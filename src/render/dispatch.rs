@@ -151,7 +151,8 @@ fn with_wide(
     let traced = trace(job, &wide);
     Ok(Run {
         wide_tree: Some(WideTreeStats {
-            nodes: wide.nodes().len(),
+            arity: wide.arity(),
+            nodes: wide.nodes().len() + wide.nodes8().len(),
             max_depth: wide.depth(),
             sah_cost: wide.sah_cost(&params),
             bytes: wide.memory_bytes(),

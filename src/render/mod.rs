@@ -135,8 +135,8 @@ pub enum Layout {
     /// by the chosen strategy, with or without counters.
     Generic,
     /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
-    /// compiled into 4-wide SIMD nodes with triangles pre-arranged in blocks of four, traced
-    /// nearest child first. Same hits as the generic path, no counters.
+    /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
+    /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic path, no counters.
     Wide,
 }
 
@@ -162,8 +162,6 @@ impl Layout {
             Some("it holds boxes only (--bv aabb)")
         } else if settings.traverse != TraversalKind::Ordered {
             Some("its traversal is ordered (--traverse ordered)")
-        } else if settings.params.arity > 4 {
-            Some("its nodes are 4 wide (--arity 2 or 4)")
         } else if settings.intersect != IntersectKind::Watertight {
             Some("its triangle test is the watertight one (--intersect watertight)")
         } else if !scene.shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {

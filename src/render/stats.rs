@@ -18,7 +18,7 @@
 //! no rays of that kind; all `null` for the wide layout, which does not count). Tree (all
 //! `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
 //! `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
-//! counts its 4-wide nodes, `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
+//! counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
 //! triangles copied in SIMD order; `null` for the generic layout, which holds indices into
 //! the scene's own shapes), and the leaf keys are `null`.
 
@@ -88,7 +88,9 @@ pub struct RenderStats {
 /// The shape of a [`WideBvh`](crate::bvh::wide::WideBvh).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WideTreeStats {
-    /// 4-wide nodes.
+    /// Children per node: 8 where the CPU has AVX2, else 4.
+    pub arity: usize,
+    /// Nodes.
     pub nodes: usize,
     /// Deepest node level (root = 1).
     pub max_depth: usize,
@@ -201,6 +203,7 @@ impl RenderStats {
         j.opt_number("sah_cost", t.map(|t| t.sah_cost).or(w.map(|w| w.sah_cost)));
         j.opt_number("bvh_bytes", t.map(|t| t.bytes).or(w.map(|w| w.bytes)));
         j.opt_number("triangle_bytes", w.map(|w| w.triangle_bytes));
+        j.opt_number("wide_arity", w.map(|w| w.arity));
         j.finish()
     }
 
@@ -233,12 +236,12 @@ impl RenderStats {
         if let Some(groups) = self.hierarchy_groups {
             writeln!(s, "hierarchy  the file's own: {groups} groups")?;
         }
-        match self.layout {
-            Layout::Wide => writeln!(
+        match (self.layout, self.wide_tree) {
+            (Layout::Wide, Some(w)) => writeln!(
                 s,
-                "layout     wide (4-wide SIMD nodes, triangles in blocks of 4; no counters: \
+                "layout     wide ({}-wide SIMD nodes, triangles in blocks of 4; no counters: \
                  --layout generic counts), intersect {}",
-                self.intersect
+                w.arity, self.intersect
             )?,
             _ => writeln!(s, "layout     generic, intersect {}", self.intersect)?,
         }
@@ -291,9 +294,9 @@ impl RenderStats {
         if let Some(w) = self.wide_tree {
             writeln!(
                 s,
-                "tree       {} wide nodes, depth {}, SAH cost {:.3}, {} bytes of nodes, {} bytes \
-                 of triangle blocks",
-                w.nodes, w.max_depth, w.sah_cost, w.bytes, w.triangle_bytes
+                "tree       {} {}-wide nodes, depth {}, SAH cost {:.3}, {} bytes of nodes, {} \
+                 bytes of triangle blocks",
+                w.nodes, w.arity, w.max_depth, w.sah_cost, w.bytes, w.triangle_bytes
             )?;
         }
         Ok(())

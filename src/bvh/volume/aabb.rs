@@ -137,19 +137,24 @@ impl Aabb {
 
     /// The per-axis widening in `t` of [`Aabb::slab_interval`] for `ray`: 8 ulps of its
     /// origin's largest coordinate, times `|1/d|` on each axis. Computed once per ray (it is
-    /// the box's [`BoundingVolume::RayCache`]). Zero for a ray from the world origin.
+    /// the box's [`BoundingVolume::RayCache`]). Zero for a ray from the world origin, and on
+    /// an axis where `1/d` is infinite.
     #[inline]
     pub fn origin_pad(ray: &Ray) -> Vec3 {
         const MARGIN: f32 = 8.0 * MACHINE_EPSILON;
         let m = MARGIN * ray.origin.abs().max_element();
-        if m > 0.0 {
-            // An infinite `1/d` (a zero or denormal component) gives an infinite pad, which
-            // leaves that slab unrestricted or is never read (a zero component is decided by
-            // the origin alone).
-            ray.inv_dir.abs() * m
-        } else {
-            Vec3::ZERO
-        }
+        // An infinite `1/d` (a zero or denormal component) gets no pad: a zero component is
+        // decided by the origin alone, and `m · ∞` would make the SIMD test's slab
+        // unrestricted where this one rejects.
+        let pad = |inv: f32| {
+            let p = inv.abs() * m;
+            if p.is_finite() {
+                p
+            } else {
+                0.0
+            }
+        };
+        Vec3::new(pad(ray.inv_dir.x), pad(ray.inv_dir.y), pad(ray.inv_dir.z))
     }
 
     /// [`Aabb::slab_interval`] with the origin pad given ([`Aabb::origin_pad`]).
