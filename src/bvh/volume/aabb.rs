@@ -123,13 +123,15 @@ impl Aabb {
     ///   enclosed primitive is never rejected by rounding, even at `t ≈ 0`.
     ///
     /// - each slab is also widened by [`Aabb::origin_pad`]: 8 ulps of the origin's largest
-    ///   coordinate, spatially, for the hit point a primitive test reports. A triangle test
-    ///   works on `v − origin` and then shears, mixing the axes, so its hit point is off by
-    ///   ulps of the *largest* origin coordinate in every direction; from 1e7 scene sizes away
-    ///   that is more than a small triangle, and a hit that brute force reports could lie
-    ///   outside the exact box (`far_ray_origins_lose_no_hit` in tests/robustness.rs lost 1 in
-    ///   1000 rays at 1e7–1e8 before this term). The k-DOP and OBB tests have the same term
-    ///   (the `planes` module).
+    ///   coordinate, spatially, for the hit point a primitive test reports, which works
+    ///   relative to the origin and so is off by ulps of the origin's magnitude in every
+    ///   direction. Without it, from 1e7–1e8 scene sizes away, about 1 ray in 1000 got another
+    ///   primitive than brute force on scenes of triangles, spheres and cones
+    ///   (`far_ray_origins_lose_no_hit` in tests/robustness.rs; the ones seen were cones at
+    ///   the same rounded `t`). The k-DOP and OBB tests have the same term (the `planes`
+    ///   module). The SIMD layout of [`crate::bvh::wide`] (triangles only) has no pad: it met
+    ///   no such ray in 20 000 at 1e7–1e8 and the same test checks it, while folding the pad
+    ///   into it cost 8 % of its primary-ray speed.
     #[inline]
     pub fn slab_interval(&self, ray: &Ray, t_max: f32) -> Option<Interval> {
         self.slab_interval_padded(ray, Aabb::origin_pad(ray), t_max)

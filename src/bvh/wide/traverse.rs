@@ -20,8 +20,6 @@ const INLINE_STACK: usize = 96;
 pub(crate) struct RayData {
     origin: [F4; 3],
     inv_dir: [F4; 3],
-    /// [`Aabb::origin_pad`](crate::bvh::volume::Aabb::origin_pad) per axis.
-    pad: [F4; 3],
     /// Per axis, 0 when the ray enters a slab through its min plane (`inv_dir ≥ +0`), else 1.
     near_plane: [usize; 3],
     t_min: f32,
@@ -40,9 +38,6 @@ impl RayData {
                 F4::splat(ray.origin.z),
             ],
             inv_dir: [F4::splat(inv.x), F4::splat(inv.y), F4::splat(inv.z)],
-            pad: crate::bvh::volume::Aabb::origin_pad(ray)
-                .to_array()
-                .map(F4::splat),
             near_plane: [near(inv.x), near(inv.y), near(inv.z)],
             t_min: ray.t_min,
         }
@@ -85,8 +80,7 @@ impl Shear {
 /// `inv_dir = ±∞`, so `(plane − o) · inv_dir` is `±∞` — the right answer for an origin
 /// strictly inside or outside the slab — or `0 · ∞ = NaN` for an origin on the plane, which
 /// the NaN-ignoring `max`/`min` below drop, leaving that slab unrestricting as `slab_interval`
-/// does. Each slab is padded by the ray's origin pad as `slab_interval` pads it. The `2γ(3)`
-/// widening is applied once to the largest entry and smallest exit, which
+/// does. The `2γ(3)` widening is applied once to the largest entry and smallest exit, which
 /// equals widening each axis first because the widening is monotone. Empty slots (`[+∞, −∞]`)
 /// give an entry of `+∞` and an exit of `−∞`: never hit.
 #[inline(always)]
@@ -97,8 +91,8 @@ pub(crate) fn intersect_node(node: &Node4, r: &RayData, t_max: f32) -> (u32, [f3
         let n = r.near_plane[axis];
         let lo = F4::load(&node.bounds[2 * axis + n]);
         let hi = F4::load(&node.bounds[2 * axis + 1 - n]);
-        let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]).sub(r.pad[axis]);
-        let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]).add(r.pad[axis]);
+        let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]);
+        let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]);
         // A NaN in the first operand yields the second: the running bound.
         near = t0.max(near);
         far = t1.min(far);

@@ -21,8 +21,6 @@ const INLINE_STACK: usize = 128;
 struct RayData8 {
     origin: [F8; 3],
     inv_dir: [F8; 3],
-    /// [`Aabb::origin_pad`](crate::bvh::volume::Aabb::origin_pad) per axis.
-    pad: [F8; 3],
     near_plane: [usize; 3],
     t_min: F8,
 }
@@ -39,10 +37,6 @@ impl RayData8 {
                 F8::splat(ray.origin.z),
             ],
             inv_dir: [F8::splat(inv.x), F8::splat(inv.y), F8::splat(inv.z)],
-            pad: {
-                let pad = crate::bvh::volume::Aabb::origin_pad(ray);
-                [F8::splat(pad.x), F8::splat(pad.y), F8::splat(pad.z)]
-            },
             near_plane: [
                 inv.x.is_sign_negative() as usize,
                 inv.y.is_sign_negative() as usize,
@@ -81,8 +75,8 @@ fn intersect_node8(node: &Node8, r: &RayData8, t_max: F8) -> (u32, [f32; 8]) {
         let n = r.near_plane[axis];
         let lo = F8::load(&node.bounds[2 * axis + n]);
         let hi = F8::load(&node.bounds[2 * axis + 1 - n]);
-        let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]).sub(r.pad[axis]);
-        let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]).add(r.pad[axis]);
+        let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]);
+        let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]);
         near = t0.max(near);
         far = t1.min(far);
     }
