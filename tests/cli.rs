@@ -667,6 +667,15 @@ fn auto_picks_a_volume_and_builder_and_says_what_it_cost() {
     assert_error(&o, 2, &["--bv auto", "brute"]);
     let o = bvhrender(&dir, &["s.nff", "--out", "b.png", "--bv", "tight"]);
     assert_error(&o, 2, &["'tight'", "auto"]);
+    // Where the wide layout will trace (triangles, no counters), boxes need no weighing.
+    dir.write("t.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n");
+    let o = bvhrender(&dir, &["t.obj", "--out", "t.png", "--bv", "auto"]);
+    assert_ok(&o);
+    assert!(
+        stderr(&o).contains("aabb, for the wide SIMD layout"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -561,14 +561,22 @@ fn choose_auto(
     scene: &scene::Scene,
     settings: &mut RenderSettings,
 ) -> Result<Option<AutoChoice>, CliError> {
-    let (bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
-    if !bv_auto && !builder_auto {
-        return Ok(None);
-    }
-    if settings.builder == BuilderChoice::BruteForce {
+    let (mut bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
+    if bv_auto && settings.builder == BuilderChoice::BruteForce {
         return Err(CliError::usage(
             "--bv auto chooses a tree's volume kind, and --builder brute builds no tree",
         ));
+    }
+    if bv_auto && wide_layout_applies(scene, settings) {
+        // The cost model prices generic trees; the wide layout, which only boxes get, traced
+        // 2.4–3.6× faster than any of them on the meshes measured (docs/intersect.md,
+        // docs/trade-report.md), so there is no kind to weigh against it.
+        settings.bv = BvKind::Aabb;
+        bv_auto = false;
+        eprintln!("bvhrender: --bv auto: aabb, for the wide SIMD layout (--layout generic weighs every kind)");
+    }
+    if !bv_auto && !builder_auto {
+        return Ok(None);
     }
     let failed = |e: RenderError| CliError::failure(format!("{}: {e}", args.scene.display()));
     let camera = camera::resolve(scene, &settings.camera, settings.size)
@@ -578,6 +586,20 @@ fn choose_auto(
     settings.bv = choice.bv;
     settings.builder = BuilderChoice::Bvh(choice.builder);
     Ok(Some(choice))
+}
+
+/// Whether the render would trace through the wide layout if its volumes were boxes.
+fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool {
+    let boxes = RenderSettings {
+        bv: BvKind::Aabb,
+        ..settings.clone()
+    };
+    let free = match settings.layout {
+        Layout::Wide => true,
+        Layout::Auto => !settings.count,
+        Layout::Generic => false,
+    };
+    free && Layout::wide_obstacle(scene, &boxes).is_none()
 }
 
 /// One run of `bvhrender` with parsed flags.
