@@ -65,36 +65,10 @@ use crate::bvh::build::{
     BuildError, BuildParams, BuilderKind, BOTTOM_UP_GROUP, BOTTOM_UP_MAX_PRIMS,
 };
 use crate::bvh::traverse::{Counts, Dfs, NoCount, Ordered, PriorityQueue, Traversal};
-use crate::bvh::volume::{
-    Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
-    Shell, Sphere,
-};
+use crate::bvh::volume::{Aabb, BoundingVolume, BvKind};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{offset_ray_origin, Primitive, Ray, Shape};
 use crate::scene::{LightKind, Scene};
-
-/// Runs `$m!(Type)` for the volume type of a [`BvKind`] (the dispatch of the renderer, once
-/// more: a run-time kind becomes a type in one `match`).
-macro_rules! for_kind {
-    ($kind:expr, $m:ident) => {
-        match $kind {
-            BvKind::Aabb => $m!(Aabb),
-            BvKind::Sphere => $m!(Sphere),
-            BvKind::Obb => $m!(Obb),
-            BvKind::Kdop14 => $m!(Kdop14),
-            BvKind::Kdop18 => $m!(Kdop18),
-            BvKind::Kdop26 => $m!(Kdop26),
-            BvKind::Cylinder => $m!(Cylinder),
-            BvKind::Hull => $m!(Hull),
-            BvKind::Prism => $m!(Prism),
-            BvKind::Shell => $m!(Shell),
-            BvKind::AabbSphere => $m!(Intersection<Aabb, Sphere>),
-            BvKind::AabbObb => $m!(Intersection<Aabb, Obb>),
-            BvKind::SphereObb => $m!(Intersection<Sphere, Obb>),
-            BvKind::Kdop18Sphere => $m!(Intersection<Kdop18, Sphere>),
-        }
-    };
-}
 
 /// The primitives of auto's first screening level (and of the trade report's build-time
 /// probe), at most.

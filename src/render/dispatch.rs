@@ -2,9 +2,9 @@
 //! `--intersect` and `--layout` become concrete generic instantiations.
 //!
 //! Each `match` arm names a type; everything below it is monomorphised for that type, so no
-//! trait object sits in a traversal. Adding a bounding-volume kind or a traversal is one arm
-//! here (the compiler points at the `match` when a variant is added to [`BvKind`] or
-//! [`TraversalKind`]); a new builder needs nothing here, since [`BuilderKind::build`] already
+//! trait object sits in a traversal. Adding a bounding-volume kind is one arm of `for_kind!`
+//! (in the parent module, shared with `auto`), a traversal one arm here (the compiler points
+//! at the `match` when a variant is added to `BvKind` or [`TraversalKind`]); a new builder needs nothing here, since [`BuilderKind::build`] already
 //! dispatches on it.
 //!
 //! [`BuilderKind::build`]: crate::bvh::build::BuilderKind::build
@@ -16,10 +16,7 @@ use super::trace::{trace, Job, Traced, TreeQueries};
 use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
 use crate::bvh::build::{build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind};
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
-use crate::bvh::volume::{
-    Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
-    Shell, Sphere,
-};
+use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::{WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{Fast, Shape, Triangle};
@@ -64,22 +61,12 @@ pub(crate) fn run(
     if layout == Layout::Wide {
         return with_wide(job, settings, builder);
     }
-    match settings.bv {
-        BvKind::Aabb => with_volume::<Aabb>(job, settings, builder),
-        BvKind::Sphere => with_volume::<Sphere>(job, settings, builder),
-        BvKind::Obb => with_volume::<Obb>(job, settings, builder),
-        BvKind::Kdop14 => with_volume::<Kdop14>(job, settings, builder),
-        BvKind::Kdop18 => with_volume::<Kdop18>(job, settings, builder),
-        BvKind::Kdop26 => with_volume::<Kdop26>(job, settings, builder),
-        BvKind::Cylinder => with_volume::<Cylinder>(job, settings, builder),
-        BvKind::Hull => with_volume::<Hull>(job, settings, builder),
-        BvKind::Prism => with_volume::<Prism>(job, settings, builder),
-        BvKind::Shell => with_volume::<Shell>(job, settings, builder),
-        BvKind::AabbSphere => with_volume::<Intersection<Aabb, Sphere>>(job, settings, builder),
-        BvKind::AabbObb => with_volume::<Intersection<Aabb, Obb>>(job, settings, builder),
-        BvKind::SphereObb => with_volume::<Intersection<Sphere, Obb>>(job, settings, builder),
-        BvKind::Kdop18Sphere => with_volume::<Intersection<Kdop18, Sphere>>(job, settings, builder),
+    macro_rules! with {
+        ($v:ty) => {
+            with_volume::<$v>(job, settings, builder)
+        };
     }
+    for_kind!(settings.bv, with)
 }
 
 /// Builds a tree of volume kind `V`, then traces with the chosen traversal.

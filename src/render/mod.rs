@@ -25,6 +25,29 @@
 //! one place where run-time choices become generic instantiations), [`output`] (PNG, EXR,
 //! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags).
 
+/// Runs `$m!(Type)` for the volume type of a [`BvKind`] (the renderer's dispatch and
+/// `auto` share it: a run-time kind becomes a type in this one `match`).
+macro_rules! for_kind {
+    ($kind:expr, $m:ident) => {
+        match $kind {
+            $crate::bvh::volume::BvKind::Aabb => $m!($crate::bvh::volume::Aabb),
+            $crate::bvh::volume::BvKind::Sphere => $m!($crate::bvh::volume::Sphere),
+            $crate::bvh::volume::BvKind::Obb => $m!($crate::bvh::volume::Obb),
+            $crate::bvh::volume::BvKind::Kdop14 => $m!($crate::bvh::volume::Kdop14),
+            $crate::bvh::volume::BvKind::Kdop18 => $m!($crate::bvh::volume::Kdop18),
+            $crate::bvh::volume::BvKind::Kdop26 => $m!($crate::bvh::volume::Kdop26),
+            $crate::bvh::volume::BvKind::Cylinder => $m!($crate::bvh::volume::Cylinder),
+            $crate::bvh::volume::BvKind::Hull => $m!($crate::bvh::volume::Hull),
+            $crate::bvh::volume::BvKind::Prism => $m!($crate::bvh::volume::Prism),
+            $crate::bvh::volume::BvKind::Shell => $m!($crate::bvh::volume::Shell),
+            $crate::bvh::volume::BvKind::AabbSphere => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Aabb, $crate::bvh::volume::Sphere>),
+            $crate::bvh::volume::BvKind::AabbObb => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Aabb, $crate::bvh::volume::Obb>),
+            $crate::bvh::volume::BvKind::SphereObb => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Sphere, $crate::bvh::volume::Obb>),
+            $crate::bvh::volume::BvKind::Kdop18Sphere => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Kdop18, $crate::bvh::volume::Sphere>),
+        }
+    };
+}
+
 pub mod auto;
 pub mod camera;
 pub mod cli;
