@@ -38,6 +38,7 @@ use bvhrender::bvh::volume::{
 };
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Shape, Triangle};
+use bvhrender::render::auto::walk;
 use glam::Vec3;
 
 /// A scene to measure: its primitives and where to look from.
@@ -326,31 +327,7 @@ fn measure<V: BoundingVolume>(prims: &[Shape], rays: &[Ray]) -> Row {
     }
 }
 
-/// The tests an unpruned walk of the tree makes for one ray: every node whose parent the ray
-/// enters (the root too), and every primitive of every leaf it enters.
-fn walk<V: BoundingVolume>(bvh: &Bvh<V>, ray: &Ray, cache: &V::RayCache) -> (Vec<u32>, Vec<u32>) {
-    let (mut nodes, mut prims) = (Vec::new(), Vec::new());
-    let mut stack = if bvh.nodes().is_empty() {
-        vec![]
-    } else {
-        vec![0u32]
-    };
-    while let Some(i) = stack.pop() {
-        nodes.push(i);
-        let node = &bvh.nodes()[i as usize];
-        if node.bv.ray_interval(ray, cache, ray.t_max).is_none() {
-            continue;
-        }
-        if node.is_leaf {
-            prims.extend_from_slice(bvh.leaf_prims(node));
-        } else {
-            stack.extend(node.range().map(|c| c as u32));
-        }
-    }
-    (nodes, prims)
-}
-
-/// `B` and `l` in ns: the BV and primitive tests of [`walk`] for a sample of the rays, timed
+/// `B` and `l` in ns: the BV and primitive tests of `auto::walk` for a sample of the rays, timed
 /// in tight loops — the mix of hits and near misses a traversal meets, without its
 /// bookkeeping. Each ray's cache is made beforehand, once, as a traversal makes it.
 fn test_costs<V: BoundingVolume>(bvh: &Bvh<V>, prims: &[Shape], rays: &[Ray]) -> (f64, f64) {

@@ -8,6 +8,8 @@
 //! (at most 3·10⁸ primitive tests per light pass) and its time is scaled up by the pixel
 //! ratio; the table says which rows were scaled. BVH times include the build.
 
+mod support;
+
 use std::path::PathBuf;
 
 use bvhrender::bvh::build::BuilderKind;
@@ -46,14 +48,7 @@ fn main() {
                 .count()
         })
         .collect();
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
+    let cpu = support::cpu_model();
     println!("# How much do we gain? — brute force vs BVH on the sphereflakes\n");
     println!("Seconds to render 512 × 512 pixels with shadow rays, one thread, on {cpu}; BVH rows include the build. `cargo run --release --example gain_table`.\n");
     let header: Vec<String> = counts.iter().map(|c| c.to_string()).collect();

@@ -8,6 +8,8 @@
 //! What each test leaks is counted by `tests/watertight.rs` (rays from inside closed meshes
 //! aimed exactly at shared edges and vertices); its figures are quoted under the table.
 
+mod support;
+
 use std::path::PathBuf;
 
 use bvhrender::render::{render, Frame, IntersectKind, Layout, RenderSettings};
@@ -65,23 +67,6 @@ fn differing_pixels(a: &Frame, b: &Frame) -> usize {
         .count()
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "unknown".into())
-}
-
 fn main() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
     println!("# Watertight or fast: the primitive-test trade\n");
@@ -89,8 +74,8 @@ fn main() {
         "Mrays/s (primary + shadow rays, 640 × 480, one thread, no counters, best of {ROUNDS} \
          interleaved rounds) on {}; load average before the run: {}. \
          `cargo run --release --example intersect_trade`.\n",
-        cpu_model(),
-        load_average()
+        support::cpu_model(),
+        support::load_average()
     );
     let names: Vec<&str> = CONFIGURATIONS.iter().map(|c| c.0).collect();
     println!(

@@ -23,6 +23,8 @@
 //! trace time of the sample scaled to the whole render (primary rays by closest hit, the
 //! shadow rays their hits cast by any hit, as the renderer traces them).
 
+mod support;
+
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -201,27 +203,10 @@ fn full_sweep() -> Vec<Config> {
     v
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "unknown".into())
-}
-
 fn main() {
     let o = options();
     let started = Instant::now();
-    let load_before = load_average();
+    let load_before = support::load_average();
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     let mut out = String::new();
     let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
@@ -240,7 +225,7 @@ fn main() {
          the faster figures), and still best read as ratios.\n",
         if command.is_empty() { "" } else { " -- " },
         command,
-        cpu_model()
+        support::cpu_model()
     )
     .unwrap();
     writeln!(
@@ -310,7 +295,7 @@ fn main() {
          (`--layout auto`): each such scene's knobs table has its row, which beats every \
          generic configuration here.\n\nTotal run time {:.0} s; load average at the end {}.\n",
         started.elapsed().as_secs_f64(),
-        load_average()
+        support::load_average()
     )
     .unwrap();
     // The summary goes after the preamble, before the scenes.

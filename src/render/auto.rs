@@ -1044,8 +1044,13 @@ pub fn trace_time<V: BoundingVolume, T: Traversal, P: Primitive>(
 }
 
 /// The tests an unpruned walk of the tree makes for one ray: every node whose parent the ray
-/// enters (the root too), and every primitive of every leaf it enters.
-fn walk<V: BoundingVolume>(bvh: &Bvh<V>, ray: &Ray, cache: &V::RayCache) -> (Vec<u32>, Vec<u32>) {
+/// enters (the root too), and every primitive of every leaf it enters — what `B` and `l`
+/// are timed over (here and in `examples/bv_costs.rs`).
+pub fn walk<V: BoundingVolume>(
+    bvh: &Bvh<V>,
+    ray: &Ray,
+    cache: &V::RayCache,
+) -> (Vec<u32>, Vec<u32>) {
     let (mut nodes, mut prims) = (Vec::new(), Vec::new());
     let mut stack = if bvh.nodes().is_empty() {
         vec![]
