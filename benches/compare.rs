@@ -827,16 +827,38 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
     }
 }
 
-/// `COMPARE_PROFILE=closest|shadow` with `COMPARE_SCENES=<one scene>`: traces that scene's
-/// rays through the fast path a few times and exits, without criterion — for running under
+/// `COMPARE_PROFILE=closest|shadow|build` with `COMPARE_SCENES=<one scene>`: traces that
+/// scene's rays through the fast path (or builds it) a few times and exits, without
+/// criterion — for running under `perf record` or
 /// `valgrind --tool=callgrind --toggle-collect='*closest_hit_impl*'` (or `*any_hit_impl*`).
 fn profile(kind: &str) {
+    let passes: usize = std::env::var("COMPARE_PASSES")
+        .ok()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(3);
     for b in load_scenes(&[]) {
+        if kind == "build" {
+            let one = single_thread();
+            let mut best = f64::INFINITY;
+            for _ in 0..passes {
+                let start = Instant::now();
+                one(&mut || {
+                    WideBvh::build(black_box(&b.tris), &DEFAULT_PARAMS)
+                        .unwrap()
+                        .arity()
+                });
+                best = best.min(start.elapsed().as_secs_f64() * 1e3);
+            }
+            let sah = WideBvh::build(&b.tris, &DEFAULT_PARAMS)
+                .unwrap()
+                .sah_cost(&BuildParams::new());
+            eprintln!(
+                "profile build/{}: {best:.2} ms, best of {passes} builds (SAH {sah:.2})",
+                b.name
+            );
+            continue;
+        }
         let wide = WideBvh::build(&b.tris, &DEFAULT_PARAMS).unwrap();
-        let passes: usize = std::env::var("COMPARE_PASSES")
-            .ok()
-            .and_then(|p| p.parse().ok())
-            .unwrap_or(3);
         let mut n = 0;
         for _ in 0..passes {
             n += if kind == "closest" {

@@ -229,9 +229,10 @@ fn split(
     let max_leaf = params.max_leaf_size.max(1);
     let parent_area = bounds.surface_area();
     let extent = centres.max - centres.min;
-    // No more bins than primitives (but at least 4): a small node's plane sweep over empty
-    // bins was a fifth of the build; the SAH of the trees is unchanged to 0.05 %.
-    let bins = params.bins.clamp(2, MAX_BINS).min(n.max(4));
+    // No more bins than a quarter of the primitives (but at least 4): a small node's plane
+    // sweep over mostly empty bins was a fifth of the build. Against one bin per primitive
+    // this took 5–11 % off the build and raised the trees' SAH by 0.3–0.7 %.
+    let bins = params.bins.clamp(2, MAX_BINS).min((n / 4).max(4));
     let mut best: Option<(f32, usize, usize)> = None; // (weighted area, axis, plane)
     let cmin = Vec3A::from(centres.min);
     // Per axis, bins per unit of centre coordinate (0 for a flat axis: everything in bin 0).
@@ -240,17 +241,15 @@ fn split(
         Vec3A::splat(bins as f32) / Vec3A::from(extent),
         Vec3A::ZERO,
     );
-    let last = bins - 1;
-    // The bins of a centre on all three axes at once: in [0, bins] before the clamp, so the
-    // truncating conversion is exact and never saturates.
-    let bin_of = |c: Vec3A| {
-        let b = ((c - cmin) * scale).as_uvec3();
-        [
-            (b.x as usize).min(last),
-            (b.y as usize).min(last),
-            (b.z as usize).min(last),
-        ]
-    };
+    let last = (bins - 1) as f32;
+    // The bins of a centre on all three axes at once: the scaled offset is in [0, bins], so
+    // clamped to the last bin and truncated it is the bin (see `truncate3`).
+    let bin_of = |c: Vec3A| truncate3(((c - cmin) * scale).min(Vec3A::splat(last)));
+    // Whether a centre's bin on `axis` is below `plane`, decided as `bin_of` decides it: for
+    // an offset x ≥ 0 and a whole plane ≤ the last bin, min(x, last) truncates below the
+    // plane exactly when x < plane — one compare, no conversion.
+    let below =
+        |c: Vec3A, axis: usize, plane: usize| (c[axis] - cmin[axis]) * scale[axis] < plane as f32;
     if parent_area > 0.0 && extent.max_element() > 0.0 {
         let two = n >= TWO_TABLES_MIN;
         for table in &mut tables[..1 + two as usize] {
@@ -329,7 +328,7 @@ fn split(
             None
         }
         None if leaf_ok => None,
-        Some((_, axis, plane)) => Some(partition(refs, |r| bin_of(r.centre())[axis] < plane)),
+        Some((_, axis, plane)) => Some(partition(refs, |r| below(r.centre(), axis, plane))),
         // No plane separates anything (coincident centres, or no area): halve in order.
         None => {
             let k = n / 2;
@@ -347,23 +346,159 @@ fn split(
     }
 }
 
-/// Moves the refs for which `left` holds to the front (from both ends); returns how many
-/// there are and each side's box and centroid box.
-fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Side, Side) {
-    let (mut lb, mut lc, mut rb, mut rc) = (Box3::EMPTY, Box3::EMPTY, Box3::EMPTY, Box3::EMPTY);
-    let (mut i, mut j) = (0usize, refs.len());
-    while i < j {
-        let r = refs[i];
-        if left(&r) {
-            lb.grow_ref(&r);
-            lc.grow(r.centre());
-            i += 1;
-        } else {
-            j -= 1;
-            rb.grow_ref(&r);
-            rc.grow(r.centre());
-            refs.swap(i, j);
+/// The lanes of `v` (whole-number-valued or not, each in `[0, 2³¹)`) truncated to integers.
+/// One SSE2 conversion for the three lanes: glam's `as_uvec3` converts lane by lane with
+/// saturation checks, and those were a tenth of the build.
+#[inline(always)]
+fn truncate3(v: Vec3A) -> [usize; 3] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128, _mm_cvtsi128_si32, _mm_cvttps_epi32, _mm_shuffle_epi32};
+        // SAFETY: SSE2 is part of x86_64.
+        unsafe {
+            let i = _mm_cvttps_epi32(__m128::from(v));
+            [
+                _mm_cvtsi128_si32(i) as usize,
+                _mm_cvtsi128_si32(_mm_shuffle_epi32::<0x55>(i)) as usize,
+                _mm_cvtsi128_si32(_mm_shuffle_epi32::<0xAA>(i)) as usize,
+            ]
         }
     }
-    (i, (lb.aabb(), lc.aabb()), (rb.aabb(), rc.aabb()))
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        [v.x as usize, v.y as usize, v.z as usize]
+    }
+}
+
+/// Moves the refs for which `left` holds to the front; returns how many there are and each
+/// side's box and centroid box.
+///
+/// Which side a ref falls on is data the branch predictor cannot learn, and its misses were
+/// a third of the partition, so the refs are classified a block at a time without a branch
+/// (BlockQuicksort, Edelkamp & Weiß 2016): each block notes the offsets of its misplaced
+/// refs, and the two blocks' lists are swapped pairwise. The boxes are then taken in one
+/// pass over each side, which is branch-free too.
+fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Side, Side) {
+    let k = partition_in_blocks(refs, &left);
+    let side = |rs: &[Ref]| {
+        let (mut b, mut c) = (Box3::EMPTY, Box3::EMPTY);
+        for r in rs {
+            b.grow_ref(r);
+            c.grow(r.centre());
+        }
+        (b.aabb(), c.aabb())
+    };
+    (k, side(&refs[..k]), side(&refs[k..]))
+}
+
+/// Refs classified per block of the partition (offsets fit a `u8`).
+const BLOCK: usize = 32;
+
+/// The partition itself: the front refs `left` holds for, how many.
+fn partition_in_blocks(refs: &mut [Ref], left: &impl Fn(&Ref) -> bool) -> usize {
+    // Invariant: refs[..l] are left, refs[r..] are right. A block's list holds the offsets
+    // (from `l` upwards, from `r - 1` downwards) of its refs on the wrong side, not yet
+    // swapped, from index `start`.
+    let (mut l, mut r) = (0usize, refs.len());
+    let mut wrong_l = [0u8; BLOCK];
+    let mut wrong_r = [0u8; BLOCK];
+    let (mut start_l, mut count_l, mut start_r, mut count_r) = (0, 0, 0, 0);
+    while r - l >= 2 * BLOCK {
+        if count_l == 0 {
+            start_l = 0;
+            // Branch-free: every offset is written, and the next overwrites it unless the
+            // ref was misplaced (`count <= i`, so the slot is always in the block).
+            for i in 0..BLOCK {
+                wrong_l[count_l] = i as u8;
+                count_l += !left(&refs[l + i]) as usize;
+            }
+        }
+        if count_r == 0 {
+            start_r = 0;
+            for i in 0..BLOCK {
+                wrong_r[count_r] = i as u8;
+                count_r += left(&refs[r - 1 - i]) as usize;
+            }
+        }
+        let m = count_l.min(count_r);
+        for k in 0..m {
+            let a = l + wrong_l[start_l + k] as usize;
+            let b = r - 1 - wrong_r[start_r + k] as usize;
+            refs.swap(a, b);
+        }
+        (start_l, count_l, start_r, count_r) = (start_l + m, count_l - m, start_r + m, count_r - m);
+        // A block whose misplaced refs are all swapped is wholly on its side.
+        if count_l == 0 {
+            l += BLOCK;
+        }
+        if count_r == 0 {
+            r -= BLOCK;
+        }
+    }
+    // What is left (under two blocks, and a block with unswapped refs) is classified again
+    // the plain way: everything in it is still between l and r.
+    while l < r {
+        if left(&refs[l]) {
+            l += 1;
+        } else {
+            r -= 1;
+            refs.swap(l, r);
+        }
+    }
+    l
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The block partition against a filter, for sizes around the block boundaries and
+    /// every mix of sides.
+    #[test]
+    fn block_partition_matches_a_filter() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for n in [
+            0,
+            1,
+            2,
+            3,
+            BLOCK - 1,
+            BLOCK,
+            2 * BLOCK - 1,
+            2 * BLOCK,
+            2 * BLOCK + 1,
+            1000,
+            5000,
+        ] {
+            for left_per_mille in [0u64, 10, 500, 990, 1000] {
+                let mut refs: Vec<Ref> = (0..n as u32)
+                    .map(|index| {
+                        let x = (next() % 1000) as f32;
+                        let p = Vec3A::new(x, 0.0, 0.0);
+                        Ref {
+                            min: p,
+                            max: p,
+                            index,
+                        }
+                    })
+                    .collect();
+                let is_left = |r: &Ref| r.min.x < left_per_mille as f32;
+                let want = refs.iter().filter(|r| is_left(r)).count();
+                let mut before: Vec<u32> = refs.iter().map(|r| r.index).collect();
+                let k = partition_in_blocks(&mut refs, &is_left);
+                assert_eq!(k, want, "n {n}, left {left_per_mille}");
+                assert!(refs[..k].iter().all(is_left) && !refs[k..].iter().any(is_left));
+                let mut after: Vec<u32> = refs.iter().map(|r| r.index).collect();
+                before.sort_unstable();
+                after.sort_unstable();
+                assert_eq!(before, after, "a permutation");
+            }
+        }
+    }
 }

@@ -1,6 +1,8 @@
 //! From a tree of boxes to the compiled 4-wide layout: collapse, then lay out nodes
 //! depth-first and leaves as 4-triangle blocks.
 
+use std::ops::Range;
+
 use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
 use crate::geometry::{Primitive, Triangle};
@@ -40,7 +42,7 @@ pub(crate) fn compile<N: NodeLayout>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compi
     c.out.nodes.push(N::EMPTY);
     c.out.depth = 1;
     if root.is_leaf {
-        let code = c.leaf(wide.leaf_prims(root), 2);
+        let code = c.leaf(root.range(), 2);
         c.out.nodes[0].set(0, &root.bv, code);
     } else {
         c.inner(0);
@@ -140,10 +142,9 @@ impl<N: NodeLayout> Compiler<'_, N> {
             }
             for (k, slot) in slots.into_iter().enumerate() {
                 let (bv, code) = match slot {
-                    Slot::One(c) if src[c].is_leaf => (
-                        src[c].bv,
-                        self.leaf(self.src.leaf_prims(&src[c]), depth + 1),
-                    ),
+                    Slot::One(c) if src[c].is_leaf => {
+                        (src[c].bv, self.leaf(src[c].range(), depth + 1))
+                    }
                     Slot::One(c) => {
                         let index = self.out.nodes.len();
                         self.out.nodes.push(N::EMPTY);
@@ -164,13 +165,21 @@ impl<N: NodeLayout> Compiler<'_, N> {
         }
     }
 
-    /// The code of a leaf over `prims`: its blocks, or — for a leaf too large for one code —
-    /// an inner node splitting it into up to four such leaves.
-    fn leaf(&mut self, prims: &[u32], depth: usize) -> u32 {
+    /// The code of a leaf over `prims` (a range of the source tree's primitive indices): its
+    /// blocks, or — for a leaf too large for one code — an inner node splitting it into up to
+    /// four such leaves.
+    fn leaf(&mut self, prims: Range<usize>, depth: usize) -> u32 {
+        let all = self.src.prim_indices();
+        // The leaves come mostly in the order of the index array, and the triangles they
+        // gather are scattered in memory: fetching the next leaf's while this one is copied
+        // hid most of the misses (armadillo build 12.8 → 11.7 ms, best of 50).
+        for &i in all.iter().skip(prims.end).take(MAX_BLOCKS_PER_LEAF * WIDTH) {
+            prefetch(&self.tris[i as usize]);
+        }
         let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
             let first = self.out.blocks.len();
-            for chunk in prims.chunks(WIDTH) {
+            for chunk in all[prims].chunks(WIDTH) {
                 self.out.blocks.push(TriBlock::new(self.tris, chunk));
             }
             return leaf_code(first, blocks);
@@ -179,8 +188,9 @@ impl<N: NodeLayout> Compiler<'_, N> {
         let index = self.out.nodes.len();
         self.out.nodes.push(N::EMPTY);
         let part = prims.len().div_ceil(N::W);
-        for (k, chunk) in prims.chunks(part).enumerate() {
-            let bv = chunk
+        for (k, start) in prims.clone().step_by(part).enumerate() {
+            let chunk = start..(start + part).min(prims.end);
+            let bv = all[chunk.clone()]
                 .iter()
                 .fold(Aabb::EMPTY, |b, &i| b.union(self.tris[i as usize].bounds()));
             let code = self.leaf(chunk, depth + 1);
@@ -188,4 +198,21 @@ impl<N: NodeLayout> Compiler<'_, N> {
         }
         index as u32
     }
+}
+
+/// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).
+#[inline(always)]
+fn prefetch(t: &Triangle) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = (t as *const Triangle).cast::<i8>();
+        // SAFETY: prefetching has no effect on memory; both addresses are within `*t`.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<Triangle>() - 1));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = t;
 }
