@@ -67,7 +67,7 @@ fn bounds(tris: &[Triangle]) -> Aabb {
 
 /// Rays of every awkward kind: aimed at vertices and edge midpoints (shared edges of meshes),
 /// at random points, along the axes (zero direction components, ±0), from inside the scene,
-/// with finite ranges, and a few invalid ones.
+/// with finite ranges, ranges from behind the origin (`t_min < 0`), and a few invalid ones.
 fn rays(tris: &[Triangle], n: usize, rng: &mut Rng) -> Vec<Ray> {
     let b = bounds(tris);
     let (c, r) = (b.center(), b.extent().length().max(1.0));
@@ -96,6 +96,9 @@ fn rays(tris: &[Triangle], n: usize, rng: &mut Rng) -> Vec<Ray> {
         let ray = match i % 5 {
             0 => Ray::with_interval(origin, dir, rng.range(0.0, 0.5), rng.range(0.5, 2.0)),
             1 => Ray::new(origin, dir.normalize()),
+            // Ranges reaching behind the origin (the node test has its own path for them).
+            2 if i % 2 == 0 => Ray::with_interval(origin, dir, rng.range(-2.0, 0.0), 2.0),
+            2 => Ray::with_interval(origin, dir, f32::NEG_INFINITY, f32::INFINITY),
             _ => Ray::new(origin, dir),
         };
         out.push(ray);

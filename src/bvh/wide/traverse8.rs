@@ -65,10 +65,23 @@ impl Shear8 {
     }
 }
 
-/// `traverse::intersect_node` over eight children.
+/// `traverse::intersect_node` over eight children, its `2γ(3)` widening done in fewer
+/// operations where the ray starts at `t_min ≥ 0` (`NONNEG_T_MIN`).
+///
+/// Each slab distance `(plane − o)·(1/d)` has the exact sign of the true distance (a
+/// difference of floats is zero or of the exact sign, and products keep signs), so with
+/// `t_min ≥ 0` only positive entries and exits matter: a negative entry is replaced by
+/// `t_min` anyway, and a negative exit is a miss whatever its rounding. Scaling the entry
+/// by `1 − 2γ(3)` and the exit by `1 + 2γ(3)` then widens both as the general `x ∓ |x|·2γ(3)`
+/// does, in two multiplications instead of eight operations (±∞ stay ±∞). That was a fifth
+/// of the node test.
 #[inline]
 #[target_feature(enable = "avx2")]
-fn intersect_node8(node: &Node8, r: &RayData8, t_max: F8) -> (u32, [f32; 8]) {
+fn intersect_node8<const NONNEG_T_MIN: bool>(
+    node: &Node8,
+    r: &RayData8,
+    t_max: F8,
+) -> (u32, [f32; 8]) {
     let mut near = F8::splat(f32::NEG_INFINITY);
     let mut far = F8::splat(f32::INFINITY);
     for axis in 0..3 {
@@ -80,9 +93,18 @@ fn intersect_node8(node: &Node8, r: &RayData8, t_max: F8) -> (u32, [f32; 8]) {
         near = t0.max(near);
         far = t1.min(far);
     }
-    let slack = F8::splat(SLACK);
-    let near = near.sub(near.abs().mul(slack)).min(near);
-    let far = far.add(far.abs().mul(slack)).max(far);
+    let (near, far) = if NONNEG_T_MIN {
+        (
+            near.mul(F8::splat(1.0 - SLACK)),
+            far.mul(F8::splat(1.0 + SLACK)),
+        )
+    } else {
+        let slack = F8::splat(SLACK);
+        (
+            near.sub(near.abs().mul(slack)).min(near),
+            far.add(far.abs().mul(slack)).max(far),
+        )
+    };
     let near = near.max(r.t_min);
     let far = far.min(t_max);
     (near.le_mask(far), near.to_array())
@@ -262,6 +284,17 @@ impl WideBvh {
         if self.nodes8.is_empty() || !ray.is_valid() {
             return None;
         }
+        if ray.t_min >= 0.0 {
+            self.closest_hit8_with::<true>(ray)
+        } else {
+            self.closest_hit8_with::<false>(ray)
+        }
+    }
+
+    /// [`WideBvh::closest_hit8`] for a valid ray, `NONNEG_T_MIN` telling whether its
+    /// `t_min ≥ 0` (see [`intersect_node8`]).
+    #[target_feature(enable = "avx2")]
+    fn closest_hit8_with<const NONNEG_T_MIN: bool>(&self, ray: &Ray) -> Option<Hit> {
         let need = 7 * self.depth + 1;
         let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
         let mut heap = Vec::new();
@@ -285,7 +318,7 @@ impl WideBvh {
         'outer: loop {
             if cur & LEAF_BIT == 0 {
                 let node = self.node8(cur);
-                let (mask, near) = intersect_node8(node, &r, F8::splat(best.t));
+                let (mask, near) = intersect_node8::<NONNEG_T_MIN>(node, &r, F8::splat(best.t));
                 if mask != 0 {
                     cur = descend8(node, mask, &near, &mut stack);
                     continue;
@@ -361,6 +394,16 @@ impl WideBvh {
         if self.nodes8.is_empty() || !ray.is_valid() {
             return false;
         }
+        if ray.t_min >= 0.0 {
+            self.any_hit8_with::<true>(ray)
+        } else {
+            self.any_hit8_with::<false>(ray)
+        }
+    }
+
+    /// [`WideBvh::any_hit8`] for a valid ray (see [`WideBvh::closest_hit8_with`]).
+    #[target_feature(enable = "avx2")]
+    fn any_hit8_with<const NONNEG_T_MIN: bool>(&self, ray: &Ray) -> bool {
         let need = 7 * self.depth + 1;
         let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
         let mut heap = Vec::new();
@@ -378,7 +421,7 @@ impl WideBvh {
         loop {
             if cur & LEAF_BIT == 0 {
                 let node = self.node8(cur);
-                let (mask, _) = intersect_node8(node, &r, t_max);
+                let (mask, _) = intersect_node8::<NONNEG_T_MIN>(node, &r, t_max);
                 if mask != 0 {
                     // Any hit will do: no sorting, children in slot order.
                     let mut m = mask & (mask - 1);
