@@ -159,6 +159,44 @@ fn random_soups_agree_with_brute_force() {
     }
 }
 
+/// Rays leaving the surface (from a vertex, an edge or inside a triangle, `t_min = 0`), at
+/// scales from 1e-6 to 1e6: where a triangle's own hit lies within its rounding error the
+/// scalar test rejects it (pbrt-v4's δt), and the fast path must decide every such case the
+/// same way, whether its cheap bound or its f64 check decides.
+#[test]
+fn rays_from_surfaces_reject_as_the_scalar_test_does() {
+    let mut rng = Rng(0x5eed_0f5e_1f00_d5e7);
+    for scale in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
+        let tris: Vec<Triangle> = soup(400, 3.0, &mut rng)
+            .iter()
+            .map(|t| Triangle::new(t.v[0] * scale, t.v[1] * scale, t.v[2] * scale))
+            .collect();
+        let rays: Vec<Ray> = (0..3000)
+            .map(|i| {
+                let t = &tris[rng.below(tris.len())];
+                let (a, b) = (rng.f32(), rng.f32());
+                let origin = match i % 3 {
+                    0 => t.v[rng.below(3)],
+                    1 => t.v[0] + (t.v[1] - t.v[0]) * a,
+                    _ => t.v[0] + (t.v[1] - t.v[0]) * (a * 0.5) + (t.v[2] - t.v[0]) * (b * 0.5),
+                };
+                let dir = rng.vec3(-1.0, 1.0).normalize_or(Vec3::Z);
+                Ray::with_interval(origin, dir, 0.0, f32::INFINITY)
+            })
+            .collect();
+        for layout in layouts() {
+            let wide =
+                WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, layout).unwrap();
+            check_against_brute(
+                &tris,
+                &wide,
+                &rays,
+                &format!("surface rays, scale {scale}, {layout:?}"),
+            );
+        }
+    }
+}
+
 #[test]
 fn every_builder_compiles_and_agrees() {
     let mut rng = Rng(11);
