@@ -13,8 +13,9 @@
 //! | insertion | [`build_insertion`] (Goldsmith–Salmon 1987, three [`InsertionOrder`]s) |
 //! | given | [`build_from_hierarchy`] (a scene graph's [`Hierarchy`]) |
 //!
-//! The top-down and bottom-up builders make binary trees; [`BuilderKind::build`] widens them
-//! to [`BuildParams::arity`] children per node with [`collapse`].
+//! The top-down and bottom-up builders make binary trees; [`BuilderKind::build`] optimises
+//! them by [`reinsert`]ion when [`BuildParams::reinsertion_rounds`] asks for it, then widens
+//! them to [`BuildParams::arity`] children per node with [`collapse`].
 
 mod binned;
 mod bottom_up;
@@ -25,6 +26,7 @@ mod insertion;
 mod median;
 mod pca_sweep;
 mod ploc;
+mod reinsert;
 mod sah;
 mod scene_graph;
 mod top_down;
@@ -36,6 +38,7 @@ pub use insertion::{build_insertion, InsertionOrder};
 pub use median::{AxisChoice, Median};
 pub use pca_sweep::PcaSweep;
 pub use ploc::build_ploc;
+pub use reinsert::{reinsert, DEFAULT_REINSERTION_ROUNDS};
 pub use sah::SweepSah;
 pub use scene_graph::{build_from_hierarchy, Hierarchy, HierarchyNode};
 pub use top_down::{build_top_down, PrimRef, Split, Splitter};
@@ -43,7 +46,7 @@ pub use top_down::{build_top_down, PrimRef, Split, Splitter};
 use std::fmt;
 use std::str::FromStr;
 
-use super::volume::BoundingVolume;
+use super::volume::{Aabb, BoundingVolume};
 use super::Bvh;
 use crate::geometry::Primitive;
 
@@ -91,11 +94,24 @@ pub struct BuildParams {
     pub sah_leaf_termination: bool,
     /// PLOC's search radius in Morton order (at least 1).
     pub ploc_radius: usize,
+    /// Rounds of reinsertion after the build (0, the default: none; see [`reinsert`]). Each
+    /// round tries to move the largest 5 % of the nodes not yet found unmovable to where
+    /// they lower the SAH most; [`BuilderKind::build`] runs the rounds twice, first on leaves
+    /// of single primitives, then again after gathering the leaves anew by the builder's own
+    /// leaf rule, so leaves may be regrouped. [`DEFAULT_REINSERTION_ROUNDS`] is the measured
+    /// sweet spot. It buys a lower SAH cost — most on scenes top-down splits serve badly,
+    /// such as architecture with long thin triangles (the samurai scene: −26 % from the
+    /// full-sweep SAH's tree), 4–5 % on the scanned meshes — for extra build time, about 3×
+    /// the full-sweep SAH build's at the default. Applied to the binary trees of the
+    /// top-down and clustering builders before they are collapsed to `arity`
+    /// ([`BuilderKind::takes_reinsertion`]); the insertion builders (n-ary by construction)
+    /// and [`BuilderKind::SceneGraph`] (whose nodes are the scene's own) ignore it.
+    pub reinsertion_rounds: u32,
 }
 
 impl BuildParams {
     /// Leaves of at most 4 primitives, unit SAH costs, 16 bins, binary tree, seed 0, SAH leaf
-    /// termination on, PLOC radius [`DEFAULT_PLOC_RADIUS`].
+    /// termination on, PLOC radius [`DEFAULT_PLOC_RADIUS`], no reinsertion.
     pub const fn new() -> Self {
         Self {
             max_leaf_size: 4,
@@ -106,6 +122,7 @@ impl BuildParams {
             seed: 0,
             sah_leaf_termination: true,
             ploc_radius: DEFAULT_PLOC_RADIUS,
+            reinsertion_rounds: 0,
         }
     }
 
@@ -142,6 +159,18 @@ impl BuildParams {
     /// With another PLOC search radius (clamped to at least 1).
     pub const fn with_ploc_radius(mut self, r: usize) -> Self {
         self.ploc_radius = if r == 0 { 1 } else { r };
+        self
+    }
+
+    /// With `n` rounds of reinsertion after the build (0: none).
+    ///
+    /// ```
+    /// use bvhrender::bvh::build::{BuildParams, DEFAULT_REINSERTION_ROUNDS};
+    /// const QUALITY: BuildParams = BuildParams::new().with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS);
+    /// assert_eq!(QUALITY.reinsertion_rounds, DEFAULT_REINSERTION_ROUNDS);
+    /// ```
+    pub const fn with_reinsertion_rounds(mut self, n: u32) -> Self {
+        self.reinsertion_rounds = n;
         self
     }
 }
@@ -346,7 +375,60 @@ impl BuilderKind {
         prims: &[P],
         params: &BuildParams,
     ) -> Result<Bvh<V>, BuildError> {
-        let binary = match self {
+        let tree = if self.reinserts(params) {
+            // Optimised on boxes (cheap to fit), then fitted once to `V`.
+            let boxes: Bvh<Aabb> = self.build_own(prims, params)?;
+            reinsert::reinsert_regrouping(&boxes, prims, &self.leaf_rule(params))
+        } else {
+            self.build_own(prims, params)?
+        };
+        Ok(if self.is_insertion() {
+            // n-ary by construction, with `arity` as their cap: nothing to collapse.
+            tree
+        } else {
+            collapse(tree, params.arity)
+        })
+    }
+
+    /// Whether [`BuilderKind::build`] applies [`BuildParams::reinsertion_rounds`] to this
+    /// builder's tree: when they are above 0 and the builder makes binary trees of its own
+    /// choosing ([`BuilderKind::takes_reinsertion`]).
+    pub const fn reinserts(self, params: &BuildParams) -> bool {
+        params.reinsertion_rounds > 0 && self.takes_reinsertion()
+    }
+
+    /// Whether reinsertion applies to this builder at all: to the top-down and clustering
+    /// builders, not to the insertion builders (n-ary trees) nor to a scene graph (whose
+    /// nodes are the scene's own and meant to stay).
+    pub const fn takes_reinsertion(self) -> bool {
+        !self.is_insertion() && !matches!(self, BuilderKind::SceneGraph)
+    }
+
+    /// `params` with the leaf rule this builder follows: the median builders use the leaf
+    /// size alone.
+    const fn leaf_rule(self, params: &BuildParams) -> BuildParams {
+        match self {
+            BuilderKind::MedianLongest | BuilderKind::MedianCyclic => {
+                params.with_sah_leaf_termination(false)
+            }
+            _ => *params,
+        }
+    }
+
+    const fn is_insertion(self) -> bool {
+        matches!(
+            self,
+            BuilderKind::Insertion | BuilderKind::InsertionSorted | BuilderKind::InsertionShuffled
+        )
+    }
+
+    /// The builder's own tree: binary but for the insertion builders, not yet collapsed.
+    fn build_own<V: BoundingVolume, P: Primitive>(
+        self,
+        prims: &[P],
+        params: &BuildParams,
+    ) -> Result<Bvh<V>, BuildError> {
+        match self {
             BuilderKind::MedianLongest => {
                 build_top_down(prims, params, &Median(AxisChoice::Longest))
             }
@@ -359,18 +441,12 @@ impl BuilderKind {
             BuilderKind::SceneGraph => {
                 build_from_hierarchy(prims, &Hierarchy::flat(prims.len()), params)
             }
-            // n-ary by construction, with `arity` as their cap: nothing to collapse.
-            BuilderKind::Insertion => {
-                return build_insertion(prims, params, InsertionOrder::AsGiven)
-            }
-            BuilderKind::InsertionSorted => {
-                return build_insertion(prims, params, InsertionOrder::Sorted)
-            }
+            BuilderKind::Insertion => build_insertion(prims, params, InsertionOrder::AsGiven),
+            BuilderKind::InsertionSorted => build_insertion(prims, params, InsertionOrder::Sorted),
             BuilderKind::InsertionShuffled => {
-                return build_insertion(prims, params, InsertionOrder::Shuffled(params.seed))
+                build_insertion(prims, params, InsertionOrder::Shuffled(params.seed))
             }
-        }?;
-        Ok(collapse(binary, params.arity))
+        }
     }
 }
 

@@ -79,7 +79,7 @@ pub use node::{Node4, Node8, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 use std::fmt;
 use std::str::FromStr;
 
-use super::build::{BuildError, BuildParams, BuilderKind};
+use super::build::{BuildError, BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use super::volume::Aabb;
 use super::Bvh;
 use crate::geometry::{Hit, Ray, Triangle};
@@ -110,17 +110,27 @@ pub enum WideBuilder {
     /// Full-sweep SAH ([`BuilderKind::Sah`]): every plane between sorted centroids on all
     /// three axes, slower to build, a lower SAH cost.
     Sweep,
+    /// The high-quality build: the full-sweep SAH tree optimised by
+    /// [`reinsert`](crate::bvh::build::reinsert)ion for [`BuildParams::reinsertion_rounds`]
+    /// rounds ([`DEFAULT_REINSERTION_ROUNDS`] when those are 0), the lowest SAH cost of the
+    /// three and the slowest build.
+    Quality,
 }
 
 impl WideBuilder {
-    /// Both, fast first.
-    pub const ALL: [WideBuilder; 2] = [WideBuilder::Binned, WideBuilder::Sweep];
+    /// All three, fastest first.
+    pub const ALL: [WideBuilder; 3] = [
+        WideBuilder::Binned,
+        WideBuilder::Sweep,
+        WideBuilder::Quality,
+    ];
 
     /// A short name for reports.
     pub const fn name(self) -> &'static str {
         match self {
             WideBuilder::Binned => "binned",
             WideBuilder::Sweep => "sweep",
+            WideBuilder::Quality => "quality",
         }
     }
 }
@@ -137,7 +147,7 @@ impl FromStr for WideBuilder {
         Self::ALL
             .into_iter()
             .find(|b| b.name() == s)
-            .ok_or_else(|| format!("unknown wide builder '{s}' (one of: binned, sweep)"))
+            .ok_or_else(|| format!("unknown wide builder '{s}' (one of: binned, sweep, quality)"))
     }
 }
 
@@ -223,6 +233,14 @@ impl WideBvh {
         let bvh: Bvh<Aabb> = match builder {
             WideBuilder::Binned => binned::build(tris, params)?,
             WideBuilder::Sweep => BuilderKind::Sah.build(tris, &params.with_arity(2))?,
+            WideBuilder::Quality => {
+                let rounds = match params.reinsertion_rounds {
+                    0 => DEFAULT_REINSERTION_ROUNDS,
+                    n => n,
+                };
+                let params = params.with_arity(2).with_reinsertion_rounds(rounds);
+                BuilderKind::Sah.build(tris, &params)?
+            }
         };
         Ok(Self::from_bvh_as(bvh, tris, layout))
     }
