@@ -334,6 +334,7 @@ fn help_documents_every_flag_and_the_camera_convention() {
         "--layout",
         "--ploc-radius",
         "--sah-leaf-termination",
+        "--reinsertion",
         "--arity",
         "--seed",
     ] {
@@ -548,6 +549,22 @@ fn bad_flag_values_are_usage_errors() {
         (&["--layout", "soa"], &["'soa'", "auto", "generic", "wide"]),
         (&["--ploc-radius", "0"], &["--ploc-radius"]),
         (&["--sah-leaf-termination", "yes"], &["'yes'", "on", "off"]),
+        (&["--reinsertion", "-1"], &["--reinsertion"]),
+        (&["--reinsertion", "many"], &["--reinsertion", "'many'"]),
+        (&["--reinsertion", "10001"], &["--reinsertion", "10001"]),
+        // Builders without a binary tree of their own choosing cannot take it.
+        (
+            &["--builder", "insertion", "--reinsertion", "4"],
+            &["--reinsertion 4", "--builder insertion", "--reinsertion 0"],
+        ),
+        (
+            &["--builder", "scene-graph", "--reinsertion", "1"],
+            &["--builder scene-graph"],
+        ),
+        (
+            &["--builder", "brute", "--reinsertion", "1"],
+            &["--builder brute"],
+        ),
         (&["--frobnicate"], &["--frobnicate"]),
     ];
     for (flags, expect) in cases {
@@ -610,6 +627,20 @@ fn the_build_and_layout_flags_reach_the_render() {
     has(&j, "\"leaf_size\": 3,");
     let j = json(&["--intersect", "fast"]);
     has(&j, "\"intersect\": \"fast\"");
+    // Reinsertion through the generic trees and through the wide layout (its quality build).
+    let j = json(&["--builder", "sah", "--reinsertion", "4"]);
+    has(&j, "\"builder\": \"sah\"");
+    for builder in ["sah", "binned", "ploc"] {
+        let j = json(&[
+            "--layout",
+            "wide",
+            "--builder",
+            builder,
+            "--reinsertion",
+            "4",
+        ]);
+        has(&j, "\"layout\": \"wide\"");
+    }
     // OBJ groups are the scene graph's groups.
     let j = json(&["--builder", "scene-graph"]);
     has(&j, "\"hierarchy_groups\": 2,");

@@ -241,6 +241,14 @@ pub struct Args {
           value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub ploc_radius: u32,
 
+    /// Rounds of reinsertion after the build (0: off; 32 is the measured sweet spot): moves
+    /// subtrees to where they lower the SAH, for a lower cost per ray (up to −26 % SAH on
+    /// architecture) at about 3× the full-sweep build's time. The top-down and clustering
+    /// builders take it; in the wide layout `--builder sah` then builds its high-quality tree.
+    #[arg(long, value_name = "N", default_value_t = 0,
+          value_parser = clap::value_parser!(u32).range(0..=10_000))]
+    pub reinsertion: u32,
+
     /// Bins per axis of the binned SAH builder.
     #[arg(long, value_name = "N", default_value_t = BuildParams::new().bins as u32,
           value_parser = clap::value_parser!(u32).range(2..=4096))]
@@ -486,6 +494,25 @@ fn with_flags(base: BuildParams, args: &Args) -> BuildParams {
         .with_seed(args.seed)
         .with_sah_leaf_termination(args.sah_leaf_termination == Switch::On)
         .with_ploc_radius(args.ploc_radius as usize)
+        .with_reinsertion_rounds(args.reinsertion)
+}
+
+/// `--reinsertion` with a builder that ignores it is a mistake worth naming.
+fn check_reinsertion(args: &Args) -> Result<(), CliError> {
+    let builder = match &args.builder {
+        _ if args.reinsertion == 0 => return Ok(()),
+        // The cost model's pick takes the rounds or, an insertion builder, ignores them.
+        OrAuto::Auto => return Ok(()),
+        OrAuto::Given(BuilderChoice::Bvh(b)) if b.takes_reinsertion() => return Ok(()),
+        OrAuto::Given(BuilderChoice::Bvh(b)) => b.name(),
+        OrAuto::Given(BuilderChoice::BruteForce) => BuilderChoice::BRUTE_NAME,
+    };
+    Err(CliError::usage(format!(
+        "--reinsertion {}: --builder {builder} builds no binary tree to reinsert into; use a \
+         top-down or clustering builder (sah, binned, pca, median, median-cyclic, bottom-up, \
+         ploc) or --reinsertion 0",
+        args.reinsertion
+    )))
 }
 
 /// The settings of `args`, with the defaults where a flag says `auto` ([`choose_auto`]
@@ -611,6 +638,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
              use --layout auto or generic",
         ));
     }
+    check_reinsertion(args)?;
     check_readable(&args.scene)?;
     let scene = scene::load(&args.scene).map_err(CliError::failure)?;
     let mut settings = settings_of(args, outputs.need_counts(args));

@@ -110,7 +110,9 @@ fn trace_tree<V: BoundingVolume, T: Traversal>(
 
 /// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it)
 /// and traces through it. The binned and full-sweep SAH builders are the wide layout's own
-/// ([`WideBuilder`]); any other builder's binary box tree is compiled into it. The build time
+/// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
+/// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
+/// box tree is compiled into it. The build time
 /// includes copying the triangles out of the scene's shapes.
 fn with_wide(
     job: &Job<'_>,
@@ -129,9 +131,15 @@ fn with_wide(
             _ => None,
         })
         .collect();
+    let reinserting = params.reinsertion_rounds > 0;
     let wide = match builder {
-        BuilderKind::BinnedSah => WideBvh::build_with(&tris, &params, WideBuilder::Binned)?,
-        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?,
+        BuilderKind::BinnedSah if !reinserting => {
+            WideBvh::build_with(&tris, &params, WideBuilder::Binned)?
+        }
+        BuilderKind::Sah if !reinserting => {
+            WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
+        }
+        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
         _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
     };
     let build_seconds = start.elapsed().as_secs_f64();

@@ -237,8 +237,8 @@ pub struct RenderSettings {
     pub params: BuildParams,
     /// The same for the wide layout, whose leaf blocks and SIMD node test want other SAH
     /// constants and larger leaves ([`wide::DEFAULT_PARAMS`](crate::bvh::wide::DEFAULT_PARAMS)
-    /// by default; `--leaf-size`, `--bins`, `--seed`, `--ploc-radius` and
-    /// `--sah-leaf-termination` set both).
+    /// by default; `--leaf-size`, `--bins`, `--seed`, `--ploc-radius`,
+    /// `--sah-leaf-termination` and `--reinsertion` set both).
     pub wide_params: BuildParams,
     /// The ray–primitive test.
     pub intersect: IntersectKind,

@@ -375,13 +375,16 @@ impl BuilderKind {
         prims: &[P],
         params: &BuildParams,
     ) -> Result<Bvh<V>, BuildError> {
-        let tree = if self.reinserts(params) {
-            // Optimised on boxes (cheap to fit), then fitted once to `V`.
-            let boxes: Bvh<Aabb> = self.build_own(prims, params)?;
-            reinsert::reinsert_regrouping(&boxes, prims, &self.leaf_rule(params))
-        } else {
-            self.build_own(prims, params)?
-        };
+        if self.reinserts(params) {
+            // Optimised on boxes (cheap to fit), fitted once to `V` at the end.
+            let own: Bvh<Aabb> = self.build_own(prims, params)?;
+            return Ok(reinsert::reinsert_regrouping(
+                own,
+                prims,
+                &self.leaf_rule(params),
+            ));
+        }
+        let tree = self.build_own(prims, params)?;
         Ok(if self.is_insertion() {
             // n-ary by construction, with `arity` as their cap: nothing to collapse.
             tree

@@ -21,6 +21,7 @@
 //! Everything runs on the primitives' boxes; [`reinsert`] lays the result out and fits the
 //! volume kind wanted, so every kind benefits. All walks are iterative.
 
+use super::collapse::collapse;
 use super::draft::{Draft, DraftNode};
 use super::BuildParams;
 use crate::bvh::volume::{Aabb, BoundingVolume};
@@ -79,44 +80,86 @@ where
     let Some(mut topology) = Topology::of(bvh, prims, false) else {
         return Bvh::empty();
     };
-    if topology.movable(params) {
-        topology.optimise(rounds);
+    if !topology.movable(params) || rounds == 0 {
+        return refitted(bvh, prims);
     }
-    topology.into_bvh(prims)
+    topology.optimise(rounds);
+    lower_of(
+        topology.into_bvh(prims),
+        refitted(bvh, prims),
+        prims,
+        params,
+    )
+}
+
+/// `bvh` as it is, laid out again and fitted to `V`.
+fn refitted<V, W, P>(bvh: &Bvh<W>, prims: &[P]) -> Bvh<V>
+where
+    V: BoundingVolume,
+    W: BoundingVolume,
+    P: Primitive,
+{
+    if bvh.nodes().is_empty() {
+        return Bvh::empty();
+    }
+    draft_of(bvh).into_bvh(prims, 0)
+}
+
+/// A tree's nodes as a draft, node ids kept.
+fn draft_of<W: BoundingVolume>(bvh: &Bvh<W>) -> Draft {
+    let mut draft = Draft::with_capacity(bvh.nodes().len());
+    for node in bvh.nodes() {
+        draft.push(if node.is_leaf {
+            DraftNode::Leaf(bvh.leaf_prims(node).to_vec())
+        } else {
+            DraftNode::Inner(node.range().map(|c| c as u32).collect())
+        });
+    }
+    draft
 }
 
 /// What [`BuilderKind::build`](super::BuilderKind::build) does with
-/// [`BuildParams::reinsertion_rounds`]: reinsertion that may also regroup the leaves. The
-/// builder's leaves are first split into leaves of one primitive each, so that single
-/// primitives can move; after `rounds` rounds the leaves are gathered again by the builders'
-/// own rule ([`BuildParams::max_leaf_size`] and [`BuildParams::sah_leaf_termination`], the
-/// leaf size alone where `sah_leaf_termination` is off), and `rounds` more rounds move the
-/// new leaves. Should that end above the SAH of the tree given (it never has on the shared
-/// meshes), the given tree is kept: the SAH never rises.
-pub(crate) fn reinsert_regrouping<V, P>(
-    bvh: &Bvh<Aabb>,
-    prims: &[P],
-    params: &BuildParams,
-) -> Bvh<V>
+/// [`BuildParams::reinsertion_rounds`]: reinsertion that may also regroup the leaves, then
+/// the collapse to `params.arity`. The builder's leaves are first split into leaves of one
+/// primitive each, so that single primitives can move; after `rounds` rounds the leaves are
+/// gathered again by the builders' own rule ([`BuildParams::max_leaf_size`] and
+/// [`BuildParams::sah_leaf_termination`]), and `rounds` more rounds move the new leaves.
+/// Should the collapsed result's SAH not be below the collapsed given tree's (it has always
+/// been on the shared meshes; a regrouping is not a move, and collapsing is a greedy), the
+/// given tree is kept: the SAH never rises.
+pub(crate) fn reinsert_regrouping<V, P>(own: Bvh<Aabb>, prims: &[P], params: &BuildParams) -> Bvh<V>
 where
     V: BoundingVolume,
     P: Primitive,
 {
     let rounds = params.reinsertion_rounds;
-    let Some(mut fine) = Topology::of(bvh, prims, true) else {
+    let Some(mut fine) = Topology::of(&own, prims, true) else {
         return Bvh::empty();
     };
     if !fine.movable(params) || rounds == 0 {
-        return Topology::of(bvh, prims, false).map_or_else(Bvh::empty, |t| t.into_bvh(prims));
+        return refitted(&collapse(own, params.arity), prims);
     }
     fine.optimise(rounds);
     let mut coarse = fine.regrouped(prims, params);
     coarse.optimise(rounds);
-    let given = Topology::of(bvh, prims, false).expect("the tree is not empty");
-    if coarse.sah(params) < given.sah(params) {
-        coarse.into_bvh(prims)
+    let optimised = collapse(coarse.into_bvh::<Aabb, P>(prims), params.arity);
+    lower_of(optimised, collapse(own, params.arity), prims, params)
+}
+
+/// Of two box trees over `prims`, the one of lower SAH (the second on a tie), fitted to
+/// `V`. Every move lowers the exact area, but [`TreeStats`](crate::bvh::TreeStats) rounds
+/// each node's area to f32, so the optimised tree is checked as the caller will measure it.
+fn lower_of<V: BoundingVolume, P: Primitive>(
+    optimised: Bvh<Aabb>,
+    given: Bvh<Aabb>,
+    prims: &[P],
+    params: &BuildParams,
+) -> Bvh<V> {
+    let sah = |t: &Bvh<Aabb>| t.stats(params).sah_cost;
+    if sah(&optimised) < sah(&given) {
+        refitted(&optimised, prims)
     } else {
-        given.into_bvh(prims)
+        refitted(&given, prims)
     }
 }
 
@@ -167,17 +210,10 @@ impl Topology {
         prims: &[P],
         split_leaves: bool,
     ) -> Option<Self> {
-        let mut draft = Draft::with_capacity(bvh.nodes().len());
-        for node in bvh.nodes() {
-            draft.push(if node.is_leaf {
-                DraftNode::Leaf(bvh.leaf_prims(node).to_vec())
-            } else {
-                DraftNode::Inner(node.range().map(|c| c as u32).collect())
-            });
-        }
         if bvh.nodes().is_empty() {
             return None;
         }
+        let mut draft = draft_of(bvh);
         if split_leaves {
             split_into_singles(&mut draft, prims);
         }
@@ -227,29 +263,6 @@ impl Topology {
     /// Whether moves can lower the SAH: the tree is binary and traversal costs something.
     fn movable(&self, params: &BuildParams) -> bool {
         self.binary && params.traversal_cost > 0.0
-    }
-
-    /// The SAH cost as [`TreeStats::sah_cost`](crate::bvh::TreeStats::sah_cost) counts it
-    /// for a box tree.
-    fn sah(&self, params: &BuildParams) -> f64 {
-        let root_area = self.boxes[self.root as usize].surface_area() as f64;
-        let total: f64 = bottom_up_order(&self.children, self.root)
-            .into_iter()
-            .map(|id| {
-                let area = self.boxes[id as usize].surface_area() as f64;
-                if self.is_leaf(id) {
-                    area * params.intersection_cost as f64
-                        * self.leaf_prims[id as usize].len() as f64
-                } else {
-                    area * params.traversal_cost as f64 * 2.0
-                }
-            })
-            .sum();
-        if root_area > 0.0 {
-            total / root_area
-        } else {
-            total
-        }
     }
 
     /// The same tree with the leaves gathered again by the builders' rule.
@@ -453,6 +466,8 @@ impl Topology {
         // Walk up from `to` to the first of `node`'s ancestors, adding what the boxes on the
         // way grow by.
         let ancestors = self.ancestors(node);
+        let level: std::collections::HashMap<u32, usize> =
+            ancestors.iter().enumerate().map(|(k, &a)| (a, k)).collect();
         let mut grow = half_area(&self.boxes[to as usize].union(node_box));
         let mut x = to;
         let meet = loop {
@@ -460,8 +475,8 @@ impl Topology {
                 return None;
             }
             let up = self.parent[x as usize];
-            if let Some(level) = ancestors.iter().position(|&a| a == up) {
-                break level;
+            if let Some(&k) = level.get(&up) {
+                break k;
             }
             let b = self.boxes[up as usize];
             grow += half_area(&b.union(node_box)) - half_area(&b);
