@@ -55,7 +55,7 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
@@ -432,7 +432,22 @@ fn build_all(b: &Bench) -> Built {
     });
     let (wide_sweep, t_sweep) =
         time(|| WideBvh::build_with(&b.tris, &DEFAULT_PARAMS, WideBuilder::Sweep).unwrap());
+    let (wide_quality, t_quality) =
+        time(|| WideBvh::build_with(&b.tris, &DEFAULT_PARAMS, WideBuilder::Quality).unwrap());
     let sweep_binary = Bvh::<Aabb>::build(&b.tris, BuilderKind::Sah, &params).unwrap();
+    // With reinsertion: the binary SAH, and the pass's time (the build with it less the
+    // build without).
+    let reinserted = |builder: BuilderKind| {
+        let (plain, t_plain) = time(|| Bvh::<Aabb>::build(&b.tris, builder, &params).unwrap());
+        let quality = params.with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS);
+        let (better, t) = time(|| Bvh::<Aabb>::build(&b.tris, builder, &quality).unwrap());
+        let pass_ms = (t.as_secs_f64() - t_plain.as_secs_f64()) * 1e3;
+        (
+            plain.stats(&params).sah_cost,
+            better.stats(&params).sah_cost,
+            pass_ms,
+        )
+    };
     let wide_binary = Bvh::<Aabb>::build(&b.tris, BuilderKind::BinnedSah, &DEFAULT_PARAMS).unwrap();
     eprintln!(
         "compare: {}: tree statistics (SAH with unit costs; bytes/tri = tree only)",
@@ -478,6 +493,20 @@ fn build_all(b: &Bench) -> Built {
         wide_binary.stats(&params).sah_cost,
         wide.triangle_bytes() as f64 / n
     );
+    line(
+        &format!("wide quality ({}-wide)", wide_quality.arity()),
+        t_quality,
+        wide_quality.sah_cost(&params),
+        wide_quality.memory_bytes(),
+    );
+    for builder in [BuilderKind::Sah, BuilderKind::BinnedSah, BuilderKind::Ploc] {
+        let (plain, better, pass_ms) = reinserted(builder);
+        eprintln!(
+            "  {:<28} binary SAH: {builder} {plain:.3}, with {DEFAULT_REINSERTION_ROUNDS} rounds \
+             of reinsertion {better:.3} (pass {pass_ms:.0} ms)",
+            ""
+        );
+    }
     let mut cw = Vec::new();
     let mut bvh2 = Vec::new();
     for (name, preset) in PRESETS {
