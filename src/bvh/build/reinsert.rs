@@ -36,8 +36,9 @@ use crate::geometry::Primitive;
 /// it for about 3× the sweep build's time.
 pub const DEFAULT_REINSERTION_ROUNDS: u32 = 32;
 
-/// The share of the tree's nodes one round tries to move. Meister & Bittner find a few
-/// percent per batch the best trade between the moves' interference and the rounds needed.
+/// The share of the tree's nodes one round tries to move (of the tree of single-primitive
+/// leaves, when the leaves are regrouped). Meister & Bittner find a few percent per batch the
+/// best trade between the moves' interference and the rounds needed.
 const BATCH_FRACTION: f64 = 0.05;
 
 /// Gains below this share of the root's area are not worth a move: they are at the level of
@@ -83,7 +84,8 @@ where
     if !topology.movable(params) || rounds == 0 {
         return refitted(bvh, prims);
     }
-    topology.optimise(rounds);
+    let batch = topology.batch();
+    topology.optimise(rounds, batch);
     lower_of(
         topology.into_bvh(prims),
         refitted(bvh, prims),
@@ -139,9 +141,13 @@ where
     if !fine.movable(params) || rounds == 0 {
         return refitted(&collapse(own, params.arity), prims);
     }
-    fine.optimise(rounds);
+    // The regrouped tree has fewer nodes (up to `max_leaf_size` times fewer leaves); the
+    // same number of candidates per round serves it better than its own 5 %, measured (the
+    // samurai scene: 44.65 against 44.76 at the default rounds, in the same time).
+    let batch = fine.batch();
+    fine.optimise(rounds, batch);
     let mut coarse = fine.regrouped(prims, params);
-    coarse.optimise(rounds);
+    coarse.optimise(rounds, batch);
     let optimised = collapse(coarse.into_bvh::<Aabb, P>(prims), params.arity);
     lower_of(optimised, collapse(own, params.arity), prims, params)
 }
@@ -321,9 +327,8 @@ impl Topology {
 
     /// Runs up to `rounds` rounds. Once every node is settled, the next round starts a new
     /// sweep over all of them (the moves since may have opened new places), unless the sweep
-    /// just finished moved nothing.
-    fn optimise(&mut self, rounds: u32) {
-        let batch = ((self.boxes.len() as f64 * BATCH_FRACTION).ceil() as usize).max(1);
+    /// just finished moved nothing. A round tries up to `batch` nodes.
+    fn optimise(&mut self, rounds: u32, batch: usize) {
         let mut moved_this_sweep = false;
         for _ in 0..rounds {
             let mut candidates = self.candidates(batch);
@@ -340,24 +345,25 @@ impl Topology {
         }
     }
 
+    /// The batch of one round: [`BATCH_FRACTION`] of the nodes.
+    fn batch(&self) -> usize {
+        let nodes = self.in_tree.iter().filter(|&&t| t).count();
+        ((nodes as f64 * BATCH_FRACTION).ceil() as usize).max(1)
+    }
+
     /// Up to `batch` unsettled nodes other than the root, largest box first (ties by id).
     fn candidates(&self, batch: usize) -> Vec<u32> {
-        let mut ids: Vec<u32> = (0..self.boxes.len() as u32)
+        let mut keyed: Vec<(f64, u32)> = (0..self.boxes.len() as u32)
             .filter(|&i| i != self.root && self.in_tree[i as usize] && !self.settled[i as usize])
+            .map(|i| (half_area(&self.boxes[i as usize]), i))
             .collect();
-        let by_area_desc = |a: &u32, b: &u32| {
-            let (aa, ab) = (
-                half_area(&self.boxes[*a as usize]),
-                half_area(&self.boxes[*b as usize]),
-            );
-            ab.total_cmp(&aa).then(a.cmp(b))
-        };
-        if ids.len() > batch {
-            ids.select_nth_unstable_by(batch, by_area_desc);
-            ids.truncate(batch);
+        let by_area_desc = |a: &(f64, u32), b: &(f64, u32)| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1));
+        if keyed.len() > batch {
+            keyed.select_nth_unstable_by(batch, by_area_desc);
+            keyed.truncate(batch);
         }
-        ids.sort_unstable_by(by_area_desc);
-        ids
+        keyed.sort_unstable_by(by_area_desc);
+        keyed.into_iter().map(|(_, i)| i).collect()
     }
 
     /// Every candidate's best move, or `None` where it has none; the search only reads.
