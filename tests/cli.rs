@@ -549,7 +549,7 @@ fn bad_flag_values_are_usage_errors() {
         (&["--layout", "soa"], &["'soa'", "auto", "generic", "wide"]),
         (&["--ploc-radius", "0"], &["--ploc-radius"]),
         (&["--sah-leaf-termination", "yes"], &["'yes'", "on", "off"]),
-        (&["--reinsertion", "-1"], &["--reinsertion"]),
+        (&["--reinsertion=-1"], &["--reinsertion", "'-1'"]),
         (&["--reinsertion", "many"], &["--reinsertion", "'many'"]),
         (&["--reinsertion", "10001"], &["--reinsertion", "10001"]),
         // Builders without a binary tree of their own choosing cannot take it.
