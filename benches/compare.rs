@@ -499,6 +499,14 @@ fn build_all(b: &Bench) -> Built {
         wide_quality.sah_cost(&params),
         wide_quality.memory_bytes(),
     );
+    // Its regrouped leaves are priced by the layout's own costs: the unit costs above
+    // overcharge them.
+    eprintln!(
+        "  {:<28} wide SAH with the wide DEFAULT_PARAMS' costs: sweep {:.3}, quality {:.3}",
+        "",
+        wide_sweep.sah_cost(&DEFAULT_PARAMS),
+        wide_quality.sah_cost(&DEFAULT_PARAMS)
+    );
     for builder in [BuilderKind::Sah, BuilderKind::BinnedSah, BuilderKind::Ploc] {
         let (plain, better, pass_ms) = reinserted(builder);
         eprintln!(

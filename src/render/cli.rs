@@ -243,7 +243,7 @@ pub struct Args {
 
     /// Rounds of reinsertion after the build (0: off; 32 is the measured sweet spot): moves
     /// subtrees to where they lower the SAH, for a lower cost per ray (up to −26 % SAH on
-    /// architecture) at about 3× the full-sweep build's time. The top-down and clustering
+    /// architecture) at 3–4× the full-sweep build's time. The top-down and clustering
     /// builders take it; in the wide layout `--builder sah` then builds its high-quality tree.
     #[arg(long, value_name = "N", default_value_t = 0,
           value_parser = clap::value_parser!(u32).range(0..=10_000))]

@@ -101,8 +101,8 @@ pub struct BuildParams {
     /// leaf rule, so leaves may be regrouped. [`DEFAULT_REINSERTION_ROUNDS`] is the measured
     /// sweet spot. It buys a lower SAH cost — most on scenes top-down splits serve badly,
     /// such as architecture with long thin triangles (the samurai scene: −26 % from the
-    /// full-sweep SAH's tree), 4–5 % on the scanned meshes — for extra build time, about 3×
-    /// the full-sweep SAH build's at the default. Applied to the binary trees of the
+    /// full-sweep SAH's tree), 4–5 % on the scanned meshes — for extra build time, 3–4× the
+    /// full-sweep SAH build's at the default. Applied to the binary trees of the
     /// top-down and clustering builders before they are collapsed to `arity`
     /// ([`BuilderKind::takes_reinsertion`]); the insertion builders (n-ary by construction)
     /// and [`BuilderKind::SceneGraph`] (whose nodes are the scene's own) ignore it.
@@ -353,7 +353,10 @@ impl BuilderKind {
     }
 
     /// Builds a tree over `prims` with this builder, with at most [`BuildParams::arity`]
-    /// children per inner node (see there for the insertion builders and scene graphs).
+    /// children per inner node (see there for the insertion builders and scene graphs),
+    /// optimised by reinsertion when [`BuildParams::reinsertion_rounds`] asks for it and the
+    /// builder [`takes_reinsertion`](BuilderKind::takes_reinsertion) — never to a higher box
+    /// SAH than the builder's own tree.
     ///
     /// ```
     /// use bvhrender::bvh::build::{BuildParams, BuilderKind};

@@ -20,6 +20,13 @@
 //!
 //! Everything runs on the primitives' boxes; [`reinsert`] lays the result out and fits the
 //! volume kind wanted, so every kind benefits. All walks are iterative.
+//!
+//! [`reinsert`] keeps the leaves it is given. [`BuilderKind::build`](super::BuilderKind::build)
+//! goes further, as obvhs does after its PLOC: it splits the builder's leaves into single
+//! primitives, reinserts, gathers the leaves again by the builder's own leaf rule and
+//! reinserts once more, so that a sliver can leave the leaf a top-down split put it in (the
+//! samurai scene: 44.6 against 46.4 for moving the builder's leaves whole, at the default
+//! rounds).
 
 use super::collapse::collapse;
 use super::draft::{Draft, DraftNode};
@@ -32,8 +39,8 @@ use crate::geometry::Primitive;
 /// shared meshes (binary trees, unit costs, leaves of up to 4) through
 /// [`BuilderKind::build`](super::BuilderKind::build): from the full-sweep SAH's 60.4, the
 /// samurai scene falls to 45.4 / 44.8 / 44.65 / 44.6 at 12 / 24 / 32 / 48 rounds, the bunny
-/// and armadillo by 4–5 % with the gain flattening out in the same way; 32 takes most of
-/// it for about 3× the sweep build's time.
+/// and armadillo by 4–5 % with the gain flattening out in the same way; 32 takes most
+/// of it for 3–4× the sweep build's time.
 pub const DEFAULT_REINSERTION_ROUNDS: u32 = 32;
 
 /// The share of the tree's nodes one round tries to move (of the tree of single-primitive

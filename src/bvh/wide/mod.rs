@@ -112,8 +112,11 @@ pub enum WideBuilder {
     Sweep,
     /// The high-quality build: the full-sweep SAH tree optimised by
     /// [`reinsert`](crate::bvh::build::reinsert)ion for [`BuildParams::reinsertion_rounds`]
-    /// rounds ([`DEFAULT_REINSERTION_ROUNDS`] when those are 0), the lowest SAH cost of the
-    /// three and the slowest build.
+    /// rounds ([`DEFAULT_REINSERTION_ROUNDS`] when those are 0), leaves regrouped as
+    /// [`BuilderKind::build`] does: the lowest SAH cost of the three and the slowest build.
+    /// Measured with [`DEFAULT_PARAMS`] (`benches/compare.rs`): SAH 22 % below the sweep's on
+    /// the samurai scene, 4–5 % on the bunny and armadillo, a third fewer node bytes, 3–4×
+    /// the sweep's build time.
     Quality,
 }
 
