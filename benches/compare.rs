@@ -12,7 +12,8 @@
 //!   them (origin offset along the geometric normal, `t` in `[SHADOW_T_MIN, reach]`).
 //!
 //! Configurations: `wide` is the fast path ([`bvhrender::bvh::wide::WideBvh`], binned SAH,
-//! or `wide-sweep` from the full-sweep SAH) in the layout it picks itself (8-wide AVX2 where
+//! `wide-sweep` from the full-sweep SAH, `wide-quality` from the full-sweep SAH and reinsertion)
+//! in the layout it picks itself (8-wide AVX2 where
 //! the CPU has it), `wide4` the same tree forced to the 4-wide SSE2 layout, `generic` the generic ordered traversal of a
 //! binary binned-SAH `Bvh<Aabb>`; `obvhs-bvh2-*` and `obvhs-cwbvh-*` are obvhs's BVH2 and
 //! CWBVH traversals over its PLOC presets. obvhs is given this crate's watertight triangle
@@ -404,6 +405,8 @@ struct Built {
     wide: WideBvh,
     wide4: WideBvh,
     wide_sweep: WideBvh,
+    /// The high-quality build (full-sweep SAH and reinsertion).
+    wide_quality: WideBvh,
     /// obvhs's triangles in its primitive order, for the `-mt` callback.
     cw: Vec<(&'static str, CwBvh)>,
     bvh2: Vec<(&'static str, Bvh2)>,
@@ -552,6 +555,7 @@ fn build_all(b: &Bench) -> Built {
         wide,
         wide4,
         wide_sweep,
+        wide_quality,
         cw,
         bvh2,
         ob_tris,
@@ -709,6 +713,7 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
         let mut runs: Vec<(String, Run<'_>, usize)> = Vec::new();
         let generic = &built.generic;
         let (wide, wide4, wide_sweep) = (&built.wide, &built.wide4, &built.wide_sweep);
+        let wide_quality = &built.wide_quality;
         if closest {
             runs.push((
                 "generic".into(),
@@ -730,6 +735,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
                 Box::new(|r, _| answer(wide_sweep.closest_hit(r))),
                 0,
             ));
+            runs.push((
+                "wide-quality".into(),
+                Box::new(|r, _| answer(wide_quality.closest_hit(r))),
+                0,
+            ));
         } else {
             let any = |h: bool| h.then_some((0.0, 0));
             runs.push((
@@ -746,6 +756,11 @@ fn bench_queries(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
             runs.push((
                 "wide-sweep".into(),
                 Box::new(move |r, _| any(wide_sweep.any_hit(r))),
+                0,
+            ));
+            runs.push((
+                "wide-quality".into(),
+                Box::new(move |r, _| any(wide_quality.any_hit(r))),
                 0,
             ));
         }
