@@ -15,9 +15,9 @@
 //! - **8-wide** ([`Node8`], [`Layout`]): where the CPU has AVX2 (detected at run time with
 //!   `is_x86_feature_detected!`), the tree is compiled to nodes of eight children instead,
 //!   tested with one AVX2 slab test, and a leaf's blocks are tested two at a time in eight
-//!   lanes (`traverse8.rs`). The arithmetic per lane is the same, so are the hits. Measured
-//!   in `docs/benchmarks.md`: 1.05–1.15× the 4-wide layout's primary rays per second and
-//!   1.3× its shadow rays on the shared meshes.
+//!   lanes (`traverse8.rs`). The triangle arithmetic per lane is the same, so are the hits.
+//!   Measured in `docs/benchmarks.md`: 1.10–1.22× the 4-wide layout's primary rays per
+//!   second and 1.40–1.47× its shadow rays on the shared meshes.
 //!
 //! # Same answers as the generic traversal
 //!
@@ -25,15 +25,17 @@
 //! triangles — the same `t`, `u`, `v` and normal bit for bit, and the same primitive, ties to
 //! the lower index — and [`WideBvh::any_hit`] what [`Bvh::any_hit`] returns:
 //!
-//! - the box test accepts exactly the boxes [`Aabb::slab_interval`](crate::bvh::volume::Aabb::slab_interval)
+//! - the box test accepts the boxes [`Aabb::slab_interval`](crate::bvh::volume::Aabb::slab_interval)
 //!   accepts — the same `2γ(3)` widening of both ends and the same treatment of zero
 //!   direction components — but without branches: see `traverse.rs` for why the SIMD
-//!   `min`/`max` rule on NaN gives that for free;
+//!   `min`/`max` rule on NaN gives that for free (the 8-wide test widens rays with
+//!   `t_min ≥ 0` by two multiplications instead, as conservative: see `traverse8.rs`);
 //! - the triangle test is [`Triangle::intersect_watertight`]'s arithmetic, operation for
 //!   operation in the same order (no fused multiply-add), on exact copies of the vertices; a
 //!   lane that needs the test's f64 fallback (an edge function of exactly zero, or an
 //!   overflow) is run through the scalar test itself, and a candidate hit is checked against
-//!   the scalar test's bound on the rounding error of `t` (in f64, same formula) before it
+//!   the scalar test's bound on the rounding error of `t` (in f64, same formula; the 8-wide
+//!   test skips that where a cheap f32 upper bound on it already clears `t`) before it
 //!   counts;
 //! - a pending child is dropped only when its conservative entry lies strictly beyond the
 //!   closest hit, so a tie at equal `t` still reaches the lower index.
