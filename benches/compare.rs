@@ -60,7 +60,7 @@ use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
-use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Shape, Triangle};
+use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera, AUTO_FOV_DEGREES};
 use bvhrender::render::shade::{default_light, POINT_LIGHT_REACH, SHADOW_T_MIN};
 use bvhrender::scene::{self, LightKind};
@@ -140,17 +140,6 @@ fn wanted(id: &str, filters: &[String]) -> bool {
                 .unwrap_or("");
             id.contains(f) || f.starts_with(&format!("{id}/"))
         })
-}
-
-fn triangles_of(scene: &scene::Scene) -> Vec<Triangle> {
-    scene
-        .shapes
-        .iter()
-        .filter_map(|s| match s {
-            Shape::Triangle(t) => Some(*t),
-            _ => None,
-        })
-        .collect()
 }
 
 /// Each triangle split into four at its edge midpoints.
@@ -245,7 +234,7 @@ fn load_scenes(filters: &[String]) -> Vec<Bench> {
                 continue;
             }
         };
-        let tris = triangles_of(&scene);
+        let tris = scene.triangles();
         if name == "bunny" {
             bunny = Some(tris.clone());
         }

@@ -36,7 +36,7 @@ use bvhrender::bvh::traverse::Ordered;
 use bvhrender::bvh::volume::{Aabb, BvKind};
 use bvhrender::bvh::wide::{self, WideBvh};
 use bvhrender::bvh::TraversalKind;
-use bvhrender::geometry::{Fast, Shape, Triangle};
+use bvhrender::geometry::{Fast, Shape};
 use bvhrender::render::auto::{
     choose, evenly_spread, measure, measure_typed, on_one_thread, probe_build_seconds, AutoAxes,
     AutoChoice, Measured, RaySample, Stopwatch, Timing, PROBE_PRIMS,
@@ -871,14 +871,7 @@ struct WideFigures {
 /// hit for primary and any hit for shadow rays, as `auto::trace_time` times the generic trees);
 /// `None` when the scene has other shapes. It has no counters, so `n` and `p` are not known.
 fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
-    let tris: Vec<Triangle> = scene
-        .shapes
-        .iter()
-        .map(|s| match s {
-            Shape::Triangle(t) => Some(*t),
-            _ => None,
-        })
-        .collect::<Option<_>>()?;
+    let tris = scene.all_triangles()?;
     let mut best_build = f64::INFINITY;
     let mut tree = None;
     for _ in 0..3 {

@@ -9,7 +9,7 @@ use bvhrender::bvh::traverse::{BruteForce, Dfs, NoCount, Ordered, PriorityQueue,
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, Kdop14, Obb, Sphere};
 use bvhrender::bvh::wide::{WideBuilder, WideBvh};
 use bvhrender::bvh::Bvh;
-use bvhrender::geometry::{Primitive, Ray, Shape, Triangle};
+use bvhrender::geometry::{Primitive, Ray, Triangle};
 use common::{key, rays_at, shared_dir, triangle_soup, Rng};
 use glam::Vec3;
 use proptest::prelude::*;
@@ -284,14 +284,7 @@ fn a_real_mesh_gets_better_and_traces_as_brute_force() {
         return;
     };
     let scene = bvhrender::scene::load(&shared.join("meshes/npm-bunny.obj")).unwrap();
-    let tris: Vec<Triangle> = scene
-        .shapes
-        .iter()
-        .filter_map(|s| match s {
-            Shape::Triangle(t) => Some(*t),
-            _ => None,
-        })
-        .collect();
+    let tris = scene.triangles();
     let params = BuildParams::new();
     assert_no_worse(&tris, &params, "npm bunny");
     let mut rng = Rng(9);

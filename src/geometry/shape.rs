@@ -19,6 +19,22 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// The triangle, if the shape is one.
+    ///
+    /// ```
+    /// use bvhrender::geometry::{Shape, SpherePrim, Triangle};
+    /// use glam::Vec3;
+    /// let t = Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y);
+    /// assert_eq!(Shape::Triangle(t).as_triangle(), Some(t));
+    /// assert_eq!(Shape::Sphere(SpherePrim::new(Vec3::ZERO, 1.0)).as_triangle(), None);
+    /// ```
+    pub fn as_triangle(&self) -> Option<Triangle> {
+        match self {
+            Shape::Triangle(t) => Some(*t),
+            _ => None,
+        }
+    }
+
     /// The shape scaled by `scale` about the origin, then moved by `offset` (for testing the
     /// same scene at other magnitudes and far from the origin).
     pub fn transformed(&self, scale: f32, offset: Vec3) -> Shape {

@@ -19,7 +19,7 @@ use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::{WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
-use crate::geometry::{Fast, Shape, Triangle};
+use crate::geometry::{Fast, Shape};
 use crate::scene::Scene;
 
 /// A traced frame and what building its tree cost.
@@ -122,15 +122,7 @@ fn with_wide(
     debug_assert!(!job.count, "the wide layout has no counters");
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
-    let tris: Vec<Triangle> = job
-        .scene
-        .shapes
-        .iter()
-        .filter_map(|s| match s {
-            Shape::Triangle(t) => Some(*t),
-            _ => None,
-        })
-        .collect();
+    let tris = job.scene.triangles();
     let reinserting = params.reinsertion_rounds > 0;
     let wide = match builder {
         BuilderKind::BinnedSah if !reinserting => {

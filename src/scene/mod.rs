@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 
 use crate::bvh::build::Hierarchy;
-use crate::geometry::Shape;
+use crate::geometry::{Shape, Triangle};
 
 /// A diffuse material.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -166,6 +166,16 @@ pub fn load(path: &Path) -> Result<Scene, LoadError> {
 }
 
 impl Scene {
+    /// The triangles among the shapes, in file order (what the wide layout traces).
+    pub fn triangles(&self) -> Vec<Triangle> {
+        self.shapes.iter().filter_map(Shape::as_triangle).collect()
+    }
+
+    /// Every shape as a triangle, or `None` if any shape is something else.
+    pub fn all_triangles(&self) -> Option<Vec<Triangle>> {
+        self.shapes.iter().map(Shape::as_triangle).collect()
+    }
+
     /// Checks what every loader must guarantee: at least one primitive, finite coordinates,
     /// and material indices in range.
     pub fn validate(&self, path: &Path) -> Result<(), LoadError> {

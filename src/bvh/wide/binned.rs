@@ -332,16 +332,8 @@ fn split(
         // No plane separates anything (coincident centres, or no area): halve in order.
         None => {
             let k = n / 2;
-            let side = |rs: &[Ref]| {
-                let (mut b, mut c) = (Box3::EMPTY, Box3::EMPTY);
-                for r in rs {
-                    b.grow_ref(r);
-                    c.grow(r.centre());
-                }
-                (b.aabb(), c.aabb())
-            };
             let (l, r) = refs.split_at(k);
-            Some((k, side(l), side(r)))
+            Some((k, side_boxes(l), side_boxes(r)))
         }
     }
 }
@@ -380,15 +372,17 @@ fn truncate3(v: Vec3A) -> [usize; 3] {
 /// pass over each side, which is branch-free too.
 fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Side, Side) {
     let k = partition_in_blocks(refs, &left);
-    let side = |rs: &[Ref]| {
-        let (mut b, mut c) = (Box3::EMPTY, Box3::EMPTY);
-        for r in rs {
-            b.grow_ref(r);
-            c.grow(r.centre());
-        }
-        (b.aabb(), c.aabb())
-    };
-    (k, side(&refs[..k]), side(&refs[k..]))
+    (k, side_boxes(&refs[..k]), side_boxes(&refs[k..]))
+}
+
+/// The box and the centroid box of `refs`.
+fn side_boxes(refs: &[Ref]) -> Side {
+    let (mut b, mut c) = (Box3::EMPTY, Box3::EMPTY);
+    for r in refs {
+        b.grow_ref(r);
+        c.grow(r.centre());
+    }
+    (b.aabb(), c.aabb())
 }
 
 /// Refs classified per block of the partition (offsets fit a `u8`).
