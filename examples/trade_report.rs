@@ -2,7 +2,7 @@
 //! traversal × arity it measures build time, tree size, SAH cost, the lecture's `n`, `m`, `p`,
 //! `B`, `l`, and MRays/s; fits `T = n·B + m·l` to the measured trace times; prices the
 //! accuracy knobs (binned-SAH bins against the full sweep, fast against watertight triangle
-//! tests); and checks `--bv auto --builder auto` (`render::auto::choose`) against the best
+//! tests, reinsertion after the build); and checks `--bv auto --builder auto` (`render::auto::choose`) against the best
 //! measured configuration. Markdown on stdout, one SVG plot per scene (build time against
 //! trace time, the Pareto front marked).
 //!
@@ -31,7 +31,7 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::traverse::Ordered;
 use bvhrender::bvh::volume::{Aabb, BvKind};
 use bvhrender::bvh::wide::{self, WideBvh};
@@ -727,8 +727,8 @@ fn scene_report(path: &Path, o: &Options) -> Result<(String, String), String> {
     Ok((text, summary))
 }
 
-/// The accuracy knobs: binned-SAH bins against the full sweep, and fast against watertight
-/// triangle tests (box tree, ordered traversal, binary).
+/// The accuracy knobs: binned-SAH bins against the full sweep, fast against watertight
+/// triangle tests, and reinsertion after the build (box tree, ordered traversal, binary).
 fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, params: &BuildParams) {
     writeln!(text, "### Accuracy knobs (aabb, ordered, binary)\n").unwrap();
     writeln!(
@@ -762,6 +762,8 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
                 "full-sweep SAH",
                 "watertight triangle test (default)",
                 "fast triangle test (Möller–Trumbore, `Fast<P>`)",
+                "full-sweep SAH + reinsertion (`--reinsertion 32`)",
+                "binned SAH + reinsertion (`--reinsertion 32`)",
             ]
             .map(|l| (l.to_string(), None)),
         )
@@ -791,11 +793,24 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
                     params,
                     &Timing::REPORT,
                 ),
-                _ => measure_typed::<Aabb, Ordered, Fast<Shape>>(
+                7 => measure_typed::<Aabb, Ordered, Fast<Shape>>(
                     Fast::slice(&scene.shapes),
                     sample,
                     BuilderKind::BinnedSah,
                     params,
+                    &Timing::REPORT,
+                ),
+                _ => measure(
+                    &scene.shapes,
+                    sample,
+                    BvKind::Aabb,
+                    if k == 8 {
+                        BuilderKind::Sah
+                    } else {
+                        BuilderKind::BinnedSah
+                    },
+                    TraversalKind::Ordered,
+                    &params.with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS),
                     &Timing::REPORT,
                 ),
             };
@@ -828,6 +843,22 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
             w.sah,
             w.trace_seconds * scale,
             w.build_seconds + w.trace_seconds * scale
+        )
+        .unwrap();
+    }
+    if let (Some(sweep), Some(moved)) = (knobs[5].1, knobs[8].1) {
+        let per_ray = |m: &Measured| m.counts().bv_tests as f64 / m.rays().max(1) as f64;
+        writeln!(
+            text,
+            "\nReinsertion after the full sweep takes the SAH from {:.1} to {:.1} and the node \
+             tests per ray from {:.1} to {:.1}, so the trace takes {:.0} % of the sweep tree's \
+             time, for {:.1}× its build time.",
+            sweep.tree.sah_cost,
+            moved.tree.sah_cost,
+            per_ray(&sweep),
+            per_ray(&moved),
+            100.0 * moved.trace_seconds / sweep.trace_seconds,
+            moved.build_seconds / sweep.build_seconds
         )
         .unwrap();
     }
