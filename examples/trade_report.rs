@@ -768,31 +768,28 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
             .map(|l| (l.to_string(), None)),
         )
         .collect();
+    let boxes = |builder, params: &BuildParams| {
+        let ordered = TraversalKind::Ordered;
+        measure(
+            &scene.shapes,
+            sample,
+            BvKind::Aabb,
+            builder,
+            ordered,
+            params,
+            &Timing::REPORT,
+        )
+    };
+    let reinserting = params.with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS);
     for _ in 0..3 {
         for (k, (_, best)) in knobs.iter_mut().enumerate() {
             let m = match k {
-                0..=4 => measure(
-                    &scene.shapes,
-                    sample,
-                    BvKind::Aabb,
+                0..=4 => boxes(
                     BuilderKind::BinnedSah,
-                    TraversalKind::Ordered,
                     &params.with_bins([4, 8, 16, 32, 64][k]),
-                    &Timing::REPORT,
                 ),
-                5 | 6 => measure(
-                    &scene.shapes,
-                    sample,
-                    BvKind::Aabb,
-                    if k == 5 {
-                        BuilderKind::Sah
-                    } else {
-                        BuilderKind::BinnedSah
-                    },
-                    TraversalKind::Ordered,
-                    params,
-                    &Timing::REPORT,
-                ),
+                5 => boxes(BuilderKind::Sah, params),
+                6 => boxes(BuilderKind::BinnedSah, params),
                 7 => measure_typed::<Aabb, Ordered, Fast<Shape>>(
                     Fast::slice(&scene.shapes),
                     sample,
@@ -800,19 +797,8 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
                     params,
                     &Timing::REPORT,
                 ),
-                _ => measure(
-                    &scene.shapes,
-                    sample,
-                    BvKind::Aabb,
-                    if k == 8 {
-                        BuilderKind::Sah
-                    } else {
-                        BuilderKind::BinnedSah
-                    },
-                    TraversalKind::Ordered,
-                    &params.with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS),
-                    &Timing::REPORT,
-                ),
+                8 => boxes(BuilderKind::Sah, &reinserting),
+                _ => boxes(BuilderKind::BinnedSah, &reinserting),
             };
             let Ok(m) = m else { continue };
             *best = Some(match *best {
