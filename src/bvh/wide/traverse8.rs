@@ -245,7 +245,7 @@ struct Stack<'a> {
 impl Stack<'_> {
     #[inline(always)]
     fn push(&mut self, code: u32, near: f32) {
-        // The capacity is 7·depth + 1, which no path exceeds (see `with_stack8`).
+        // The capacity is 7·depth + 1, which no path exceeds (see `WideBvh::stack8`).
         assert!(self.len < self.items.len());
         // SAFETY: just checked.
         unsafe { self.items.get_unchecked_mut(self.len).write((code, near)) };
@@ -294,6 +294,25 @@ fn descend8(node: &Node8, mask: u32, near: &[f32; 8], stack: &mut Stack<'_>) -> 
 }
 
 impl WideBvh {
+    /// A stack deep enough for this tree: `inline` for ordinary trees, `heap` (grown here)
+    /// for degenerate deep ones. A node pushes at most seven siblings, so a path of `depth`
+    /// nodes never holds more than `7·depth` entries.
+    #[inline(always)]
+    fn stack8<'a>(
+        &self,
+        inline: &'a mut [MaybeUninit<(u32, f32)>; INLINE_STACK],
+        heap: &'a mut Vec<MaybeUninit<(u32, f32)>>,
+    ) -> Stack<'a> {
+        let need = 7 * self.depth + 1;
+        let items: &mut [MaybeUninit<(u32, f32)>] = if need <= INLINE_STACK {
+            inline
+        } else {
+            heap.resize(need, MaybeUninit::uninit());
+            heap
+        };
+        Stack { items, len: 0 }
+    }
+
     #[inline(always)]
     fn node8(&self, code: u32) -> &Node8 {
         debug_assert!((code as usize) < self.nodes8.len());
@@ -328,16 +347,9 @@ impl WideBvh {
     /// `t_min ≥ 0` (see [`intersect_node8`]).
     #[target_feature(enable = "avx2")]
     fn closest_hit8_with<const NONNEG_T_MIN: bool>(&self, ray: &Ray) -> Option<Hit> {
-        let need = 7 * self.depth + 1;
         let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
         let mut heap = Vec::new();
-        let items: &mut [MaybeUninit<(u32, f32)>] = if need <= INLINE_STACK {
-            &mut inline
-        } else {
-            heap.resize(need, MaybeUninit::uninit());
-            &mut heap
-        };
-        let mut stack = Stack { items, len: 0 };
+        let mut stack = self.stack8(&mut inline, &mut heap);
         let r = RayData8::new(ray);
         let mut shear: Option<Shear8> = None;
         let mut best = Best {
@@ -437,16 +449,9 @@ impl WideBvh {
     /// [`WideBvh::any_hit8`] for a valid ray (see [`WideBvh::closest_hit8_with`]).
     #[target_feature(enable = "avx2")]
     fn any_hit8_with<const NONNEG_T_MIN: bool>(&self, ray: &Ray) -> bool {
-        let need = 7 * self.depth + 1;
         let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
         let mut heap = Vec::new();
-        let items: &mut [MaybeUninit<(u32, f32)>] = if need <= INLINE_STACK {
-            &mut inline
-        } else {
-            heap.resize(need, MaybeUninit::uninit());
-            &mut heap
-        };
-        let mut stack = Stack { items, len: 0 };
+        let mut stack = self.stack8(&mut inline, &mut heap);
         let r = RayData8::new(ray);
         let t_max = F8::splat(ray.t_max);
         let mut shear: Option<Shear8> = None;
