@@ -22,7 +22,7 @@
 //! - `model`: `n·B + p·l`, against the measured traversal time per ray (`measured`), and the
 //!   build time.
 //!
-//! Every timing is the fastest of five runs of about 20 ms, to shed the noise of a busy
+//! Every timing is the fastest of three runs of about 20 ms (`render::auto::ns_per_item`, as the trade report times them), to shed the noise of a busy
 //! machine; it is still a single-threaded wall-clock figure, to be read as a ratio between
 //! kinds more than as an absolute.
 
@@ -38,8 +38,11 @@ use bvhrender::bvh::volume::{
 };
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Shape, Triangle};
-use bvhrender::render::auto::walk;
+use bvhrender::render::auto::{ns_per_item, test_costs};
 use glam::Vec3;
+
+/// Seconds each timed loop repeats for (the fastest of three such runs counts).
+const LOOP_SECONDS: f64 = 0.02;
 
 /// A scene to measure: its primitives and where to look from.
 struct Input {
@@ -305,7 +308,7 @@ fn measure<V: BoundingVolume>(prims: &[Shape], rays: &[Ray]) -> Row {
     for r in rays {
         Ordered::closest_hit(&bvh, prims, r, &mut counts);
     }
-    let traverse_ns = fastest(rays.len(), || {
+    let traverse_ns = ns_per_item(rays.len(), LOOP_SECONDS, || {
         for r in rays {
             black_box(Ordered::closest_hit(
                 &bvh,
@@ -315,7 +318,13 @@ fn measure<V: BoundingVolume>(prims: &[Shape], rays: &[Ray]) -> Row {
             ));
         }
     });
-    let (bv_ns, prim_ns) = test_costs(&bvh, prims, rays);
+    // `B` and `l` on an even sample of 512 of the rays, as the trade report measures them.
+    let sample: Vec<Ray> = rays
+        .iter()
+        .step_by((rays.len() / 512).max(1))
+        .copied()
+        .collect();
+    let (bv_ns, prim_ns) = test_costs(&bvh, prims, &sample, LOOP_SECONDS);
     Row {
         kind: BvKind::Aabb,
         counts,
@@ -325,58 +334,4 @@ fn measure<V: BoundingVolume>(prims: &[Shape], rays: &[Ray]) -> Row {
         traverse_ns,
         build_ms,
     }
-}
-
-/// `B` and `l` in ns: the BV and primitive tests of `auto::walk` for a sample of the rays, timed
-/// in tight loops — the mix of hits and near misses a traversal meets, without its
-/// bookkeeping. Each ray's cache is made beforehand, once, as a traversal makes it.
-fn test_costs<V: BoundingVolume>(bvh: &Bvh<V>, prims: &[Shape], rays: &[Ray]) -> (f64, f64) {
-    let sample: Vec<Ray> = rays
-        .iter()
-        .step_by((rays.len() / 512).max(1))
-        .copied()
-        .collect();
-    let caches: Vec<V::RayCache> = sample.iter().map(V::prepare_ray).collect();
-    let tests: Vec<(Vec<u32>, Vec<u32>)> = sample
-        .iter()
-        .zip(&caches)
-        .map(|(r, c)| walk(bvh, r, c))
-        .collect();
-    let node_tests: usize = tests.iter().map(|t| t.0.len()).sum();
-    let prim_tests: usize = tests.iter().map(|t| t.1.len()).sum();
-    let bv = fastest(node_tests, || {
-        for ((r, c), (nodes, _)) in sample.iter().zip(&caches).zip(&tests) {
-            for &n in nodes {
-                let bv = black_box(&bvh.nodes()[n as usize].bv);
-                black_box(bv.ray_interval(r, c, f32::INFINITY));
-            }
-        }
-    });
-    let prim = fastest(prim_tests, || {
-        for (r, (_, ps)) in sample.iter().zip(&tests) {
-            for &p in ps {
-                black_box(black_box(&prims[p as usize]).intersect(r));
-            }
-        }
-    });
-    (bv, prim)
-}
-
-/// ns per item of `f`, which does `items` of them: the fastest of five runs, each repeating
-/// `f` for about 20 ms — the run least disturbed by whatever else the machine does.
-fn fastest(items: usize, mut f: impl FnMut()) -> f64 {
-    let start = Instant::now();
-    f();
-    let once = start.elapsed().as_secs_f64();
-    let repeats = (0.02 / once.max(1e-9)).ceil().clamp(1.0, 1e6) as usize;
-    let best = (0..5)
-        .map(|_| {
-            let start = Instant::now();
-            for _ in 0..repeats {
-                f();
-            }
-            start.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min);
-    best * 1e9 / (items.max(1) * repeats) as f64
 }

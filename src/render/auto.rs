@@ -996,7 +996,8 @@ pub fn measure_tree<V: BoundingVolume, T: Traversal, P: Primitive>(
         T::any_hit(bvh, prims, r, &mut shadow);
     }
     let (b_ns, l_ns) = if timing.test_costs {
-        test_costs(bvh, prims, sample, timing)
+        let rays = evenly_picked(sample, timing.cost_rays);
+        test_costs(bvh, prims, &rays, timing.cost_seconds)
     } else {
         (0.0, 0.0)
     };
@@ -1072,20 +1073,25 @@ pub fn walk<V: BoundingVolume>(
     (nodes, prims)
 }
 
-/// `B` and `l` in ns: the BV and primitive tests of [`walk`] for up to `timing.cost_rays`
-/// rays of the sample (primary and shadow alike, evenly picked), timed in tight loops.
-fn test_costs<V: BoundingVolume, P: Primitive>(
+/// Up to `n` rays of the sample, primary and shadow alike, evenly picked.
+fn evenly_picked(sample: &RaySample, n: usize) -> Vec<Ray> {
+    let all: Vec<&Ray> = sample.primary.iter().chain(&sample.shadow).collect();
+    all.iter()
+        .step_by((all.len() / n.max(1)).max(1))
+        .map(|r| **r)
+        .collect()
+}
+
+/// `B` and `l` in ns: the BV and primitive tests of [`walk`] for `rays`, timed in tight
+/// loops of about `seconds` each ([`ns_per_item`]) — the mix of hits and near misses a
+/// traversal meets, without its bookkeeping. Each ray's cache is made beforehand, once, as a
+/// traversal makes it.
+pub fn test_costs<V: BoundingVolume, P: Primitive>(
     bvh: &Bvh<V>,
     prims: &[P],
-    sample: &RaySample,
-    timing: &Timing,
+    rays: &[Ray],
+    seconds: f64,
 ) -> (f64, f64) {
-    let all: Vec<&Ray> = sample.primary.iter().chain(&sample.shadow).collect();
-    let rays: Vec<Ray> = all
-        .iter()
-        .step_by((all.len() / timing.cost_rays.max(1)).max(1))
-        .map(|r| **r)
-        .collect();
     let caches: Vec<V::RayCache> = rays.iter().map(V::prepare_ray).collect();
     let tests: Vec<(Vec<u32>, Vec<u32>)> = rays
         .iter()
@@ -1094,7 +1100,7 @@ fn test_costs<V: BoundingVolume, P: Primitive>(
         .collect();
     let node_tests: usize = tests.iter().map(|t| t.0.len()).sum();
     let prim_tests: usize = tests.iter().map(|t| t.1.len()).sum();
-    let bv = fastest(node_tests, timing.cost_seconds, || {
+    let bv = ns_per_item(node_tests, seconds, || {
         for ((r, c), (nodes, _)) in rays.iter().zip(&caches).zip(&tests) {
             for &n in nodes {
                 let bv = black_box(&bvh.nodes()[n as usize].bv);
@@ -1102,7 +1108,7 @@ fn test_costs<V: BoundingVolume, P: Primitive>(
             }
         }
     });
-    let prim = fastest(prim_tests, timing.cost_seconds, || {
+    let prim = ns_per_item(prim_tests, seconds, || {
         for (r, (_, ps)) in rays.iter().zip(&tests) {
             for &p in ps {
                 black_box(black_box(&prims[p as usize]).intersect(r));
@@ -1113,8 +1119,9 @@ fn test_costs<V: BoundingVolume, P: Primitive>(
 }
 
 /// ns per item of `f`, which does `items` of them: the fastest of three runs, each repeating
-/// `f` for about `seconds` (0 when there are no items).
-fn fastest(items: usize, seconds: f64, mut f: impl FnMut()) -> f64 {
+/// `f` for about `seconds` (0 when there are no items) — the run least disturbed by whatever
+/// else the machine does.
+pub fn ns_per_item(items: usize, seconds: f64, mut f: impl FnMut()) -> f64 {
     if items == 0 {
         return 0.0;
     }
