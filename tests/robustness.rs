@@ -77,9 +77,9 @@ fn far_ray_origins_lose_no_hit() {
 
 /// The wide layouts (8- and 4-wide) over the scene's triangles equal brute force over them.
 fn assert_wide_agrees(prims: &[Shape], rays: &[Ray], what: &str) {
-    use bvhrender::bvh::wide::{Layout, WideBvh};
+    use bvhrender::bvh::wide::{NodeWidth, WideBvh};
     let tris: Vec<Triangle> = prims.iter().filter_map(Shape::as_triangle).collect();
-    for layout in [Layout::Auto, Layout::Four] {
+    for layout in [NodeWidth::Widest, NodeWidth::Four] {
         let bvh: Bvh<Aabb> = BuilderKind::BinnedSah
             .build(&tris, &BuildParams::new())
             .unwrap();

@@ -4,12 +4,12 @@
 //! in both layouts (4-wide SSE2 and, where the CPU has AVX2, 8-wide).
 
 /// Both layouts, the 8-wide one only where it runs (else it would repeat the 4-wide one).
-fn layouts() -> Vec<Layout> {
-    if Layout::eight_available() {
-        vec![Layout::Four, Layout::Eight]
+fn layouts() -> Vec<NodeWidth> {
+    if NodeWidth::eight_available() {
+        vec![NodeWidth::Four, NodeWidth::Eight]
     } else {
         eprintln!("wide: no AVX2 here, the 8-wide layout is not tested");
-        vec![Layout::Four]
+        vec![NodeWidth::Four]
     }
 }
 
@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use glam::Vec3;
@@ -483,4 +483,99 @@ fn mesh_agrees(name: &str, tris: &[Triangle], generic: &Bvh<Aabb>, wide: &WideBv
         "{name}: {} tris, {hits} hits, {shadowed} shadowed",
         tris.len()
     );
+}
+
+/// The counters of the wide traversal against an independent walk of the same compiled
+/// tree: for a ray that hits nothing, every traversal order visits exactly the nodes whose
+/// boxes the ray enters, so `n` (occupied child slots of the nodes tested), `m` (child boxes
+/// entered), the triangle lanes tested and the nodes visited are order-free. The walk uses
+/// the scalar `Aabb::slab_interval` on each slot's box. Counting never changes a hit.
+#[test]
+fn counters_count_what_the_wide_traversal_tests() {
+    use bvhrender::bvh::traverse::Counts;
+    let mut rng = Rng(41);
+    let tris = soup(3000, 0.4, &mut rng);
+    for layout in layouts() {
+        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, layout).unwrap();
+        let mut misses = 0;
+        for (i, ray) in rays(&tris, 1500, &mut rng).iter().enumerate() {
+            let mut c = Counts::default();
+            let hit = wide.closest_hit_with(ray, &mut c);
+            assert_eq!(
+                hit,
+                wide.closest_hit(ray),
+                "ray {i}: counting changed the hit"
+            );
+            let mut a = Counts::default();
+            assert_eq!(wide.any_hit_with(ray, &mut a), wide.any_hit(ray), "ray {i}");
+            assert!(
+                c.bv_hits <= c.bv_tests && a.bv_hits <= a.bv_tests,
+                "ray {i}"
+            );
+            if !ray.is_valid() {
+                assert_eq!((c, a), (Counts::default(), Counts::default()), "ray {i}");
+                continue;
+            }
+            if hit.is_some() {
+                assert!(
+                    c.prim_tests > 0 && a.prim_tests > 0,
+                    "ray {i}: a hit needs a test"
+                );
+                continue;
+            }
+            // Rays that graze a box (entered once it grows by 1e-4 of its size, missed once it
+            // shrinks by as much) may be decided either way by two conservative tests.
+            let want = scalar_walk(&wide, ray, 1e-4);
+            if want != scalar_walk(&wide, ray, -1e-4) {
+                continue;
+            }
+            misses += 1;
+            assert_eq!(c, want, "ray {i}: closest-hit counts of a miss");
+            assert_eq!(a, want, "ray {i}: any-hit counts of a miss");
+        }
+        assert!(misses > 100, "the test needs missing rays ({misses})");
+    }
+}
+
+/// Counts of a ray that hits nothing, by walking every node whose box, grown by `grow` of its
+/// size on each side, the ray enters.
+fn scalar_walk(wide: &WideBvh, ray: &Ray, grow: f32) -> bvhrender::bvh::traverse::Counts {
+    let mut c = bvhrender::bvh::traverse::Counts::default();
+    let slots: Vec<Vec<(Aabb, u32)>> = if wide.nodes8().is_empty() {
+        let f = |n: &bvhrender::bvh::wide::Node4| {
+            (0..4).map(|k| (n.child_box(k), n.child[k])).collect()
+        };
+        wide.nodes().iter().map(f).collect()
+    } else {
+        let f = |n: &bvhrender::bvh::wide::Node8| {
+            (0..8).map(|k| (n.child_box(k), n.child[k])).collect()
+        };
+        wide.nodes8().iter().map(f).collect()
+    };
+    let mut stack = vec![0u32];
+    while let Some(code) = stack.pop() {
+        c.nodes_visited += 1;
+        if code & (1 << 31) != 0 {
+            let first = (code & ((1 << 27) - 1)) as usize;
+            let count = (((code & !(1 << 31)) >> 27) + 1) as usize;
+            c.prim_tests += wide.blocks()[first..first + count]
+                .iter()
+                .map(|b| b.len() as u64)
+                .sum::<u64>();
+            continue;
+        }
+        for &(bv, child) in &slots[code as usize] {
+            if bv.is_empty() {
+                continue;
+            }
+            c.bv_tests += 1;
+            let pad = bv.extent() * grow;
+            let grown = Aabb::new(bv.min - pad, bv.max + pad);
+            if grown.slab_interval(ray, ray.t_max).is_some() {
+                c.bv_hits += 1;
+                stack.push(child);
+            }
+        }
+    }
+    c
 }

@@ -13,6 +13,21 @@ pub trait Counter {
     fn prim_test(&mut self);
     /// A node was taken from the stack or queue to be processed.
     fn node_visit(&mut self);
+    /// `n` ray–BV tests were made at once (a wide node's occupied child slots).
+    #[inline(always)]
+    fn add_bv_tests(&mut self, n: u64) {
+        (0..n).for_each(|_| self.bv_test());
+    }
+    /// `n` ray–BV tests succeeded at once.
+    #[inline(always)]
+    fn add_bv_hits(&mut self, n: u64) {
+        (0..n).for_each(|_| self.bv_hit());
+    }
+    /// `n` ray–primitive tests were made at once (the triangle lanes of a SIMD test).
+    #[inline(always)]
+    fn add_prim_tests(&mut self, n: u64) {
+        (0..n).for_each(|_| self.prim_test());
+    }
 }
 
 /// Counts nothing; costs nothing.
@@ -28,6 +43,12 @@ impl Counter for NoCount {
     fn prim_test(&mut self) {}
     #[inline(always)]
     fn node_visit(&mut self) {}
+    #[inline(always)]
+    fn add_bv_tests(&mut self, _: u64) {}
+    #[inline(always)]
+    fn add_bv_hits(&mut self, _: u64) {}
+    #[inline(always)]
+    fn add_prim_tests(&mut self, _: u64) {}
 }
 
 /// The lecture's quantities per ray (or summed over many rays): `n` = `bv_tests`,
@@ -68,6 +89,18 @@ impl Counter for Counts {
     #[inline(always)]
     fn node_visit(&mut self) {
         self.nodes_visited += 1;
+    }
+    #[inline(always)]
+    fn add_bv_tests(&mut self, n: u64) {
+        self.bv_tests += n;
+    }
+    #[inline(always)]
+    fn add_bv_hits(&mut self, n: u64) {
+        self.bv_hits += n;
+    }
+    #[inline(always)]
+    fn add_prim_tests(&mut self, n: u64) {
+        self.prim_tests += n;
     }
 }
 

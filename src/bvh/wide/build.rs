@@ -7,23 +7,23 @@ use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
 use crate::geometry::{Primitive, Triangle};
 
-use super::node::{leaf_code, NodeLayout, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+use super::node::{leaf_code, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
 /// The compiled arrays and the deepest node level (root = 1), for sizing traversal stacks.
-pub(crate) struct Compiled<N> {
-    pub nodes: Vec<N>,
+pub(crate) struct Compiled<const W: usize> {
+    pub nodes: Vec<WideNode<W>>,
     pub blocks: Vec<TriBlock>,
     pub depth: usize,
 }
 
-/// Compiles any tree over `tris` (binary or wider) into nodes of `N::W` (4 or 8) children:
-/// inner nodes are collapsed to at most `N::W`
+/// Compiles any tree over `tris` (binary or wider) into nodes of `W` (4 or 8) children:
+/// inner nodes are collapsed to at most `W`
 /// children by the greedy of [`crate::bvh::build::collapse`] — open the child of largest
 /// surface area first, the child whose own box test the SAH prices highest — and every leaf
 /// becomes `⌈n/4⌉` blocks of four triangles. A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile<N: NodeLayout>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled<N> {
+pub(crate) fn compile<const W: usize>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled<W> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
@@ -39,7 +39,7 @@ pub(crate) fn compile<N: NodeLayout>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compi
         out: &mut out,
     };
     let root = &wide.nodes()[0];
-    c.out.nodes.push(N::EMPTY);
+    c.out.nodes.push(WideNode::<W>::EMPTY);
     c.out.depth = 1;
     if root.is_leaf {
         let code = c.leaf(root.range(), 2);
@@ -71,13 +71,13 @@ impl Slot {
     }
 }
 
-struct Compiler<'a, N> {
+struct Compiler<'a, const W: usize> {
     src: &'a Bvh<Aabb>,
     tris: &'a [Triangle],
-    out: &'a mut Compiled<N>,
+    out: &'a mut Compiled<W>,
 }
 
-impl<N: NodeLayout> Compiler<'_, N> {
+impl<const W: usize> Compiler<'_, W> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -95,7 +95,7 @@ impl<N: NodeLayout> Compiler<'_, N> {
         let mut pending: Vec<(Kids, usize, usize)> = Vec::new();
         while let Some((kids, at, depth)) = work.pop() {
             self.out.depth = self.out.depth.max(depth);
-            let width = N::W;
+            let width = W;
             let mut slots: Vec<Slot> = Vec::with_capacity(width);
             match kids {
                 Kids::Of(from) if src[from].count as usize <= width => {
@@ -147,14 +147,14 @@ impl<N: NodeLayout> Compiler<'_, N> {
                     }
                     Slot::One(c) => {
                         let index = self.out.nodes.len();
-                        self.out.nodes.push(N::EMPTY);
+                        self.out.nodes.push(WideNode::<W>::EMPTY);
                         pending.push((Kids::Of(c), index, depth + 1));
                         (src[c].bv, index as u32)
                     }
                     Slot::Group(list) => {
                         let bv = list.iter().fold(Aabb::EMPTY, |b, &c| b.union(src[c].bv));
                         let index = self.out.nodes.len();
-                        self.out.nodes.push(N::EMPTY);
+                        self.out.nodes.push(WideNode::<W>::EMPTY);
                         pending.push((Kids::List(list), index, depth + 1));
                         (bv, index as u32)
                     }
@@ -186,8 +186,8 @@ impl<N: NodeLayout> Compiler<'_, N> {
         }
         self.out.depth = self.out.depth.max(depth);
         let index = self.out.nodes.len();
-        self.out.nodes.push(N::EMPTY);
-        let part = prims.len().div_ceil(N::W);
+        self.out.nodes.push(WideNode::<W>::EMPTY);
+        let part = prims.len().div_ceil(W);
         for (k, start) in prims.clone().step_by(part).enumerate() {
             let chunk = start..(start + part).min(prims.end);
             let bv = all[chunk.clone()]

@@ -4,20 +4,23 @@
 //! trades that generality for speed on the common case — axis-aligned boxes over triangles —
 //! and is an *extra* layout compiled from an ordinary tree, not a replacement:
 //!
-//! - **nodes** ([`Node4`]): four child boxes in structure-of-arrays form (`min_x[4]`,
-//!   `max_x[4]`, …), one 128-byte, 64-byte-aligned node per four children, tested against a
-//!   ray in one go with SSE2 (the x86_64 baseline, so no run-time detection) or plain arrays
-//!   on other targets (`simd.rs`, bit-identical);
+//! - **nodes** ([`WideNode`]): the child boxes of a node in structure-of-arrays form
+//!   (`min_x[W]`, `max_x[W]`, …), tested against a ray in one go. Eight children per node
+//!   ([`Node8`], one AVX2 slab test) where the CPU has AVX2 (detected at run time with
+//!   `is_x86_feature_detected!`), else four ([`Node4`], SSE2 — the x86_64 baseline — or
+//!   plain arrays on other targets, bit-identical); [`NodeWidth`] picks;
 //! - **leaves** ([`TriBlock`]): up to four triangles per block, coordinates laid out so that
-//!   the watertight test's per-ray axis permutation selects whole rows, tested four at a time;
-//! - **traversal**: children visited nearest entry first, pending ones pruned by the closest
-//!   hit so far, a fixed stack in place (heap only for degenerate deep trees);
-//! - **8-wide** ([`Node8`], [`Layout`]): where the CPU has AVX2 (detected at run time with
-//!   `is_x86_feature_detected!`), the tree is compiled to nodes of eight children instead,
-//!   tested with one AVX2 slab test, and a leaf's blocks are tested two at a time in eight
-//!   lanes (`traverse8.rs`). The triangle arithmetic per lane is the same, so are the hits.
-//!   Measured in `docs/benchmarks.md`: 1.10–1.22× the 4-wide layout's primary rays per
-//!   second and 1.40–1.47× its shadow rays on the shared meshes.
+//!   the watertight test's per-ray axis permutation selects whole rows, tested `W/4` blocks
+//!   at a time (two in eight lanes, one in four);
+//! - **traversal** (`traverse.rs`): one loop per query, written once for both widths;
+//!   children visited nearest entry first, pending ones pruned by the closest hit so far, a
+//!   fixed stack in place (heap only for degenerate deep trees), and a
+//!   [`Counter`](crate::bvh::traverse::Counter) as a compile-time parameter
+//!   ([`WideBvh::closest_hit_with`]) that [`NoCount`] compiles away. Its counts are the
+//!   lecture's quantities for wide nodes: `n` = child boxes tested (occupied slots of each
+//!   node tested), `m` = child boxes hit, primitive tests = triangle lanes tested.
+//!   Measured in `docs/benchmarks.md`: the 8-wide layout traces 1.10–1.22× the 4-wide
+//!   layout's primary rays per second and 1.40–1.47× its shadow rays on the shared meshes.
 //!
 //! # Same answers as the generic traversal
 //!
@@ -28,15 +31,14 @@
 //! - the box test accepts the boxes [`Aabb::slab_interval`](crate::bvh::volume::Aabb::slab_interval)
 //!   accepts — the same `2γ(3)` widening of both ends and the same treatment of zero
 //!   direction components — but without branches: see `traverse.rs` for why the SIMD
-//!   `min`/`max` rule on NaN gives that for free (the 8-wide test widens rays with
-//!   `t_min ≥ 0` by two multiplications instead, as conservative: see `traverse8.rs`);
+//!   `min`/`max` rule on NaN gives that for free (rays with `t_min ≥ 0` are widened by two
+//!   multiplications instead, as conservative);
 //! - the triangle test is [`Triangle::intersect_watertight`]'s arithmetic, operation for
 //!   operation in the same order (no fused multiply-add), on exact copies of the vertices; a
 //!   lane that needs the test's f64 fallback (an edge function of exactly zero, or an
 //!   overflow) is run through the scalar test itself, and a candidate hit is checked against
-//!   the scalar test's bound on the rounding error of `t` (in f64, same formula; the 8-wide
-//!   test skips that where a cheap f32 upper bound on it already clears `t`) before it
-//!   counts;
+//!   the scalar test's bound on the rounding error of `t` (in f64, same formula, skipped
+//!   where a cheap f32 upper bound on it already clears `t`) before it counts;
 //! - a pending child is dropped only when its conservative entry lies strictly beyond the
 //!   closest hit, so a tie at equal `t` still reaches the lower index.
 //!
@@ -73,18 +75,18 @@ mod build;
 mod node;
 mod simd;
 mod traverse;
-#[cfg(target_arch = "x86_64")]
-mod traverse8;
 
-pub use node::{Node4, Node8, TriBlock, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+pub use node::{Node4, Node8, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
 use std::fmt;
 use std::str::FromStr;
 
 use super::build::{BuildError, BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
+use super::traverse::{Counter, NoCount};
 use super::volume::Aabb;
 use super::Bvh;
 use crate::geometry::{Hit, Ray, Triangle};
+use traverse::Tree;
 
 /// The parameters the fast path is meant to be built with: leaves of up to 16 triangles (four
 /// blocks) and an SAH intersection cost of 0.2 node tests per triangle. A block tests four
@@ -156,22 +158,27 @@ impl FromStr for WideBuilder {
     }
 }
 
-/// The node layout of a [`WideBvh`]: four children per node (SSE2, or plain arrays off
-/// x86_64), or eight (AVX2, x86_64 only).
+/// How many children a [`WideBvh`]'s nodes hold: four (SSE2, or plain arrays off x86_64),
+/// or eight (AVX2, x86_64 only).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Layout {
-    /// The best this CPU runs: [`Layout::Eight`] where `is_x86_feature_detected!("avx2")`,
-    /// else [`Layout::Four`].
+pub enum NodeWidth {
+    /// The widest this CPU runs: [`NodeWidth::Eight`] where
+    /// `is_x86_feature_detected!("avx2")`, else [`NodeWidth::Four`].
     #[default]
-    Auto,
+    Widest,
     /// [`Node4`]s, traced with SSE2 (or the portable fallback).
     Four,
-    /// [`Node8`]s, traced with AVX2; falls back to [`Layout::Four`] on a CPU without AVX2
+    /// [`Node8`]s, traced with AVX2; falls back to [`NodeWidth::Four`] on a CPU without AVX2
     /// (or off x86_64), so it is always safe to ask for.
     Eight,
 }
 
-impl Layout {
+/// The name this type had before it was renamed (it is not the renderer's
+/// [`render::Layout`](crate::render)): a node width.
+#[deprecated(note = "renamed to `NodeWidth` (and `Layout::Auto` to `NodeWidth::Widest`)")]
+pub type Layout = NodeWidth;
+
+impl NodeWidth {
     /// Whether this CPU can trace the 8-wide layout.
     pub fn eight_available() -> bool {
         #[cfg(target_arch = "x86_64")]
@@ -187,22 +194,28 @@ impl Layout {
     /// The width this request gives on this CPU: 4 or 8.
     pub fn width(self) -> usize {
         match self {
-            Layout::Four => WIDTH,
-            Layout::Auto | Layout::Eight if Self::eight_available() => WIDTH8,
+            NodeWidth::Four => WIDTH,
+            NodeWidth::Widest | NodeWidth::Eight if Self::eight_available() => WIDTH8,
             _ => WIDTH,
         }
     }
 }
 
+/// The one node array of a [`WideBvh`], in the width it was compiled to.
+#[derive(Clone, Debug, PartialEq)]
+enum Nodes {
+    Four(Vec<Node4>),
+    /// Made only where AVX2 was detected ([`NodeWidth::width`]), which the 8-wide traversal
+    /// relies on.
+    Eight(Vec<Node8>),
+}
+
 /// A 4- or 8-wide BVH over triangles, compiled for fast SIMD traversal (see the [module
-/// documentation](self)). Which width is chosen at build time ([`Layout`]; by default the
-/// widest this CPU runs), and every query dispatches on it.
+/// documentation](self)). Which width is chosen at build time ([`NodeWidth`]; by default the
+/// widest this CPU runs), and every query dispatches on it once.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WideBvh {
-    /// The 4-wide nodes (empty when laid out 8-wide).
-    nodes: Vec<Node4>,
-    /// The 8-wide nodes (empty when laid out 4-wide).
-    nodes8: Vec<Node8>,
+    nodes: Nodes,
     blocks: Vec<TriBlock>,
     /// Deepest node level (root = 1), for sizing the traversal stack.
     depth: usize,
@@ -211,7 +224,7 @@ pub struct WideBvh {
 
 impl WideBvh {
     /// Builds with the fast default builder ([`WideBuilder::Binned`]) into the widest layout
-    /// this CPU runs ([`Layout::Auto`]). `params.arity` is ignored (the layout decides);
+    /// this CPU runs ([`NodeWidth::Widest`]). `params.arity` is ignored (the layout decides);
     /// `params.max_leaf_size` and the SAH constants shape the binary tree that is compiled —
     /// [`DEFAULT_PARAMS`] are the ones tuned for it. Fails as [`Bvh::build`] fails (a
     /// non-finite vertex, too many triangles); an empty slice gives a tree every ray misses.
@@ -225,15 +238,15 @@ impl WideBvh {
         params: &BuildParams,
         builder: WideBuilder,
     ) -> Result<Self, BuildError> {
-        Self::build_as(tris, params, builder, Layout::Auto)
+        Self::build_as(tris, params, builder, NodeWidth::Widest)
     }
 
-    /// Builds with a chosen builder into a chosen layout.
+    /// Builds with a chosen builder into a chosen node width.
     pub fn build_as(
         tris: &[Triangle],
         params: &BuildParams,
         builder: WideBuilder,
-        layout: Layout,
+        width: NodeWidth,
     ) -> Result<Self, BuildError> {
         let bvh: Bvh<Aabb> = match builder {
             WideBuilder::Binned => binned::build(tris, params)?,
@@ -247,46 +260,39 @@ impl WideBvh {
                 BuilderKind::Sah.build(tris, &params)?
             }
         };
-        Ok(Self::from_bvh_as(bvh, tris, layout))
+        Ok(Self::from_bvh_as(bvh, tris, width))
     }
 
     /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
     /// are split, narrower ones collapsed) into the widest layout this CPU runs. Panics if
     /// the tree names a primitive outside `tris`.
     pub fn from_bvh(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Self {
-        Self::from_bvh_as(bvh, tris, Layout::Auto)
+        Self::from_bvh_as(bvh, tris, NodeWidth::Widest)
     }
 
-    /// Compiles an existing box tree into a chosen layout (see [`Layout`]).
-    pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], layout: Layout) -> Self {
+    /// Compiles an existing box tree into a chosen node width (see [`NodeWidth`]).
+    pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], width: NodeWidth) -> Self {
         let prims = bvh.prim_indices().len();
-        if layout.width() == WIDTH8 {
-            let c = build::compile::<Node8>(bvh, tris);
-            Self {
-                nodes: Vec::new(),
-                nodes8: c.nodes,
-                blocks: c.blocks,
-                depth: c.depth,
-                prims,
-            }
+        let (nodes, blocks, depth) = if width.width() == WIDTH8 {
+            let c = build::compile::<WIDTH8>(bvh, tris);
+            (Nodes::Eight(c.nodes), c.blocks, c.depth)
         } else {
-            let c = build::compile::<Node4>(bvh, tris);
-            Self {
-                nodes: c.nodes,
-                nodes8: Vec::new(),
-                blocks: c.blocks,
-                depth: c.depth,
-                prims,
-            }
+            let c = build::compile::<WIDTH>(bvh, tris);
+            (Nodes::Four(c.nodes), c.blocks, c.depth)
+        };
+        Self {
+            nodes,
+            blocks,
+            depth,
+            prims,
         }
     }
 
     /// Children per node of this tree's layout: 4 or 8.
     pub fn arity(&self) -> usize {
-        if self.nodes8.is_empty() {
-            WIDTH
-        } else {
-            WIDTH8
+        match self.nodes {
+            Nodes::Four(_) => WIDTH,
+            Nodes::Eight(_) => WIDTH8,
         }
     }
 
@@ -294,34 +300,81 @@ impl WideBvh {
     /// triangles (smallest `t` in the ray's range, ties to the lower index).
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
-        #[cfg(target_arch = "x86_64")]
-        if !self.nodes8.is_empty() {
-            // SAFETY: an 8-wide tree is only built where AVX2 was detected (`Layout::width`).
-            return unsafe { self.closest_hit8(ray) };
-        }
-        self.closest_hit_impl(ray)
+        self.closest_hit_with(ray, &mut NoCount)
     }
 
     /// Whether any triangle is hit within the ray's range (a shadow ray's question).
     #[inline]
     pub fn any_hit(&self, ray: &Ray) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if !self.nodes8.is_empty() {
-            // SAFETY: as in `closest_hit`.
-            return unsafe { self.any_hit8(ray) };
+        self.any_hit_with(ray, &mut NoCount)
+    }
+
+    /// [`WideBvh::closest_hit`], counting the lecture's quantities for wide nodes into
+    /// `counter` (see the [module documentation](self)): child boxes tested and hit,
+    /// triangle lanes tested, nodes visited. With [`NoCount`] it is `closest_hit`.
+    #[inline]
+    pub fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        if self.prims == 0 || !ray.is_valid() {
+            return None;
         }
-        self.any_hit_impl(ray)
+        match &self.nodes {
+            Nodes::Four(nodes) => traverse::closest_hit4(&self.tree(nodes), ray, counter),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: 8-wide nodes are made only where AVX2 was detected (`Nodes::Eight`).
+            Nodes::Eight(nodes) => unsafe {
+                traverse::closest_hit8(&self.tree(nodes), ray, counter)
+            },
+            #[cfg(not(target_arch = "x86_64"))]
+            Nodes::Eight(_) => unreachable!("8-wide nodes are made on x86_64 only"),
+        }
+    }
+
+    /// [`WideBvh::any_hit`], counting into `counter` as [`WideBvh::closest_hit_with`] does.
+    #[inline]
+    pub fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        if self.prims == 0 || !ray.is_valid() {
+            return false;
+        }
+        match &self.nodes {
+            Nodes::Four(nodes) => traverse::any_hit4(&self.tree(nodes), ray, counter),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as in `closest_hit_with`.
+            Nodes::Eight(nodes) => unsafe { traverse::any_hit8(&self.tree(nodes), ray, counter) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Nodes::Eight(_) => unreachable!("8-wide nodes are made on x86_64 only"),
+        }
+    }
+
+    /// The arrays as the traversal reads them.
+    #[inline(always)]
+    fn tree<'a, const W: usize>(&'a self, nodes: &'a [WideNode<W>]) -> Tree<'a, W> {
+        Tree {
+            nodes,
+            blocks: &self.blocks,
+            depth: self.depth,
+        }
     }
 
     /// The inner nodes of a 4-wide tree; node 0 is the root. Empty for an 8-wide tree (see
     /// [`WideBvh::nodes8`]).
     pub fn nodes(&self) -> &[Node4] {
-        &self.nodes
+        match &self.nodes {
+            Nodes::Four(n) => n,
+            Nodes::Eight(_) => &[],
+        }
     }
 
     /// The inner nodes of an 8-wide tree; node 0 is the root. Empty for a 4-wide tree.
     pub fn nodes8(&self) -> &[Node8] {
-        &self.nodes8
+        match &self.nodes {
+            Nodes::Eight(n) => n,
+            Nodes::Four(_) => &[],
+        }
+    }
+
+    /// Inner nodes, whatever the width.
+    pub fn node_count(&self) -> usize {
+        self.nodes().len() + self.nodes8().len()
     }
 
     /// The leaf blocks.
@@ -348,8 +401,7 @@ impl WideBvh {
     /// so there is no index permutation). The comparable figure to another BVH's nodes plus
     /// primitive indices.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node4>()
-            + self.nodes8.len() * std::mem::size_of::<Node8>()
+        std::mem::size_of_val(self.nodes()) + std::mem::size_of_val(self.nodes8())
     }
 
     /// Bytes of the leaf blocks: the copied triangles, padding lanes included.
@@ -362,12 +414,13 @@ impl WideBvh {
     /// node's box the union of its children's.
     pub fn sah_cost(&self, params: &BuildParams) -> f64 {
         // (children of each node as (box, code)), whichever layout holds them.
-        let nodes: Vec<Vec<(Aabb, u32)>> = if self.nodes8.is_empty() {
-            let slots = |n: &Node4| (0..WIDTH).map(|k| (n.child_box(k), n.child[k])).collect();
-            self.nodes.iter().map(slots).collect()
-        } else {
-            let slots = |n: &Node8| (0..WIDTH8).map(|k| (n.child_box(k), n.child[k])).collect();
-            self.nodes8.iter().map(slots).collect()
+        fn slots<const W: usize>(nodes: &[WideNode<W>]) -> Vec<Vec<(Aabb, u32)>> {
+            let slots = |n: &WideNode<W>| (0..W).map(|k| (n.child_box(k), n.child[k])).collect();
+            nodes.iter().map(slots).collect()
+        }
+        let nodes = match &self.nodes {
+            Nodes::Four(n) => slots(n),
+            Nodes::Eight(n) => slots(n),
         };
         let Some(root) = nodes.first() else {
             return 0.0;

@@ -1,4 +1,5 @@
-//! The compiled layout: 4-wide nodes and 4-triangle leaf blocks, both structure-of-arrays.
+//! The compiled layout: 4- or 8-wide nodes and 4-triangle leaf blocks, both
+//! structure-of-arrays.
 
 use crate::bvh::volume::Aabb;
 use crate::geometry::Triangle;
@@ -16,36 +17,45 @@ pub const MAX_BLOCKS_PER_LEAF: usize = 16;
 /// box is empty, so no ray ever reads the code).
 pub(crate) const EMPTY_CHILD: u32 = 0;
 
-/// One inner node: the boxes of up to four children, one array per slab plane, and a code
-/// per child naming either the child node or its leaf blocks. 128 bytes, aligned to a 64-byte
-/// cache line pair, so one node is two whole lines.
+/// One inner node of `W` children (4: [`Node4`], 8: [`Node8`]): the boxes of up to `W`
+/// children, one array per slab plane, and a code per child naming either the child node or
+/// its leaf blocks. 32-byte aligned: 128 bytes for four children (two cache lines at most),
+/// 224 for eight.
 ///
 /// Unused slots hold the empty box `[+∞, −∞]`, which the slab test rejects for every ray
 /// (including rays parallel to an axis), so no separate validity mask is needed.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(64))]
-pub struct Node4 {
-    /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the four children.
-    pub bounds: [[f32; WIDTH]; 6],
+#[repr(C, align(32))]
+pub struct WideNode<const W: usize> {
+    /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the `W` children.
+    pub bounds: [[f32; W]; 6],
     /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block`, or 0 (the
     /// root, never a child) for an empty slot.
-    pub child: [u32; WIDTH],
-    _pad: [u32; WIDTH],
+    pub child: [u32; W],
 }
 
-impl Node4 {
+/// A node of four children, traced with SSE2 (or plain arrays off x86_64).
+pub type Node4 = WideNode<WIDTH>;
+
+/// Lanes of an 8-wide node ([`Node8`]).
+pub const WIDTH8: usize = 8;
+
+/// A node of eight children, traced with AVX2. The leaves are the same 4-triangle
+/// [`TriBlock`]s; a leaf's blocks are tested two at a time.
+pub type Node8 = WideNode<WIDTH8>;
+
+impl<const W: usize> WideNode<W> {
     /// A node with every slot empty.
     pub(crate) const EMPTY: Self = Self {
         bounds: [
-            [f32::INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
-            [f32::INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
-            [f32::INFINITY; WIDTH],
-            [f32::NEG_INFINITY; WIDTH],
+            [f32::INFINITY; W],
+            [f32::NEG_INFINITY; W],
+            [f32::INFINITY; W],
+            [f32::NEG_INFINITY; W],
+            [f32::INFINITY; W],
+            [f32::NEG_INFINITY; W],
         ],
-        child: [EMPTY_CHILD; WIDTH],
-        _pad: [0; WIDTH],
+        child: [EMPTY_CHILD; W],
     };
 
     /// Puts `bv` and `code` in slot `k`.
@@ -65,72 +75,12 @@ impl Node4 {
             glam::Vec3::new(b[1][k], b[3][k], b[5][k]),
         )
     }
-}
 
-/// Lanes of an 8-wide node ([`Node8`]).
-pub const WIDTH8: usize = 8;
-
-/// One inner node of the 8-wide layout (traced with AVX2): the boxes of up to eight children
-/// as in [`Node4`], one array per slab plane, and a code per child (the same codes: a node
-/// index, a leaf's blocks, or 0 for an empty slot). 224 bytes, 32-byte aligned. The leaves
-/// are the same 4-triangle [`TriBlock`]s; a leaf's blocks are tested two at a time.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(32))]
-pub struct Node8 {
-    /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the eight children.
-    pub bounds: [[f32; WIDTH8]; 6],
-    /// Per child: as [`Node4::child`].
-    pub child: [u32; WIDTH8],
-}
-
-/// What the compiler needs of a node layout.
-pub(crate) trait NodeLayout: Copy {
-    /// Children per node.
-    const W: usize;
-    /// A node with every slot empty.
-    const EMPTY: Self;
-    /// Puts `bv` and `code` in slot `k`.
-    fn set(&mut self, k: usize, bv: &Aabb, code: u32);
-}
-
-impl NodeLayout for Node4 {
-    const W: usize = WIDTH;
-    const EMPTY: Self = Node4::EMPTY;
-    fn set(&mut self, k: usize, bv: &Aabb, code: u32) {
-        Node4::set(self, k, bv, code)
-    }
-}
-
-impl NodeLayout for Node8 {
-    const W: usize = WIDTH8;
-    const EMPTY: Self = Node8 {
-        bounds: [
-            [f32::INFINITY; WIDTH8],
-            [f32::NEG_INFINITY; WIDTH8],
-            [f32::INFINITY; WIDTH8],
-            [f32::NEG_INFINITY; WIDTH8],
-            [f32::INFINITY; WIDTH8],
-            [f32::NEG_INFINITY; WIDTH8],
-        ],
-        child: [EMPTY_CHILD; WIDTH8],
-    };
-    fn set(&mut self, k: usize, bv: &Aabb, code: u32) {
-        for axis in 0..3 {
-            self.bounds[2 * axis][k] = bv.min[axis];
-            self.bounds[2 * axis + 1][k] = bv.max[axis];
-        }
-        self.child[k] = code;
-    }
-}
-
-impl Node8 {
-    /// The box of slot `k` (empty for an unused slot).
-    pub fn child_box(&self, k: usize) -> Aabb {
-        let b = &self.bounds;
-        Aabb::new(
-            glam::Vec3::new(b[0][k], b[2][k], b[4][k]),
-            glam::Vec3::new(b[1][k], b[3][k], b[5][k]),
-        )
+    /// Slots in use (a child node or a leaf): the boxes a ray's node test really tests, the
+    /// lecture's `n` for this node.
+    #[inline(always)]
+    pub fn children(&self) -> u32 {
+        self.child.iter().filter(|&&c| c != EMPTY_CHILD).count() as u32
     }
 }
 
@@ -222,7 +172,7 @@ mod tests {
     #[test]
     fn layout() {
         assert_eq!(std::mem::size_of::<Node4>(), 128);
-        assert_eq!(std::mem::align_of::<Node4>(), 64);
+        assert_eq!(std::mem::align_of::<Node4>(), 32);
         assert_eq!(std::mem::size_of::<TriBlock>(), 160);
         assert_eq!(std::mem::size_of::<Node8>(), 224);
     }

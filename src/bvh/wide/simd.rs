@@ -176,12 +176,15 @@ mod imp {
 
 pub(crate) use imp::F4;
 
-/// Eight f32 lanes in an AVX register, for the 8-wide layout. Every method is compiled with
-/// AVX2 enabled, so it may only be called from code that has checked for it at run time
-/// (`is_x86_feature_detected!("avx2")`) — which is why they are all `target_feature`
-/// functions, callable without `unsafe` only from functions with the same features. The
-/// operations are the same correctly rounded IEEE 754 operations as [`F4`]'s, with the same
-/// NaN rule for `min`/`max`, so the two compute the same lanes bit for bit.
+/// Eight f32 lanes in an AVX register, for the 8-wide layout. The operations are the same
+/// correctly rounded IEEE 754 operations as [`F4`]'s, with the same NaN rule for `min`/`max`,
+/// so the two compute the same lanes bit for bit.
+///
+/// Only the constructors (`splat`, `load`, `load2`) are `unsafe`: their caller promises that
+/// the CPU has AVX2 (checked with `is_x86_feature_detected!` before an 8-wide tree is
+/// built). No `F8` exists without that promise, so the methods on one are safe. They are
+/// `inline(always)` rather than `target_feature` functions so that they inline into the
+/// generic traversal, which is compiled with AVX2 enabled where it is instantiated 8 wide.
 #[cfg(target_arch = "x86_64")]
 mod imp8 {
     use std::arch::x86_64::*;
@@ -191,101 +194,228 @@ mod imp8 {
     #[repr(transparent)]
     pub(crate) struct F8(__m256);
 
-    // SAFETY (all blocks below): the functions are compiled with AVX2 enabled and called only
-    // once the CPU is known to have it; loads read eight (or twice four) in-bounds f32.
+    // SAFETY (every `unsafe` block below): an `F8` exists only where its constructor's caller
+    // promised AVX2, which every intrinsic here needs; loads read eight (or twice four)
+    // in-bounds f32.
     impl F8 {
-        #[inline]
-        #[target_feature(enable = "avx2")]
-        pub fn splat(x: f32) -> Self {
-            F8(_mm256_set1_ps(x))
+        /// # Safety
+        /// The CPU must have AVX2.
+        #[inline(always)]
+        pub unsafe fn splat(x: f32) -> Self {
+            unsafe { F8(_mm256_set1_ps(x)) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
-        pub fn load(a: &[f32; 8]) -> Self {
+        /// # Safety
+        /// The CPU must have AVX2.
+        #[inline(always)]
+        pub unsafe fn load(a: &[f32; 8]) -> Self {
             unsafe { F8(_mm256_loadu_ps(a.as_ptr())) }
         }
         /// `lo` in lanes 0–3, `hi` in lanes 4–7.
-        #[inline]
-        #[target_feature(enable = "avx2")]
-        pub fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
+        ///
+        /// # Safety
+        /// The CPU must have AVX2.
+        #[inline(always)]
+        pub unsafe fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
             unsafe { F8(_mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn to_array(self) -> [f32; 8] {
             let mut out = [0.0f32; 8];
             unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) };
             out
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn add(self, o: Self) -> Self {
-            F8(_mm256_add_ps(self.0, o.0))
+            unsafe { F8(_mm256_add_ps(self.0, o.0)) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn sub(self, o: Self) -> Self {
-            F8(_mm256_sub_ps(self.0, o.0))
+            unsafe { F8(_mm256_sub_ps(self.0, o.0)) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn mul(self, o: Self) -> Self {
-            F8(_mm256_mul_ps(self.0, o.0))
+            unsafe { F8(_mm256_mul_ps(self.0, o.0)) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn div(self, o: Self) -> Self {
-            F8(_mm256_div_ps(self.0, o.0))
+            unsafe { F8(_mm256_div_ps(self.0, o.0)) }
         }
         /// `self < o ? self : o` per lane (NaN in either gives `o`).
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn min(self, o: Self) -> Self {
-            F8(_mm256_min_ps(self.0, o.0))
+            unsafe { F8(_mm256_min_ps(self.0, o.0)) }
         }
         /// `self > o ? self : o` per lane (NaN in either gives `o`).
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn max(self, o: Self) -> Self {
-            F8(_mm256_max_ps(self.0, o.0))
+            unsafe { F8(_mm256_max_ps(self.0, o.0)) }
         }
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn abs(self) -> Self {
-            F8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0))
+            unsafe { F8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0)) }
         }
         /// Bit `i` set where lane `i` satisfies `self <= o` (false for NaN).
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn le_mask(self, o: Self) -> u32 {
-            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) as u32
+            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) as u32 }
         }
         /// Bit `i` set where lane `i` satisfies `self < o`.
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn lt_mask(self, o: Self) -> u32 {
-            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) as u32
+            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) as u32 }
         }
         /// Bit `i` set where lane `i` satisfies `self > o`.
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn gt_mask(self, o: Self) -> u32 {
-            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0)) as u32
+            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0)) as u32 }
         }
         /// Bit `i` set where lane `i` satisfies `self == o`.
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn eq_mask(self, o: Self) -> u32 {
-            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) as u32
+            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) as u32 }
         }
         /// Bit `i` set where lane `i` is finite (not NaN, not ±∞).
-        #[inline]
-        #[target_feature(enable = "avx2")]
+        #[inline(always)]
         pub fn finite_mask(self) -> u32 {
-            self.abs().lt_mask(F8::splat(f32::INFINITY))
+            // SAFETY: `self` exists, so AVX2 was promised.
+            self.abs().lt_mask(unsafe { F8::splat(f32::INFINITY) })
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) use imp8::F8;
+
+/// `W` f32 lanes, as the one wide traversal sees them: [`F4`] for 4-wide nodes, [`F8`] for
+/// 8-wide ones. The operations are the same IEEE 754 operations whatever the width, so the
+/// traversal's arithmetic is lane for lane the same at both widths.
+///
+/// The constructors are `unsafe`: the caller promises the CPU runs this width's instructions
+/// (always for `F4`; AVX2 for `F8`). Everything on a value is then safe.
+pub(crate) trait Lanes<const W: usize>: Copy {
+    /// 4-triangle blocks tested together by one leaf test: `W / 4`.
+    const BLOCKS: usize;
+    /// # Safety
+    /// The CPU must run this width (see the trait).
+    unsafe fn splat(x: f32) -> Self;
+    /// # Safety
+    /// As [`Lanes::splat`].
+    unsafe fn load(a: &[f32; W]) -> Self;
+    /// One row of [`Lanes::BLOCKS`] blocks: `lo` in lanes 0–3 and, 8 wide, `hi` in 4–7
+    /// (4 wide ignores `hi`).
+    ///
+    /// # Safety
+    /// As [`Lanes::splat`].
+    unsafe fn load_blocks(lo: &[f32; 4], hi: &[f32; 4]) -> Self;
+    fn to_array(self) -> [f32; W];
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    /// `self < o ? self : o` per lane (NaN in either gives `o`).
+    fn min(self, o: Self) -> Self;
+    /// `self > o ? self : o` per lane (NaN in either gives `o`).
+    fn max(self, o: Self) -> Self;
+    fn abs(self) -> Self;
+    fn le_mask(self, o: Self) -> u32;
+    fn lt_mask(self, o: Self) -> u32;
+    fn gt_mask(self, o: Self) -> u32;
+    fn eq_mask(self, o: Self) -> u32;
+    fn finite_mask(self) -> u32;
+}
+
+/// Forwards the safe methods of [`Lanes`] to the type's own.
+macro_rules! forward_lanes {
+    ($w:literal) => {
+        #[inline(always)]
+        fn to_array(self) -> [f32; $w] {
+            Self::to_array(self)
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            Self::add(self, o)
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            Self::sub(self, o)
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            Self::mul(self, o)
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            Self::div(self, o)
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            Self::min(self, o)
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            Self::max(self, o)
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            Self::abs(self)
+        }
+        #[inline(always)]
+        fn le_mask(self, o: Self) -> u32 {
+            Self::le_mask(self, o)
+        }
+        #[inline(always)]
+        fn lt_mask(self, o: Self) -> u32 {
+            Self::lt_mask(self, o)
+        }
+        #[inline(always)]
+        fn gt_mask(self, o: Self) -> u32 {
+            Self::gt_mask(self, o)
+        }
+        #[inline(always)]
+        fn eq_mask(self, o: Self) -> u32 {
+            Self::eq_mask(self, o)
+        }
+        #[inline(always)]
+        fn finite_mask(self) -> u32 {
+            Self::finite_mask(self)
+        }
+    };
+}
+
+impl Lanes<4> for F4 {
+    const BLOCKS: usize = 1;
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> Self {
+        F4::splat(x)
+    }
+    #[inline(always)]
+    unsafe fn load(a: &[f32; 4]) -> Self {
+        F4::load(a)
+    }
+    #[inline(always)]
+    unsafe fn load_blocks(lo: &[f32; 4], _hi: &[f32; 4]) -> Self {
+        F4::load(lo)
+    }
+    forward_lanes!(4);
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Lanes<8> for F8 {
+    const BLOCKS: usize = 2;
+    #[inline(always)]
+    unsafe fn splat(x: f32) -> Self {
+        // SAFETY: forwarded from the caller.
+        unsafe { F8::splat(x) }
+    }
+    #[inline(always)]
+    unsafe fn load(a: &[f32; 8]) -> Self {
+        // SAFETY: forwarded from the caller.
+        unsafe { F8::load(a) }
+    }
+    #[inline(always)]
+    unsafe fn load_blocks(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
+        // SAFETY: forwarded from the caller.
+        unsafe { F8::load2(lo, hi) }
+    }
+    forward_lanes!(8);
+}

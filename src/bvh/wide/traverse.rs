@@ -1,11 +1,27 @@
-//! Closest-hit and any-hit traversal of the compiled layout: four child boxes per SIMD test,
-//! children visited nearest entry first, four triangles per SIMD watertight test.
+//! The one traversal of the compiled layout, written once for both node widths: `W` child
+//! boxes per SIMD slab test, children visited nearest entry first, a leaf's 4-triangle blocks
+//! tested `W / 4` at a time with the watertight test's own arithmetic, and a [`Counter`]
+//! as a compile-time parameter ([`NoCount`](crate::bvh::traverse::NoCount) compiles it away).
+//!
+//! The loops are `inline(always)` functions generic over the lanes ([`Lanes`]): the 4-wide
+//! entry points instantiate them with SSE2 ([`F4`], the x86_64 baseline), the 8-wide ones
+//! inside a function compiled with AVX2 enabled, with [`F8`] — reached only on a tree laid
+//! out 8 wide, which is built only after `is_x86_feature_detected!("avx2")` said yes.
+//!
+//! # What the counters count
+//!
+//! The lecture's quantities, for nodes of `W` children: `bv_tests` (`n`) is the child boxes
+//! tested — the occupied slots of every node whose slab test runs —, `bv_hits` (`m`) the
+//! child boxes hit, `prim_tests` the triangle lanes tested (a leaf's distinct triangles, not
+//! its padding lanes), `nodes_visited` the inner nodes tested plus the leaves reached.
 
 use std::mem::MaybeUninit;
 
-use super::node::{leaf_blocks, Node4, TriBlock, LEAF_BIT};
-use super::simd::F4;
-use super::WideBvh;
+use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT};
+#[cfg(target_arch = "x86_64")]
+use super::simd::F8;
+use super::simd::{Lanes, F4};
+use crate::bvh::traverse::Counter;
 use crate::geometry::float::gamma;
 use crate::geometry::{closer, Hit, Ray};
 
@@ -13,154 +29,232 @@ use crate::geometry::{closer, Hit, Ray};
 /// [`crate::bvh::volume::Aabb::slab_interval`].
 pub(crate) const SLACK: f32 = 2.0 * gamma(3);
 
-/// Stack entries held in place; deeper trees use a heap stack (see [`WideBvh::closest_hit`]).
-const INLINE_STACK: usize = 96;
+/// Stack entries held in place (2 KiB, left uninitialised); deeper trees use a heap stack.
+const INLINE_STACK: usize = 256;
 
-/// What the box tests reuse of a ray.
-pub(crate) struct RayData {
-    origin: [F4; 3],
-    inv_dir: [F4; 3],
-    /// Per axis, 0 when the ray enters a slab through its min plane (`inv_dir ≥ +0`), else 1.
-    near_plane: [usize; 3],
-    t_min: f32,
+/// The tree as the traversal reads it: `W`-wide nodes (node 0 the root) and the leaf blocks
+/// their leaf codes name. Every code in `nodes` is valid for these arrays: the compiler
+/// (`build.rs`) writes only valid ones, and nothing else makes a `Tree`.
+#[derive(Clone, Copy)]
+pub(crate) struct Tree<'a, const W: usize> {
+    pub nodes: &'a [WideNode<W>],
+    pub blocks: &'a [TriBlock],
+    /// Deepest node level (root = 1), for sizing the stack.
+    pub depth: usize,
 }
 
-impl RayData {
+impl<const W: usize> Tree<'_, W> {
+    /// The node a code names.
     #[inline(always)]
-    pub(crate) fn new(ray: &Ray) -> Self {
+    fn node(&self, code: u32) -> &WideNode<W> {
+        debug_assert!((code as usize) < self.nodes.len());
+        // SAFETY: every inner-node code in the tree indexes `nodes` (see `Tree`).
+        unsafe { self.nodes.get_unchecked(code as usize) }
+    }
+
+    /// The block at `index` of a leaf code's range.
+    #[inline(always)]
+    fn block(&self, index: usize) -> &TriBlock {
+        debug_assert!(index < self.blocks.len());
+        // SAFETY: every leaf code's blocks lie in `blocks` (see `Tree`).
+        unsafe { self.blocks.get_unchecked(index) }
+    }
+}
+
+/// What the box tests reuse of a ray.
+struct RayData<L> {
+    origin: [L; 3],
+    inv_dir: [L; 3],
+    /// Per axis, 0 when the ray enters a slab through its min plane (`inv_dir ≥ +0`), else 1.
+    near_plane: [usize; 3],
+    t_min: L,
+}
+
+impl<L> RayData<L> {
+    /// # Safety
+    /// The CPU must run `L` (see [`Lanes`]).
+    #[inline(always)]
+    unsafe fn new<const W: usize>(ray: &Ray) -> Self
+    where
+        L: Lanes<W>,
+    {
         let inv = ray.inv_dir;
         // The sign bit, not `< 0`: a −0 direction gives −∞, whose near plane is the max one.
         let near = |x: f32| x.is_sign_negative() as usize;
+        // SAFETY: forwarded from the caller.
+        let s = |x: f32| unsafe { L::splat(x) };
         Self {
-            origin: [
-                F4::splat(ray.origin.x),
-                F4::splat(ray.origin.y),
-                F4::splat(ray.origin.z),
-            ],
-            inv_dir: [F4::splat(inv.x), F4::splat(inv.y), F4::splat(inv.z)],
+            origin: [s(ray.origin.x), s(ray.origin.y), s(ray.origin.z)],
+            inv_dir: [s(inv.x), s(inv.y), s(inv.z)],
             near_plane: [near(inv.x), near(inv.y), near(inv.z)],
-            t_min: ray.t_min,
+            t_min: s(ray.t_min),
         }
     }
 }
 
 /// What the triangle tests reuse of a ray: the watertight test's axis permutation and shear
-/// (Woop et al. 2013), made only when a ray first reaches a leaf — most rays of a frame miss
-/// the scene's boxes altogether.
-pub(crate) struct Shear {
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: F4,
-    sy: F4,
-    sz: F4,
+/// (Woop et al. 2013), made only when a ray first reaches a leaf — most rays of a framed
+/// view miss the scene's boxes altogether.
+struct Shear<L> {
+    k: [usize; 3],
+    s: [L; 3],
 }
 
-impl Shear {
+impl<L> Shear<L> {
+    /// # Safety
+    /// The CPU must run `L`.
     #[inline(always)]
-    pub(crate) fn new(ray: &Ray) -> Self {
+    unsafe fn new<const W: usize>(ray: &Ray) -> Self
+    where
+        L: Lanes<W>,
+    {
         // Exactly `Triangle::intersect_watertight`'s frame, so the hits are bit-identical.
-        let ([kx, ky, kz], [sx, sy, sz]) = crate::geometry::watertight_shear(ray.dir);
+        let (k, s) = crate::geometry::watertight_shear(ray.dir);
+        // SAFETY: forwarded from the caller.
         Self {
-            kx,
-            ky,
-            kz,
-            sx: F4::splat(sx),
-            sy: F4::splat(sy),
-            sz: F4::splat(sz),
+            k,
+            s: s.map(|x| unsafe { L::splat(x) }),
         }
     }
 }
 
-/// The slab test of four child boxes against `[t_min, t_max]`: the lanes hit and their
-/// (widened) entry distances.
+/// The slab test of a node's `W` child boxes against `[t_min, t_max]`: the lanes hit and
+/// their (widened) entry distances.
 ///
-/// It accepts exactly the boxes [`crate::bvh::volume::Aabb::slab_interval`] accepts, with the
-/// same entry distance, without its per-axis branch on a zero direction component: there
-/// `inv_dir = ±∞`, so `(plane − o) · inv_dir` is `±∞` — the right answer for an origin
-/// strictly inside or outside the slab — or `0 · ∞ = NaN` for an origin on the plane, which
-/// the NaN-ignoring `max`/`min` below drop, leaving that slab unrestricting as `slab_interval`
-/// does. The `2γ(3)` widening is applied once to the largest entry and smallest exit, which
-/// equals widening each axis first because the widening is monotone. Empty slots (`[+∞, −∞]`)
-/// give an entry of `+∞` and an exit of `−∞`: never hit.
+/// It accepts every box [`crate::bvh::volume::Aabb::slab_interval`] accepts, without its
+/// per-axis branch on a zero direction component: there `inv_dir = ±∞`, so
+/// `(plane − o) · inv_dir` is `±∞` — the right answer for an origin strictly inside or
+/// outside the slab — or `0 · ∞ = NaN` for an origin on the plane, which the NaN-ignoring
+/// `max`/`min` drop, leaving that slab unrestricting as `slab_interval` does. Empty slots
+/// (`[+∞, −∞]`) give an entry of `+∞` and an exit of `−∞`: never hit.
+///
+/// The `2γ(3)` widening is applied once to the largest entry and smallest exit, which equals
+/// widening each axis first because the widening is monotone. Where the ray starts at
+/// `t_min ≥ 0` (`NONNEG_T_MIN`) it takes two multiplications instead of eight operations:
+/// each slab distance `(plane − o)·(1/d)` has the exact sign of the true distance (a
+/// difference of floats is zero or of the exact sign, and products keep signs), so only
+/// positive entries and exits matter — a negative entry is replaced by `t_min` anyway, and a
+/// negative exit is a miss whatever its rounding — and scaling the entry by `1 − 2γ(3)` and
+/// the exit by `1 + 2γ(3)` widens both as the general `x ∓ |x|·2γ(3)` does (±∞ stay ±∞).
+/// Measured 8 wide: about 4 % more closest-hit and 6 % more shadow rays per second
+/// (interleaved A/B, bunny and armadillo).
 #[inline(always)]
-pub(crate) fn intersect_node(node: &Node4, r: &RayData, t_max: f32) -> (u32, [f32; 4]) {
-    let mut near = F4::splat(f32::NEG_INFINITY);
-    let mut far = F4::splat(f32::INFINITY);
+fn intersect_node<const W: usize, L: Lanes<W>, const NONNEG_T_MIN: bool>(
+    node: &WideNode<W>,
+    r: &RayData<L>,
+    t_max: L,
+) -> (u32, [f32; W]) {
+    // SAFETY: `r` exists, so the caller of `RayData::new` promised the CPU runs `L`.
+    let splat = |x: f32| unsafe { L::splat(x) };
+    let mut near = splat(f32::NEG_INFINITY);
+    let mut far = splat(f32::INFINITY);
     for axis in 0..3 {
         let n = r.near_plane[axis];
-        let lo = F4::load(&node.bounds[2 * axis + n]);
-        let hi = F4::load(&node.bounds[2 * axis + 1 - n]);
+        // SAFETY: as above.
+        let (lo, hi) = unsafe {
+            (
+                L::load(&node.bounds[2 * axis + n]),
+                L::load(&node.bounds[2 * axis + 1 - n]),
+            )
+        };
         let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]);
         let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]);
         // A NaN in the first operand yields the second: the running bound.
         near = t0.max(near);
         far = t1.min(far);
     }
-    let slack = F4::splat(SLACK);
-    // `x ∓ |x|·2γ(3)`; at ±∞ that is ∞ − ∞ = NaN, and the NaN-ignoring min/max keep `x`.
-    let near = near.sub(near.abs().mul(slack)).min(near);
-    let far = far.add(far.abs().mul(slack)).max(far);
-    let near = near.max(F4::splat(r.t_min));
-    let far = far.min(F4::splat(t_max));
+    let (near, far) = if NONNEG_T_MIN {
+        (near.mul(splat(1.0 - SLACK)), far.mul(splat(1.0 + SLACK)))
+    } else {
+        // `x ∓ |x|·2γ(3)`; at ±∞ that is ∞ − ∞ = NaN, and the NaN-ignoring min/max keep `x`.
+        let slack = splat(SLACK);
+        (
+            near.sub(near.abs().mul(slack)).min(near),
+            far.add(far.abs().mul(slack)).max(far),
+        )
+    };
+    let near = near.max(r.t_min);
+    let far = far.min(t_max);
     (near.le_mask(far), near.to_array())
 }
 
-/// The watertight test of a block's lanes, bit for bit the arithmetic of
-/// `Triangle::intersect_watertight`: the lanes whose sign test passed with a finite,
-/// non-zero determinant and `t` in `[t_min, t_max]` (with their `t, u, v`), and the lanes
-/// that need the f64 fallback (an edge function of exactly zero, or an overflow), which the
-/// caller runs through the scalar test.
+/// The watertight test of `W` triangle lanes (lanes 0–3 from `b0`, 4–7 from `b1` when 8 wide).
+struct BlockHits<const W: usize> {
+    /// Lanes whose sign test passed with a finite, non-zero determinant and `t` in range.
+    hit: u32,
+    /// Lanes that need the scalar test's f64 fallback (an edge function of exactly zero, or
+    /// an overflow), which the caller runs through the scalar test itself.
+    fallback: u32,
+    t: [f32; W],
+    u: [f32; W],
+    v: [f32; W],
+}
+
+/// `Triangle::intersect_watertight` on `W` lanes, bit for bit its arithmetic: the same
+/// operations in the same order (no fused multiply-add) on exact copies of the vertices.
+/// `lanes` masks the lanes that count (the padding of a lone block 8 wide).
 #[inline(always)]
-fn intersect_block(b: &TriBlock, r: &RayData, s: &Shear, t_max: f32) -> BlockHits {
-    let (kx, ky, kz) = (s.kx, s.ky, s.kz);
+fn intersect_blocks<const W: usize, L: Lanes<W>>(
+    b0: &TriBlock,
+    b1: &TriBlock,
+    lanes: u32,
+    r: &RayData<L>,
+    s: &Shear<L>,
+    t_max: f32,
+) -> BlockHits<W> {
+    // SAFETY: `r` exists, so the CPU runs `L` (see `intersect_node`).
+    let splat = |x: f32| unsafe { L::splat(x) };
+    let [kx, ky, kz] = s.k;
+    let [sx, sy, sz] = s.s;
     let vertex = |i: usize| {
-        let a_x = F4::load(&b.v[i][kx]).sub(r.origin[kx]);
-        let a_y = F4::load(&b.v[i][ky]).sub(r.origin[ky]);
-        let a_z = F4::load(&b.v[i][kz]).sub(r.origin[kz]);
-        (
-            a_x.sub(s.sx.mul(a_z)),
-            a_y.sub(s.sy.mul(a_z)),
-            s.sz.mul(a_z),
-        )
+        // SAFETY: as above.
+        let load = |axis: usize| unsafe { L::load_blocks(&b0.v[i][axis], &b1.v[i][axis]) };
+        let a_x = load(kx).sub(r.origin[kx]);
+        let a_y = load(ky).sub(r.origin[ky]);
+        let a_z = load(kz).sub(r.origin[kz]);
+        [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)]
     };
-    let (ax, ay, az) = vertex(0);
-    let (bx, by, bz) = vertex(1);
-    let (cx, cy, cz) = vertex(2);
+    let [ax, ay, az] = vertex(0);
+    let [bx, by, bz] = vertex(1);
+    let [cx, cy, cz] = vertex(2);
     let u = cx.mul(by).sub(cy.mul(bx));
     let v = ax.mul(cy).sub(ay.mul(cx));
     let w = bx.mul(ay).sub(by.mul(ax));
     let det = u.add(v).add(w);
     let t_scaled = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
-    let zero = F4::splat(0.0);
+    let zero = splat(0.0);
     let exact_zero = u.eq_mask(zero) | v.eq_mask(zero) | w.eq_mask(zero);
-    let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & 0xf;
+    let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & lanes;
     let negative = u.lt_mask(zero) | v.lt_mask(zero) | w.lt_mask(zero);
     let positive = u.gt_mask(zero) | v.gt_mask(zero) | w.gt_mask(zero);
     let inside = !(negative & positive) & !det.eq_mask(zero);
-    let inv_det = F4::splat(1.0).div(det);
+    let inv_det = splat(1.0).div(det);
     let t = t_scaled.mul(inv_det);
-    let in_range = F4::splat(r.t_min).le_mask(t) & t.le_mask(F4::splat(t_max)) & t.finite_mask();
-    let mut hit = inside & in_range & !fallback;
+    let in_range = r.t_min.le_mask(t) & t.le_mask(splat(t_max)) & t.finite_mask();
+    let mut hit = inside & in_range & !fallback & lanes;
     let t_arr = t.to_array();
     if hit != 0 {
         // The scalar test also rejects a `t` within its own rounding error bound (pbrt-v4's
-        // δt); evaluated per candidate lane, in f64, by the same formula.
-        let a = |x: F4| x.to_array();
-        let (xs, ys, zs) = (
-            [a(ax), a(bx), a(cx)],
-            [a(ay), a(by), a(cy)],
-            [a(az), a(bz), a(cz)],
-        );
-        let (es, dets) = ([a(u), a(v), a(w)], a(det));
-        let mut m = hit;
-        while m != 0 {
-            let lane = m.trailing_zeros() as usize;
-            m &= m - 1;
-            let f = |v: [[f32; 4]; 3]| [0, 1, 2].map(|i| f64::from(v[i][lane]));
-            let bound = t_error_bound(f(xs), f(ys), f(zs), f(es), f64::from(dets[lane]));
-            if !(f64::from(t_arr[lane]) > bound) {
-                hit &= !(1 << lane);
+        // δt), in f64; here only for the lanes whose t does not clear a cheap f32 upper
+        // bound on it (`sure_of_t`): nearly none.
+        let sure = sure_of_t(t, [ax, ay, az, bx, by, bz, cx, cy, cz], [u, v, w], inv_det);
+        let mut m = hit & !sure;
+        if m != 0 {
+            let a = |x: L| x.to_array();
+            let (xs, ys, zs) = (
+                [a(ax), a(bx), a(cx)],
+                [a(ay), a(by), a(cy)],
+                [a(az), a(bz), a(cz)],
+            );
+            let (es, dets) = ([a(u), a(v), a(w)], a(det));
+            while m != 0 {
+                let lane = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let f = |v: &[[f32; W]; 3]| [0, 1, 2].map(|i| f64::from(v[i][lane]));
+                let bound = t_error_bound(f(&xs), f(&ys), f(&zs), f(&es), f64::from(dets[lane]));
+                if !(f64::from(t_arr[lane]) > bound) {
+                    hit &= !(1 << lane);
+                }
             }
         }
     }
@@ -168,8 +262,8 @@ fn intersect_block(b: &TriBlock, r: &RayData, s: &Shear, t_max: f32) -> BlockHit
         hit,
         fallback,
         t: t_arr,
-        u: v.mul(inv_det),
-        v: w.mul(inv_det),
+        u: v.mul(inv_det).to_array(),
+        v: w.mul(inv_det).to_array(),
     }
 }
 
@@ -187,12 +281,57 @@ pub(crate) fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], 
     3.0 * (g(3) * max_e * max_z + delta_e * max_z + delta_z * max_e) / det.abs()
 }
 
-struct BlockHits {
-    hit: u32,
-    fallback: u32,
-    t: [f32; 4],
-    u: F4,
-    v: F4,
+/// The lanes whose `t` surely exceeds the f64 error bound of [`t_error_bound`].
+///
+/// With `M` the largest magnitude of the nine sheared vertex coordinates and `E` of the
+/// three edge functions, that bound is at most `(6γ(3)·E·M + 3(2γ(2) + 8γ(5))·M³) / |det|`
+/// (each of its max-terms is at most `M`). Computed here in f32 for all lanes, widened by
+/// 0.1 % for its own few roundings; `M` and `E` are kept above 1e-9 so that no product
+/// underflows (smaller ones, and any overflow to ∞, leave the lane to the f64 test). The f64
+/// checks this saves were about 6 % of the 8-wide closest-hit traversal.
+#[inline(always)]
+fn sure_of_t<const W: usize, L: Lanes<W>>(t: L, coords: [L; 9], edges: [L; 3], inv_det: L) -> u32 {
+    const C_EM: f32 = 6.0 * gamma(3) * 1.001;
+    const C_M3: f32 = 3.0 * (2.0 * gamma(2) + 8.0 * gamma(5)) * 1.001;
+    const SMALLEST: f32 = 1e-9;
+    // SAFETY: `t` exists, so the CPU runs `L`.
+    let splat = |x: f32| unsafe { L::splat(x) };
+    let m = coords.iter().fold(splat(0.0), |m, c| m.max(c.abs()));
+    let e = edges.iter().fold(splat(0.0), |m, c| m.max(c.abs()));
+    let bound = splat(C_EM)
+        .mul(e)
+        .mul(m)
+        .add(splat(C_M3).mul(m).mul(m).mul(m))
+        .mul(inv_det.abs());
+    let normal = splat(SMALLEST);
+    bound.lt_mask(t) & normal.lt_mask(m) & normal.lt_mask(e)
+}
+
+/// A leaf's blocks, `L::BLOCKS` per test: the two blocks of each test, the lanes that count
+/// and the index of the first block.
+#[inline(always)]
+fn block_tests<'a, const W: usize, L: Lanes<W>>(
+    tree: &'a Tree<'_, W>,
+    code: u32,
+) -> impl Iterator<Item = (&'a TriBlock, &'a TriBlock, u32, usize)> + 'a {
+    let range = leaf_blocks(code);
+    let end = range.end;
+    range.step_by(L::BLOCKS).map(move |bi| {
+        let pair = L::BLOCKS == 2 && bi + 1 < end;
+        let lanes = if pair || L::BLOCKS == 1 {
+            (1u32 << W) - 1
+        } else {
+            0x0f
+        };
+        (tree.block(bi), tree.block(bi + pair as usize), lanes, bi)
+    })
+}
+
+/// Distinct triangles among a test's lanes, for the counters.
+#[inline(always)]
+fn lanes_tested(b0: &TriBlock, b1: &TriBlock, lanes: u32) -> u64 {
+    // A lone block 8 wide masks lanes 4–7 off (and names itself twice).
+    (b0.len() + if lanes > 0x0f { b1.len() } else { 0 }) as u64
 }
 
 /// The best hit so far, by `(t, primitive index)` as [`closer`] orders them.
@@ -205,26 +344,36 @@ struct Best {
     at: (u32, u32),
 }
 
-impl Best {
-    #[inline(always)]
-    fn offer(&mut self, t: f32, prim: u32, u: f32, v: f32, at: (u32, u32)) {
-        if closer(t, prim, self.t, self.prim) {
-            *self = Best { t, prim, u, v, at };
-        }
-    }
-}
-
 /// A traversal stack of `(child code, entry distance)`.
 struct Stack<'a> {
     items: &'a mut [MaybeUninit<(u32, f32)>],
     len: usize,
 }
 
-impl Stack<'_> {
+impl<'a> Stack<'a> {
+    /// A stack deep enough for `tree`: `inline` for ordinary trees, `heap` (grown here) for
+    /// degenerate deep ones. A node pushes at most `W − 1` siblings, so a path of `depth`
+    /// nodes never holds more than `(W − 1)·depth` entries.
+    #[inline(always)]
+    fn for_tree<const W: usize>(
+        tree: &Tree<'_, W>,
+        inline: &'a mut [MaybeUninit<(u32, f32)>; INLINE_STACK],
+        heap: &'a mut Vec<MaybeUninit<(u32, f32)>>,
+    ) -> Self {
+        let need = (W - 1) * tree.depth + 1;
+        let items: &mut [MaybeUninit<(u32, f32)>] = if need <= INLINE_STACK {
+            inline
+        } else {
+            heap.resize(need, MaybeUninit::uninit());
+            heap
+        };
+        Stack { items, len: 0 }
+    }
+
     #[inline(always)]
     fn push(&mut self, code: u32, near: f32) {
-        // The capacity is 3·depth + 1 (see `with_stack`), which no path exceeds; the check
-        // stays as a cheap, well-predicted guard against a broken invariant.
+        // No path exceeds the capacity (see `for_tree`); the check stays as a cheap,
+        // well-predicted guard against a broken invariant.
         assert!(self.len < self.items.len());
         // SAFETY: just checked.
         unsafe { self.items.get_unchecked_mut(self.len).write((code, near)) };
@@ -242,184 +391,22 @@ impl Stack<'_> {
     }
 }
 
-impl WideBvh {
-    /// Runs `f` with a stack deep enough for this tree: in place (uninitialised) for ordinary
-    /// trees, on the heap for degenerate deep ones. A node pushes at most three siblings, so a
-    /// path of `depth` nodes never holds more than `3·depth` entries.
-    #[inline(always)]
-    fn with_stack<R>(&self, f: impl FnOnce(Stack<'_>) -> R) -> R {
-        let need = 3 * self.depth + 1;
-        if need <= INLINE_STACK {
-            let mut items = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
-            f(Stack {
-                items: &mut items,
-                len: 0,
-            })
-        } else {
-            let mut items = vec![MaybeUninit::<(u32, f32)>::uninit(); need];
-            f(Stack {
-                items: &mut items,
-                len: 0,
-            })
-        }
-    }
-
-    /// The node a code names. Codes come from the compiler, which only writes valid ones.
-    #[inline(always)]
-    fn node(&self, code: u32) -> &Node4 {
-        debug_assert!((code as usize) < self.nodes.len());
-        // SAFETY: every inner-node code in the tree indexes `nodes` (see `build.rs`).
-        unsafe { self.nodes.get_unchecked(code as usize) }
-    }
-
-    /// The block of a leaf code's range.
-    #[inline(always)]
-    fn block(&self, index: usize) -> &TriBlock {
-        debug_assert!(index < self.blocks.len());
-        // SAFETY: every leaf code's blocks lie in `blocks` (see `build.rs`).
-        unsafe { self.blocks.get_unchecked(index) }
-    }
-
-    pub(crate) fn closest_hit_impl(&self, ray: &Ray) -> Option<Hit> {
-        if self.nodes.is_empty() || !ray.is_valid() {
-            return None;
-        }
-        let r = RayData::new(ray);
-        let mut shear = None;
-        let mut best = Best {
-            t: ray.t_max,
-            prim: u32::MAX,
-            u: 0.0,
-            v: 0.0,
-            at: (0, 0),
-        };
-        self.with_stack(|mut stack| {
-            let mut cur = 0u32;
-            loop {
-                if cur & LEAF_BIT == 0 {
-                    let node = self.node(cur);
-                    let (mask, near) = intersect_node(node, &r, best.t);
-                    if mask != 0 {
-                        cur = descend(node, mask, &near, &mut stack);
-                        continue;
-                    }
-                } else {
-                    let shear = shear.get_or_insert_with(|| Shear::new(ray));
-                    for bi in leaf_blocks(cur) {
-                        let block = self.block(bi);
-                        let h = intersect_block(block, &r, shear, best.t);
-                        let mut hits = h.hit | h.fallback;
-                        if hits != 0 {
-                            let (us, vs) = (h.u.to_array(), h.v.to_array());
-                            while hits != 0 {
-                                let lane = hits.trailing_zeros() as usize;
-                                hits &= hits - 1;
-                                let prim = block.prim[lane];
-                                let at = (bi as u32, lane as u32);
-                                if h.fallback & (1 << lane) != 0 {
-                                    let clipped = Ray {
-                                        t_max: best.t,
-                                        ..*ray
-                                    };
-                                    if let Some(p) =
-                                        block.triangle(lane).intersect_watertight(&clipped)
-                                    {
-                                        best.offer(p.t, prim, p.u, p.v, at);
-                                    }
-                                } else {
-                                    best.offer(h.t[lane], prim, us[lane], vs[lane], at);
-                                }
-                            }
-                        }
-                    }
-                }
-                // Pop the nearest pending child that still starts before the best hit.
-                loop {
-                    let Some((code, near)) = stack.pop() else {
-                        return;
-                    };
-                    if near <= best.t {
-                        cur = code;
-                        break;
-                    }
-                }
-            }
-        });
-        if best.prim == u32::MAX {
-            return None;
-        }
-        let tri = self.blocks[best.at.0 as usize].triangle(best.at.1 as usize);
-        Some(Hit {
-            t: best.t,
-            prim: best.prim,
-            u: best.u,
-            v: best.v,
-            normal: tri.scaled_normal().normalize_or_zero(),
-        })
-    }
-
-    pub(crate) fn any_hit_impl(&self, ray: &Ray) -> bool {
-        if self.nodes.is_empty() || !ray.is_valid() {
-            return false;
-        }
-        let r = RayData::new(ray);
-        let mut shear = None;
-        self.with_stack(|mut stack| {
-            let mut cur = 0u32;
-            loop {
-                if cur & LEAF_BIT == 0 {
-                    let node = self.node(cur);
-                    let (mask, _) = intersect_node(node, &r, ray.t_max);
-                    if mask != 0 {
-                        // Any hit will do: no sorting, children in slot order (the sort
-                        // was a fifth of the shadow rays' time).
-                        let mut m = mask & (mask - 1);
-                        while m != 0 {
-                            let k = m.trailing_zeros() as usize;
-                            m &= m - 1;
-                            stack.push(node.child[k], 0.0);
-                        }
-                        cur = node.child[mask.trailing_zeros() as usize];
-                        continue;
-                    }
-                } else {
-                    let shear = shear.get_or_insert_with(|| Shear::new(ray));
-                    for bi in leaf_blocks(cur) {
-                        let block = self.block(bi);
-                        let h = intersect_block(block, &r, shear, ray.t_max);
-                        if h.hit != 0 {
-                            return true;
-                        }
-                        let mut fb = h.fallback;
-                        while fb != 0 {
-                            let lane = fb.trailing_zeros() as usize;
-                            fb &= fb - 1;
-                            if block.triangle(lane).intersect_watertight(ray).is_some() {
-                                return true;
-                            }
-                        }
-                    }
-                }
-                match stack.pop() {
-                    Some((code, _)) => cur = code,
-                    None => return false,
-                }
-            }
-        })
-    }
-}
-
 /// Picks the nearest hit child of `node` to visit next and pushes the others, farthest
 /// first, so they pop in order of entry distance.
 #[inline(always)]
-fn descend(node: &Node4, mask: u32, near: &[f32; 4], stack: &mut Stack<'_>) -> u32 {
+fn descend<const W: usize>(
+    node: &WideNode<W>,
+    mask: u32,
+    near: &[f32; W],
+    stack: &mut Stack<'_>,
+) -> u32 {
     let first = mask.trailing_zeros() as usize;
     let rest = mask & (mask - 1);
     if rest == 0 {
         return node.child[first];
     }
-    // Two to four hits: insertion-sort them by entry distance, nearest first.
-    let mut order = [(0.0f32, 0u32); 4];
+    // Two or more hits: insertion-sort them by entry distance, nearest first.
+    let mut order = [(0.0f32, 0u32); W];
     let mut n = 0;
     let mut m = mask;
     while m != 0 {
@@ -438,4 +425,262 @@ fn descend(node: &Node4, mask: u32, near: &[f32; 4], stack: &mut Stack<'_>) -> u
         stack.push(code, d);
     }
     order[0].1
+}
+
+/// The closest hit of a valid ray.
+///
+/// # Safety
+/// The CPU must run `L` (see [`Lanes`]).
+#[inline(always)]
+unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: bool>(
+    tree: &Tree<'_, W>,
+    ray: &Ray,
+    counter: &mut C,
+) -> Option<Hit> {
+    let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
+    let mut heap = Vec::new();
+    let mut stack = Stack::for_tree(tree, &mut inline, &mut heap);
+    // SAFETY: forwarded from the caller.
+    let r = unsafe { RayData::<L>::new::<W>(ray) };
+    let mut shear: Option<Shear<L>> = None;
+    let mut best = Best {
+        t: ray.t_max,
+        prim: u32::MAX,
+        u: 0.0,
+        v: 0.0,
+        at: (0, 0),
+    };
+    let mut cur = 0u32;
+    'outer: loop {
+        counter.node_visit();
+        if cur & LEAF_BIT == 0 {
+            let node = tree.node(cur);
+            // SAFETY: forwarded from the caller.
+            let t_max = unsafe { L::splat(best.t) };
+            let (mask, near) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
+            counter.add_bv_tests(u64::from(node.children()));
+            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if mask != 0 {
+                cur = descend(node, mask, &near, &mut stack);
+                continue;
+            }
+        } else {
+            // SAFETY: forwarded from the caller.
+            let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
+            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, cur) {
+                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                let h = intersect_blocks(b0, b1, lanes, &r, s, best.t);
+                let mut hits = h.hit | h.fallback;
+                while hits != 0 {
+                    let lane = hits.trailing_zeros() as usize;
+                    hits &= hits - 1;
+                    let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+                    let at = ((bi + lane / 4) as u32, l as u32);
+                    let prim = block.prim[l];
+                    let (t, u, v) = if h.fallback & (1 << lane) != 0 {
+                        let clipped = Ray {
+                            t_max: best.t,
+                            ..*ray
+                        };
+                        match block.triangle(l).intersect_watertight(&clipped) {
+                            Some(p) => (p.t, p.u, p.v),
+                            None => continue,
+                        }
+                    } else {
+                        (h.t[lane], h.u[lane], h.v[lane])
+                    };
+                    if closer(t, prim, best.t, best.prim) {
+                        best = Best { t, prim, u, v, at };
+                    }
+                }
+            }
+        }
+        // Pop the nearest pending child that still starts before the best hit.
+        loop {
+            let Some((code, near)) = stack.pop() else {
+                break 'outer;
+            };
+            if near <= best.t {
+                cur = code;
+                break;
+            }
+        }
+    }
+    if best.prim == u32::MAX {
+        return None;
+    }
+    let tri = tree.blocks[best.at.0 as usize].triangle(best.at.1 as usize);
+    Some(Hit {
+        t: best.t,
+        prim: best.prim,
+        u: best.u,
+        v: best.v,
+        normal: tri.scaled_normal().normalize_or_zero(),
+    })
+}
+
+/// Whether a valid ray hits anything within its range.
+///
+/// # Safety
+/// The CPU must run `L` (see [`Lanes`]).
+#[inline(always)]
+unsafe fn any_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: bool>(
+    tree: &Tree<'_, W>,
+    ray: &Ray,
+    counter: &mut C,
+) -> bool {
+    let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
+    let mut heap = Vec::new();
+    let mut stack = Stack::for_tree(tree, &mut inline, &mut heap);
+    // SAFETY: forwarded from the caller.
+    let r = unsafe { RayData::<L>::new::<W>(ray) };
+    // SAFETY: forwarded from the caller.
+    let t_max = unsafe { L::splat(ray.t_max) };
+    let mut shear: Option<Shear<L>> = None;
+    let mut cur = 0u32;
+    loop {
+        counter.node_visit();
+        if cur & LEAF_BIT == 0 {
+            let node = tree.node(cur);
+            let (mask, _) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
+            counter.add_bv_tests(u64::from(node.children()));
+            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if mask != 0 {
+                // Any hit will do: no sorting, children in slot order (the sort was a fifth
+                // of the shadow rays' time).
+                let mut m = mask & (mask - 1);
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    stack.push(node.child[k], 0.0);
+                }
+                cur = node.child[mask.trailing_zeros() as usize];
+                continue;
+            }
+        } else {
+            // SAFETY: forwarded from the caller.
+            let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
+            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, cur) {
+                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                let h = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max);
+                if h.hit != 0 {
+                    return true;
+                }
+                let mut fb = h.fallback;
+                while fb != 0 {
+                    let lane = fb.trailing_zeros() as usize;
+                    fb &= fb - 1;
+                    let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+                    if block.triangle(l).intersect_watertight(ray).is_some() {
+                        return true;
+                    }
+                }
+            }
+        }
+        match stack.pop() {
+            Some((code, _)) => cur = code,
+            None => return false,
+        }
+    }
+}
+
+/// The closest hit through a 4-wide tree (SSE2, the x86_64 baseline; plain arrays elsewhere).
+pub(crate) fn closest_hit4<C: Counter>(tree: &Tree<'_, 4>, ray: &Ray, c: &mut C) -> Option<Hit> {
+    // SAFETY: `F4` runs on every CPU this compiles for.
+    unsafe {
+        if ray.t_min >= 0.0 {
+            closest_hit::<4, F4, C, true>(tree, ray, c)
+        } else {
+            closest_hit::<4, F4, C, false>(tree, ray, c)
+        }
+    }
+}
+
+/// Any hit through a 4-wide tree.
+pub(crate) fn any_hit4<C: Counter>(tree: &Tree<'_, 4>, ray: &Ray, c: &mut C) -> bool {
+    // SAFETY: as in `closest_hit4`.
+    unsafe {
+        if ray.t_min >= 0.0 {
+            any_hit::<4, F4, C, true>(tree, ray, c)
+        } else {
+            any_hit::<4, F4, C, false>(tree, ray, c)
+        }
+    }
+}
+
+/// The closest hit through an 8-wide tree, compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn closest_hit8<C: Counter>(
+    tree: &Tree<'_, 8>,
+    ray: &Ray,
+    c: &mut C,
+) -> Option<Hit> {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        if ray.t_min >= 0.0 {
+            closest_hit::<8, F8, C, true>(tree, ray, c)
+        } else {
+            closest_hit::<8, F8, C, false>(tree, ray, c)
+        }
+    }
+}
+
+/// Any hit through an 8-wide tree, compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn any_hit8<C: Counter>(tree: &Tree<'_, 8>, ray: &Ray, c: &mut C) -> bool {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        if ray.t_min >= 0.0 {
+            any_hit::<8, F8, C, true>(tree, ray, c)
+        } else {
+            any_hit::<8, F8, C, false>(tree, ray, c)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sure_of_t` never vouches for a `t` the f64 bound would reject: random coordinates
+    /// and edge functions over 60 orders of magnitude, `t` scattered around the bound.
+    #[test]
+    fn the_cheap_bound_is_above_the_f64_bound() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut vouched = 0;
+        for _ in 0..200_000 {
+            let (ce, ee) = (unit() * 30.0 - 15.0, unit() * 30.0 - 15.0);
+            let coords: [f32; 9] = std::array::from_fn(|_| (unit() * 2.0 - 1.0) * 10f32.powf(ce));
+            let edges: [f32; 3] = std::array::from_fn(|_| unit() * 10f32.powf(ee));
+            let det = edges[0] + edges[1] + edges[2];
+            let f = |k: usize| [0, 1, 2].map(|i| f64::from(coords[3 * i + k]));
+            let bound = t_error_bound(f(0), f(1), f(2), edges.map(f64::from), f64::from(det));
+            let t = (bound as f32) * (0.5 + unit());
+            // SAFETY: F4 runs everywhere.
+            let s = |x: f32| unsafe { <F4 as Lanes<4>>::splat(x) };
+            let sure = sure_of_t::<4, F4>(s(t), coords.map(s), edges.map(s), s(1.0).div(s(det)));
+            if sure & 1 != 0 {
+                vouched += 1;
+                assert!(f64::from(t) > bound, "t {t} vouched for, bound {bound}");
+            }
+        }
+        assert!(
+            vouched > 1000,
+            "the test should reach the vouching side ({vouched})"
+        );
+    }
 }
