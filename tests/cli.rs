@@ -572,8 +572,6 @@ fn bad_flag_values_are_usage_errors() {
         assert_error(&o, 2, expect);
     }
     assert_error(&bvhrender(&dir, &[]), 2, &["SCENE"]);
-    let wide_exr = bvhrender(&dir, &["s.nff", "--out", "o.exr", "--layout", "wide"]);
-    assert_error(&wide_exr, 2, &["--layout wide", "counters", ".exr"]);
     assert_eq!(dir.files(), ["s.nff"]);
 }
 
@@ -612,17 +610,20 @@ fn the_build_and_layout_flags_reach_the_render() {
         fs::read_to_string(dir.path("t.json")).unwrap()
     };
     let has = |j: &str, kv: &str| assert!(j.contains(kv), "{kv} missing:\n{j}");
-    // --stats-json wants counters, so auto traces the generic layout...
+    // --stats-json wants counters, and still auto traces the wide layout (measuring never
+    // changes what is measured), with its own leaf size, counting its child boxes...
     let j = json(&[]);
-    has(&j, "\"layout\": \"generic\"");
-    has(&j, "\"intersect\": \"watertight\"");
-    has(&j, "\"leaf_size\": 4,");
-    // ... and the wide one when asked, with its own leaf size and no counters.
-    let j = json(&["--layout", "wide"]);
     has(&j, "\"layout\": \"wide\"");
+    has(&j, "\"intersect\": \"watertight\"");
     has(&j, "\"leaf_size\": 16,");
-    has(&j, "\"bv_tests_per_ray\": null");
     has(&j, "\"triangle_bytes\": ");
+    assert!(!j.contains("\"bv_tests_per_ray\": null"), "{j}");
+    assert!(!j.contains("\"count_seconds\": null"), "{j}");
+    // ... and the generic tree when asked, with its leaf size.
+    let j = json(&["--layout", "generic"]);
+    has(&j, "\"layout\": \"generic\"");
+    has(&j, "\"leaf_size\": 4,");
+    assert!(!j.contains("\"bv_tests_per_ray\": null"), "{j}");
     let j = json(&["--layout", "wide", "--leaf-size", "3"]);
     has(&j, "\"leaf_size\": 3,");
     let j = json(&["--intersect", "fast"]);

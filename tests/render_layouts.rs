@@ -266,7 +266,16 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
         count: true,
         ..default()
     };
-    assert_eq!(layout(&tetra, counted), Layout::Generic, "counting");
+    // Measuring never changes what is measured: counting traces the same layout.
+    let counted = frame(
+        &tetra,
+        &RenderSettings {
+            size: Some((8, 6)),
+            ..counted
+        },
+    );
+    assert_eq!(counted.stats.layout, Layout::Wide, "counting");
+    assert!(counted.stats.counts.is_some() && counted.stats.count_seconds.is_some());
     let dfs = RenderSettings {
         traverse: TraversalKind::Dfs,
         ..default()

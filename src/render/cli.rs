@@ -58,7 +58,7 @@ measured on the bunny, armadillo and samurai meshes: binned SAH builds in half t
 full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
 of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
 --traverse and --bv. On triangle scenes these defaults trace through the wide layout (--layout \
-auto), unless counters are wanted. --builder scene-graph takes the file's own grouping: the \
+auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
 --stats-json keys: scene, builder, traverse, bv, leaf_size, bins, arity, threads, width, \
@@ -67,7 +67,11 @@ shading, without loading, building or writing), primary_rays, shadow_rays, rays_
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
 rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
 mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
-keys are null for brute force; counters are null in the wide layout).
+keys are null for brute force). Times are always those of an uncounted trace; when counters \
+are wanted (--stats, --stats-json, .exr, --aov cost) a second, counted pass over the same \
+rays and tree gives them. In the wide layout a node holds 4 or 8 child boxes: n counts the \
+child boxes tested (occupied slots of each node tested), m the child boxes hit, prim tests \
+the triangle lanes tested.
 
 Exit status: 0 on success, 2 for a usage error, 1 for any other error.";
 
@@ -270,9 +274,9 @@ pub struct Args {
 
     /// The tree's layout for tracing: `wide` compiles the box tree into 8-wide AVX2 (4-wide
     /// SSE2 without AVX2) SIMD nodes over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
-    /// --intersect watertight; its width is the CPU's, whatever --arity says; no traversal counters); `generic` is the tree
-    /// of any volume kind and traversal, with counters; `auto` takes `wide` where it applies
-    /// and no counters are wanted (--stats, --stats-json, .exr or --aov count).
+    /// --intersect watertight; its width is the CPU's, whatever --arity says); `generic` is the tree
+    /// of any volume kind and traversal; `auto` takes `wide` where it applies. Both count
+    /// (--stats, --stats-json, .exr, --aov cost) without changing the tree traced.
     #[arg(long, value_name = "NAME", value_parser = layout_parser(),
           default_value = Layout::Auto.name())]
     pub layout: Layout,
@@ -622,8 +626,7 @@ fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool 
         ..settings.clone()
     };
     let free = match settings.layout {
-        Layout::Wide => true,
-        Layout::Auto => !settings.count,
+        Layout::Auto | Layout::Wide => true,
         Layout::Generic => false,
     };
     free && Layout::wide_obstacle(scene, &boxes).is_none()
@@ -632,12 +635,6 @@ fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool 
 /// One run of `bvhrender` with parsed flags.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
-    if args.layout == Layout::Wide && outputs.need_pixel_counts() {
-        return Err(CliError::usage(
-            "--layout wide has no traversal counters, which .exr output and --aov cost need; \
-             use --layout auto or generic",
-        ));
-    }
     check_reinsertion(args)?;
     check_readable(&args.scene)?;
     let scene = scene::load(&args.scene).map_err(CliError::failure)?;

@@ -119,7 +119,6 @@ fn with_wide(
     settings: &RenderSettings,
     builder: BuilderKind,
 ) -> Result<Run, RenderError> {
-    debug_assert!(!job.count, "the wide layout has no counters");
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
     let tris = job.scene.triangles();
@@ -139,7 +138,7 @@ fn with_wide(
     Ok(Run {
         wide_tree: Some(WideTreeStats {
             arity: wide.arity(),
-            nodes: wide.nodes().len() + wide.nodes8().len(),
+            nodes: wide.node_count(),
             max_depth: wide.depth(),
             sah_cost: wide.sah_cost(&params),
             bytes: wide.memory_bytes(),

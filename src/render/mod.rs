@@ -150,16 +150,17 @@ impl IntersectKind {
 /// How the tree is laid out for tracing: `--layout`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Layout {
-    /// [`Layout::Wide`] where it applies ([`Layout::wide_obstacle`] is `None`) and no
-    /// traversal counters are wanted, else [`Layout::Generic`].
+    /// [`Layout::Wide`] where it applies ([`Layout::wide_obstacle`] is `None`), else
+    /// [`Layout::Generic`]. Counting never changes the choice.
     #[default]
     Auto,
     /// The generic tree ([`Bvh`](crate::bvh::Bvh)) of any volume kind and arity, traversed
-    /// by the chosen strategy, with or without counters.
+    /// by the chosen strategy.
     Generic,
     /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
     /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
-    /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic path, no counters.
+    /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic
+    /// path; its counters count child boxes and triangle lanes ([`crate::bvh::wide`]).
     Wide,
 }
 
@@ -253,11 +254,10 @@ pub struct RenderSettings {
     /// Camera fields replacing the scene's or the automatic framing's.
     pub camera: CameraOverride,
     /// Whether to count BV and primitive tests (per pixel for the primary ray, in total for
-    /// the statistics). Off, the traversal is compiled without counting code; on, tracing
-    /// took within ±5 % of the uncounted CPU time on gears, teapot and balls4 (the
-    /// difference was below the measurement's noise; `measure_counting_overhead`). With
-    /// [`Layout::Auto`] counting selects the generic layout; [`Layout::Wide`] has no counters
-    /// and ignores it ([`Frame::has_counts`] is then false).
+    /// the statistics). The frame and its times always come from a trace compiled without
+    /// counting code; on, a second, counted pass over the same rays and the same tree adds
+    /// the counters (its time is [`RenderStats::count_seconds`]). It never changes the layout
+    /// or tree that is traced.
     pub count: bool,
 }
 
@@ -437,7 +437,7 @@ pub fn render_with_progress(
         .map_err(|(origin, error)| RenderError::Camera { origin, error })?;
     let lighting = Lighting::for_scene(scene, &camera, settings.shadows);
     let layout = resolve_layout(scene, settings)?;
-    let count = settings.count && layout == Layout::Generic;
+    let count = settings.count;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads.unwrap_or(0))
         .build()
@@ -468,6 +468,7 @@ pub fn render_with_progress(
         shadows: settings.shadows,
         build_seconds: run.build_seconds,
         trace_seconds: run.traced.seconds,
+        count_seconds: run.traced.count_seconds,
         primary_rays: run.traced.totals.primary_rays,
         shadow_rays: run.traced.totals.shadow_rays,
         counts: count.then_some(run.traced.totals.counts),
@@ -489,7 +490,7 @@ fn resolve_layout(scene: &Scene, settings: &RenderSettings) -> Result<Layout, Re
     match (settings.layout, obstacle) {
         (Layout::Wide, Some(why)) => Err(RenderError::WideLayout(why)),
         (Layout::Wide, None) => Ok(Layout::Wide),
-        (Layout::Auto, None) if !settings.count => Ok(Layout::Wide),
+        (Layout::Auto, None) => Ok(Layout::Wide),
         _ => Ok(Layout::Generic),
     }
 }

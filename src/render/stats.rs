@@ -10,12 +10,16 @@
 //! used; `null` otherwise, and for a file without one), `auto_seconds` (what `--bv auto` or
 //! `--builder auto` spent choosing; `null` without them).
 //! Times: `build_seconds` (the BVH build; 0 for brute force), `trace_seconds` (casting and
-//! shading all primary and shadow rays; excludes loading, building and writing).
+//! shading all primary and shadow rays, always without counting code; excludes loading,
+//! building and writing), `count_seconds` (the second, counted pass that gives the counters
+//! when they are wanted; `null` without one).
 //! Rays: `primary_rays`, `shadow_rays`, `rays_per_second` (both kinds over `trace_seconds`).
 //! Counters, means per ray over all rays: `bv_tests_per_ray` (the lecture's `n`),
 //! `bv_hits_per_ray` (`m`), `prim_tests_per_ray`, `nodes_visited_per_ray`; the same four
 //! with a `primary_` or `shadow_` prefix for each kind of ray alone (`null` where there are
-//! no rays of that kind; all `null` for the wide layout, which does not count). Tree (all
+//! no rays of that kind). In the wide layout a node holds 4 or 8 child boxes: `n` counts the
+//! child boxes tested (occupied slots of each node tested), `m` the child boxes hit, and
+//! primitive tests the triangle lanes tested. Tree (all
 //! `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
 //! `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
 //! counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
@@ -62,8 +66,10 @@ pub struct RenderStats {
     pub shadows: bool,
     /// Seconds spent building the tree.
     pub build_seconds: f64,
-    /// Seconds spent casting and shading primary and shadow rays.
+    /// Seconds spent casting and shading primary and shadow rays, traced without counters.
     pub trace_seconds: f64,
+    /// Seconds of the counted pass that gave [`RenderStats::counts`], when there was one.
+    pub count_seconds: Option<f64>,
     /// Primary rays cast (one per pixel).
     pub primary_rays: u64,
     /// Shadow rays cast.
@@ -172,6 +178,7 @@ impl RenderStats {
         j.opt_number("auto_seconds", self.auto_seconds);
         j.number("build_seconds", self.build_seconds);
         j.number("trace_seconds", self.trace_seconds);
+        j.opt_number("count_seconds", self.count_seconds);
         j.number("primary_rays", self.primary_rays);
         j.number("shadow_rays", self.shadow_rays);
         j.number("rays_per_second", self.rays_per_second());
@@ -239,8 +246,8 @@ impl RenderStats {
         match (self.layout, self.wide_tree) {
             (Layout::Wide, Some(w)) => writeln!(
                 s,
-                "layout     wide ({}-wide SIMD nodes, triangles in blocks of 4; no counters: \
-                 --layout generic counts), intersect {}",
+                "layout     wide ({}-wide SIMD nodes, triangles in blocks of 4; n counts child \
+                 boxes, primitive tests triangle lanes), intersect {}",
                 w.arity, self.intersect
             )?,
             _ => writeln!(s, "layout     generic, intersect {}", self.intersect)?,
@@ -260,6 +267,12 @@ impl RenderStats {
             self.shadow_rays,
             self.rays_per_second() / 1e6
         )?;
+        if let Some(count) = self.count_seconds {
+            writeln!(
+                s,
+                "counting   {count:.6} s (a second, counted pass; not in trace)"
+            )?;
+        }
         if let Some(c) = self.counts {
             let kinds = [
                 ("all rays", self.all_counts(), self.rays()),

@@ -69,7 +69,10 @@ impl AddAssign for Totals {
 pub(crate) struct Traced {
     pub pixels: Vec<Pixel>,
     pub totals: Totals,
+    /// The uncounted trace's time.
     pub seconds: f64,
+    /// The counted pass's time, when there was one.
+    pub count_seconds: Option<f64>,
 }
 
 /// The two queries shading needs, bound to one tree: what the pixel loop is generic over.
@@ -109,15 +112,15 @@ impl<V: BoundingVolume, T: Traversal, P: Primitive + Sync> Queries for TreeQueri
     }
 }
 
-/// The wide layout counts nothing: it is traced only with [`NoCount`].
+/// The wide layout, counting what its nodes and leaf blocks test (see [`crate::bvh::wide`]).
 impl Queries for WideBvh {
     #[inline]
-    fn closest_hit<C: Counter>(&self, ray: &Ray, _: &mut C) -> Option<Hit> {
-        WideBvh::closest_hit(self, ray)
+    fn closest_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        WideBvh::closest_hit_with(self, ray, counter)
     }
     #[inline]
-    fn any_hit<C: Counter>(&self, ray: &Ray, _: &mut C) -> bool {
-        WideBvh::any_hit(self, ray)
+    fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        WideBvh::any_hit_with(self, ray, counter)
     }
 }
 
@@ -191,6 +194,7 @@ impl<Q: Queries> Tracer<'_, Q> {
             pixels,
             totals,
             seconds: start.elapsed().as_secs_f64(),
+            count_seconds: None,
         }
     }
 }
@@ -199,12 +203,27 @@ fn saturate(n: u64) -> u32 {
     u32::try_from(n).unwrap_or(u32::MAX)
 }
 
-/// Traces `job` through `queries`, counting only if the job asks to.
+/// Traces `job` through `queries`. The image and its time always come from an uncounted
+/// trace ([`NoCount`]: no counting code is compiled in), so measuring never changes the speed
+/// measured; when the job asks for counters, a second pass over the same rays and the same
+/// tree, counted, adds them (per pixel and in total) to that frame. Both passes compute
+/// every pixel the same way, so the counted pass's hits are the frame's.
 pub(crate) fn trace<Q: Queries>(job: &Job<'_>, queries: &Q) -> Traced {
     let tracer = Tracer { queries };
+    let mut traced = tracer.frame::<NoCount>(job);
     if job.count {
-        tracer.frame::<Counts>(job)
-    } else {
-        tracer.frame::<NoCount>(job)
+        let counted = tracer.frame::<Counts>(job);
+        debug_assert!(traced
+            .pixels
+            .iter()
+            .zip(&counted.pixels)
+            .all(|(a, b)| a.prim == b.prim));
+        for (pixel, c) in traced.pixels.iter_mut().zip(&counted.pixels) {
+            pixel.bv_tests = c.bv_tests;
+            pixel.prim_tests = c.prim_tests;
+        }
+        traced.totals.counts = counted.totals.counts;
+        traced.count_seconds = Some(counted.seconds);
     }
+    traced
 }
