@@ -58,10 +58,10 @@ use std::time::{Duration, Instant};
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{Layout, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Triangle};
-use bvhrender::render::camera::{auto_frame, Camera, AUTO_FOV_DEGREES};
+use bvhrender::render::camera::{auto_frame, Camera, CameraOverride, AUTO_FOV_DEGREES};
 use bvhrender::render::shade::{default_light, POINT_LIGHT_REACH, SHADOW_T_MIN};
 use bvhrender::scene::{self, LightKind};
 use criterion::{BenchmarkId, Criterion, Throughput};
@@ -220,9 +220,14 @@ fn load_scenes(filters: &[String]) -> Vec<Bench> {
     ];
     let mut out = Vec::new();
     let mut bunny: Option<Vec<Triangle>> = None;
-    let series = ["bunny-x4", "bunny-x16"];
+    let series = ["bunny-x4", "bunny-x16", "bunny-x16-close"];
     for (name, file) in meshes {
-        let needed = want(name) || (name == "bunny" && series.iter().any(|s| want(s)));
+        let views: Vec<_> = CLOSE_VIEWS
+            .iter()
+            .filter(|v| v.1 == name && want(v.0))
+            .collect();
+        let needed =
+            want(name) || !views.is_empty() || (name == "bunny" && series.iter().any(|s| want(s)));
         if !needed {
             continue;
         }
@@ -238,30 +243,80 @@ fn load_scenes(filters: &[String]) -> Vec<Bench> {
         if name == "bunny" {
             bunny = Some(tris.clone());
         }
+        for (view, _, camera) in views {
+            let spec = close_view(camera, &tris);
+            out.push(prepare(
+                view,
+                tris.clone(),
+                Some(&scene),
+                Some(spec),
+                (640, 480),
+            ));
+        }
         if want(name) {
-            out.push(prepare(name, tris, Some(&scene), (640, 480)));
+            out.push(prepare(name, tris, Some(&scene), None, (640, 480)));
         }
     }
     if let Some(base) = bunny {
         let x4 = subdivide(&base);
-        if want("bunny-x16") {
-            out.push(prepare("bunny-x16", subdivide(&x4), None, (320, 240)));
+        if want("bunny-x16") || want("bunny-x16-close") {
+            let x16 = subdivide(&x4);
+            if want("bunny-x16-close") {
+                let spec = close_view(CLOSE_VIEWS[0].2, &x16);
+                out.push(prepare(
+                    "bunny-x16-close",
+                    x16.clone(),
+                    None,
+                    Some(spec),
+                    (640, 480),
+                ));
+            }
+            if want("bunny-x16") {
+                out.push(prepare("bunny-x16", x16, None, None, (320, 240)));
+            }
         }
         if want("bunny-x4") {
-            out.push(prepare("bunny-x4", x4, None, (640, 480)));
+            out.push(prepare("bunny-x4", x4, None, None, (640, 480)));
         }
     }
     out
+}
+
+/// Close views, where most camera rays hit (the framed views above miss with ~83 % of
+/// them): `(scene name, mesh, camera)`, the camera as `--camera` takes it. The bunny and
+/// samurai views are the ones the speed issue measured on; the armadillo's eye is inside
+/// its bounding sphere, looking at the chest; the samurai interior stands among the
+/// buildings, surrounded by geometry in every direction.
+const CLOSE_VIEWS: [(&str, &str, &str); 4] = [
+    ("bunny-close", "bunny", "from=0.1,0.15,0.95 at=0,0,0 fov=50"),
+    (
+        "armadillo-close",
+        "armadillo",
+        "from=30,60,90 at=0,30,0 fov=50",
+    ),
+    ("samurai-close", "samurai", "from=30,12,40 at=0,5,0 fov=60"),
+    (
+        "samurai-interior",
+        "samurai",
+        "from=-5,4,5 at=20,3,-10 fov=70",
+    ),
+];
+
+/// The camera of a close view: the automatic framing with the view's fields replacing its own.
+fn close_view(camera: &str, tris: &[Triangle]) -> bvhrender::scene::CameraSpec {
+    let framed = auto_frame(bounds(tris), AUTO_FOV_DEGREES, (640, 480)).unwrap();
+    camera.parse::<CameraOverride>().unwrap().apply(framed)
 }
 
 fn prepare(
     name: &str,
     tris: Vec<Triangle>,
     scene: Option<&scene::Scene>,
+    view: Option<bvhrender::scene::CameraSpec>,
     size: (u32, u32),
 ) -> Bench {
-    let spec = scene
-        .and_then(|s| s.camera)
+    let spec = view
+        .or_else(|| scene.and_then(|s| s.camera))
         .unwrap_or_else(|| auto_frame(bounds(&tris), AUTO_FOV_DEGREES, size).unwrap());
     let camera = Camera::from_spec(&spec, size).unwrap();
     let light = scene
@@ -420,7 +475,13 @@ fn build_all(b: &Bench) -> Built {
         time(|| Bvh::<Aabb>::build(&b.tris, BuilderKind::BinnedSah, &params).unwrap());
     let (wide, t_wide) = time(|| WideBvh::build(&b.tris, &DEFAULT_PARAMS).unwrap());
     let (wide4, t_wide4) = time(|| {
-        WideBvh::build_as(&b.tris, &DEFAULT_PARAMS, WideBuilder::Binned, Layout::Four).unwrap()
+        WideBvh::build_as(
+            &b.tris,
+            &DEFAULT_PARAMS,
+            WideBuilder::Binned,
+            NodeWidth::Four,
+        )
+        .unwrap()
     });
     let (wide_sweep, t_sweep) =
         time(|| WideBvh::build_with(&b.tris, &DEFAULT_PARAMS, WideBuilder::Sweep).unwrap());
