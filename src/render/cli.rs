@@ -470,18 +470,32 @@ struct Bar(ProgressBar);
 
 impl Bar {
     fn new() -> Self {
-        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-        if let Ok(style) = ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, {eta} left",
-        ) {
-            bar.set_style(style.progress_chars("=> "));
-        }
-        Self(bar)
+        Self(ProgressBar::with_draw_target(
+            None,
+            ProgressDrawTarget::stderr(),
+        ))
     }
 }
 
 impl Progress for Bar {
+    /// A spinner with the stage's name and the time since the run began (loading and
+    /// building a large mesh take seconds before the first row).
+    fn stage(&self, name: &str) {
+        if let Ok(style) = ProgressStyle::with_template("{elapsed_precise} {spinner} {msg}") {
+            self.0.set_style(style);
+        }
+        self.0.set_message(name.to_string());
+        self.0
+            .enable_steady_tick(std::time::Duration::from_millis(100));
+    }
     fn start(&self, rows: u32) {
+        self.0.disable_steady_tick();
+        if let Ok(style) = ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, {eta} left",
+        ) {
+            self.0.set_style(style.progress_chars("=> "));
+        }
+        self.0.set_message("");
         self.0.set_length(rows.into());
         self.0.reset();
     }
@@ -637,7 +651,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
     check_reinsertion(args)?;
     check_readable(&args.scene)?;
-    let scene = scene::load(&args.scene).map_err(CliError::failure)?;
+    let bar = Bar::new();
+    bar.stage(&format!("loading {}", args.scene.display()));
+    let scene = scene::load(&args.scene);
+    bar.0.finish_and_clear();
+    let scene = scene.map_err(CliError::failure)?;
     let mut settings = settings_of(args, outputs.need_counts(args));
     let auto = choose_auto(args, &scene, &mut settings)?;
     let bar = Bar::new();

@@ -133,6 +133,9 @@ fn with_wide(
         BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
         _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
     };
+    // The wide tree holds its own copies of the triangles (and the binary tree was consumed
+    // by the compile): this copy is not kept through the trace.
+    drop(tris);
     let build_seconds = start.elapsed().as_secs_f64();
     let traced = trace(job, &wide);
     Ok(Run {

@@ -402,8 +402,14 @@ impl From<BuildError> for RenderError {
     }
 }
 
-/// Told how far tracing has got, from any thread (a progress bar, say).
+/// Told how far a render has got, from any thread (a progress bar, say): the stage it is in
+/// (loading, building), then each traced row.
 pub trait Progress: Sync {
+    /// A stage of unknown length starts, named for a person to read (`"building"`); it lasts
+    /// until the next stage or [`Progress::start`].
+    fn stage(&self, name: &str) {
+        let _ = name;
+    }
     /// Tracing starts: `rows` rows will be reported.
     fn start(&self, rows: u32) {
         let _ = rows;
@@ -449,6 +455,7 @@ pub fn render_with_progress(
         count,
         progress,
     };
+    progress.stage("building the tree");
     let run = pool.install(|| dispatch::run(&job, settings, layout))?;
     let stats = RenderStats {
         builder: settings.builder,

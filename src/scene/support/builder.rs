@@ -56,6 +56,18 @@ impl SceneBuilder {
         self.scene.material_of.push(material);
     }
 
+    /// Gives the shapes from index `first` on (already pushed, `normals.len()` of them) these
+    /// per-vertex normals, creating the array as [`SceneBuilder::push`] would have.
+    pub(crate) fn set_normals_from(&mut self, first: usize, normals: &[[Vec3; 3]]) {
+        let len = self.scene.shapes.len();
+        let all = self
+            .normals
+            .get_or_insert_with(|| vec![[Vec3::ZERO; 3]; len]);
+        if let Some(dst) = all.get_mut(first..first + normals.len()) {
+            dst.copy_from_slice(normals);
+        }
+    }
+
     /// Opens a new group of the modeller's hierarchy under `parent` (a group this returned
     /// before), or as a root; the shapes pushed from now on belong to it. Returns its index.
     pub(crate) fn open_group(&mut self, parent: Option<u32>) -> u32 {
