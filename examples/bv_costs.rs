@@ -22,7 +22,7 @@
 //! - `model`: `n·B + p·l`, against the measured traversal time per ray (`measured`), and the
 //!   build time.
 //!
-//! Every timing is the fastest of three runs of about 20 ms (`render::auto::ns_per_item`, as the trade report times them), to shed the noise of a busy
+//! Every timing is the fastest of three runs of about 20 ms (`render::measure::ns_per_item`, as the trade report times them), to shed the noise of a busy
 //! machine; it is still a single-threaded wall-clock figure, to be read as a ratio between
 //! kinds more than as an absolute.
 
@@ -32,13 +32,10 @@ use std::time::Instant;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{Counts, NoCount, Ordered, Traversal};
-use bvhrender::bvh::volume::{
-    Aabb, BoundingVolume, BvKind, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism,
-    Shell, Sphere,
-};
+use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Shape, Triangle};
-use bvhrender::render::auto::{ns_per_item, test_costs};
+use bvhrender::render::measure::{ns_per_item, test_costs};
 use glam::Vec3;
 
 /// Seconds each timed loop repeats for (the fastest of three such runs counts).
@@ -276,24 +273,14 @@ fn report(input: &Input, side: usize) {
     println!();
 }
 
-/// The one place a run-time kind becomes a type (as in the renderer's dispatch).
+/// A run-time kind becomes a type through the library's own table of kinds.
 fn measure_kind(kind: BvKind, prims: &[Shape], rays: &[Ray]) -> Row {
-    let row = match kind {
-        BvKind::Aabb => measure::<Aabb>,
-        BvKind::Sphere => measure::<Sphere>,
-        BvKind::Obb => measure::<Obb>,
-        BvKind::Kdop14 => measure::<Kdop14>,
-        BvKind::Kdop18 => measure::<Kdop18>,
-        BvKind::Kdop26 => measure::<Kdop26>,
-        BvKind::Cylinder => measure::<Cylinder>,
-        BvKind::Hull => measure::<Hull>,
-        BvKind::Prism => measure::<Prism>,
-        BvKind::Shell => measure::<Shell>,
-        BvKind::AabbSphere => measure::<Intersection<Aabb, Sphere>>,
-        BvKind::AabbObb => measure::<Intersection<Aabb, Obb>>,
-        BvKind::SphereObb => measure::<Intersection<Sphere, Obb>>,
-        BvKind::Kdop18Sphere => measure::<Intersection<Kdop18, Sphere>>,
-    };
+    macro_rules! pick {
+        ($v:ty) => {
+            measure::<$v> as fn(&[Shape], &[Ray]) -> Row
+        };
+    }
+    let row = bvhrender::with_bv_kind!(kind, pick);
     Row {
         kind,
         ..row(prims, rays)

@@ -7,7 +7,8 @@
 
 use std::path::PathBuf;
 
-use bvhrender::geometry::reference::{measure_rays, PrecisionStats};
+use bvhrender::bvh::precision::measure_rays;
+use bvhrender::geometry::reference::PrecisionStats;
 use bvhrender::geometry::Shape;
 use bvhrender::render::camera::Camera;
 use bvhrender::scene::{load, CameraSpec};

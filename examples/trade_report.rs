@@ -37,11 +37,12 @@ use bvhrender::bvh::volume::{Aabb, BvKind};
 use bvhrender::bvh::wide::{self, WideBvh};
 use bvhrender::bvh::TraversalKind;
 use bvhrender::geometry::{Fast, Shape};
-use bvhrender::render::auto::{
-    choose, evenly_spread, measure, measure_typed, on_one_thread, probe_build_seconds, AutoAxes,
-    AutoChoice, Measured, RaySample, Stopwatch, Timing, PROBE_PRIMS,
-};
+use bvhrender::render::auto::{choose, AutoAxes, AutoChoice, PROBE_PRIMS};
 use bvhrender::render::camera::{resolve, CameraOverride};
+use bvhrender::render::measure::{
+    evenly_spread, measure, measure_typed, nlogn, on_one_thread, probe_build_seconds, Measured,
+    RaySample, Stopwatch, Timing,
+};
 use bvhrender::scene::{load, Scene};
 
 /// One point of the sweep.
@@ -885,7 +886,7 @@ struct WideFigures {
 
 /// Builds the renderer's default layout for triangle scenes (`WideBvh` with its tuned
 /// parameters; best of 3 builds) and times the sample through it (best of 3 passes, closest
-/// hit for primary and any hit for shadow rays, as `auto::trace_time` times the generic trees);
+/// hit for primary and any hit for shadow rays, as `measure::trace_time` times the generic trees);
 /// `None` when the scene has other shapes. It has no counters, so `n` and `p` are not known.
 fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
     let tris = scene.all_triangles()?;
@@ -915,11 +916,6 @@ fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
         sah: tree.sah_cost(&BuildParams::new()),
         trace_seconds: best_trace,
     })
-}
-
-fn nlogn(n: usize) -> f64 {
-    let n = n.max(2) as f64;
-    n * n.ln()
 }
 
 fn median(v: &[f64]) -> f64 {

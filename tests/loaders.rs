@@ -369,7 +369,7 @@ fn reachable_gltf_nodes(path: &Path) -> usize {
 
 #[test]
 fn every_mesh_keeps_its_files_grouping_as_a_hierarchy() {
-    use bvhrender::bvh::build::{build_from_hierarchy, BuildParams};
+    use bvhrender::bvh::build::{build_from_hierarchy, BuildParams, Hierarchy};
     use bvhrender::bvh::{volume::Aabb, Bvh};
     let Some(dir) = shared("meshes") else { return };
     for &(file, _) in MESHES {
@@ -380,7 +380,8 @@ fn every_mesh_keeps_its_files_grouping_as_a_hierarchy() {
             .as_ref()
             .expect("OBJ and glTF have a grouping");
         // The builder checks that the groups form a forest holding every shape exactly once.
-        let bvh: Result<Bvh<Aabb>, _> = build_from_hierarchy(&scene.shapes, h, &BuildParams::new());
+        let bvh: Result<Bvh<Aabb>, _> =
+            build_from_hierarchy(&scene.shapes, &Hierarchy::from(h), &BuildParams::new());
         assert!(bvh.is_ok(), "{file}: {:?}", bvh.err());
         if file.ends_with(".obj") {
             let objects = tobj::load_obj(&path, &tobj::GPU_LOAD_OPTIONS).unwrap().0;

@@ -4,7 +4,7 @@
 
 mod common;
 
-use bvhrender::geometry::reference::measure_rays;
+use bvhrender::bvh::precision::measure_rays;
 use bvhrender::geometry::{Ray, Shape, SpherePrim, Triangle};
 use bvhrender::render::camera::Camera;
 use bvhrender::scene::{load, CameraSpec};

@@ -13,14 +13,14 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use bvhrender::bvh::build::{BuilderKind, Hierarchy};
+use bvhrender::bvh::build::BuilderKind;
 use bvhrender::bvh::volume::BvKind;
 use bvhrender::bvh::TraversalKind;
 use bvhrender::geometry::{Shape, Triangle};
 use bvhrender::render::{
     render, BuilderChoice, Frame, IntersectKind, Layout, RenderError, RenderSettings,
 };
-use bvhrender::scene::{load, Material, Scene};
+use bvhrender::scene::{load, Material, Scene, SceneHierarchy};
 use common::{shared_dir, Rng};
 
 fn frame(scene: &Scene, settings: &RenderSettings) -> Frame {
@@ -165,7 +165,7 @@ fn scene_graph_configurations(kinds: &[BvKind], size: (u32, u32)) -> Vec<RenderS
 fn grouped_scene() -> Scene {
     let mut rng = Rng(17);
     let mut scene = Scene::default();
-    let mut h = Hierarchy::new();
+    let mut h = SceneHierarchy::new();
     let mut push_tris = |scene: &mut Scene, n: usize| -> Vec<u32> {
         (0..n)
             .map(|_| {

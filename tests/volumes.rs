@@ -360,7 +360,7 @@ fn every_kind_has_a_name_that_parses_back() {
     assert_eq!("obb, sphere".parse::<BvKind>(), Ok(BvKind::SphereObb));
     assert_eq!("sphere,kdop6".parse::<BvKind>(), Ok(BvKind::AabbSphere));
     assert_eq!(Intersection::<Kdop26, Hull>::NAME, "kdop26,hull");
-    let err = "kdop12".parse::<BvKind>().unwrap_err();
+    let err = "kdop12".parse::<BvKind>().unwrap_err().to_string();
     assert!(err.contains("kdop12") && err.contains("hull") && err.contains("sphere,obb"));
 }
 

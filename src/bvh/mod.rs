@@ -20,7 +20,9 @@
 
 pub mod build;
 mod metrics;
+pub(crate) mod names;
 pub mod pca;
+pub mod precision;
 pub mod traverse;
 mod tree;
 pub mod volume;
@@ -28,6 +30,7 @@ pub mod wide;
 
 pub use build::{BuildError, BuildParams, BuilderKind};
 pub use metrics::TreeStats;
+pub use names::UnknownName;
 pub use traverse::{Counter, Counts, NoCount, Traversal, TraversalKind};
 pub use tree::{Bvh, InvalidTree, Node};
 

@@ -3,8 +3,7 @@
 
 use glam::Vec3;
 
-use super::{PrimHit, Primitive, Ray, Shape, Triangle};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Primitive, Ray, Shape, Triangle};
 
 /// Primitives that have a faster, non-watertight ray test besides their default one.
 pub trait FastIntersect: Primitive {

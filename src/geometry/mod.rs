@@ -1,6 +1,11 @@
-//! Rays, hits and the primitives a ray can hit.
+//! Rays, hits, the primitives a ray can hit, their bounds ([`Aabb`]) and the float error
+//! bounds that keep every test conservative.
+//!
+//! The ground floor: nothing here imports from [`crate::bvh`], the scene loaders or the
+//! renderer.
 
-mod cylinder;
+mod aabb;
+mod cone;
 mod fast;
 pub mod float;
 mod hit;
@@ -8,10 +13,11 @@ mod primitive;
 mod ray;
 pub mod reference;
 mod shape;
-pub(crate) mod sphere;
+mod sphere;
 mod triangle;
 
-pub use cylinder::Cone;
+pub use aabb::{Aabb, Interval};
+pub use cone::Cone;
 pub use fast::{Fast, FastIntersect};
 pub use float::offset_ray_origin;
 pub use hit::{closer, Hit, PrimHit};

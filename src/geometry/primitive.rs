@@ -2,8 +2,7 @@
 
 use glam::Vec3;
 
-use super::{PrimHit, Ray};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Ray};
 
 /// A geometric primitive the BVH can bound and a ray can hit.
 ///
@@ -52,7 +51,7 @@ pub trait Primitive: Sync {
     /// The unit geometric normal at a hit this primitive reported (not flipped).
     fn normal(&self, ray: &Ray, hit: &PrimHit) -> Vec3;
     /// False when any defining coordinate is NaN or infinite. BVH construction rejects such
-    /// primitives with [`crate::bvh::BuildError::NonFinite`].
+    /// primitives with `BuildError::NonFinite`.
     fn is_finite(&self) -> bool {
         self.bounds().is_finite() && self.centroid().is_finite()
     }

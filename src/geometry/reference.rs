@@ -1,9 +1,7 @@
-//! An f64 reference for hit distances: the precision report's yardstick.
+//! An f64 reference for hit distances: the precision report's yardstick. Tracing rays
+//! through a tree to measure them is one floor up, in `bvh::precision`.
 
 use super::{Ray, Shape};
-use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
-use crate::bvh::volume::Aabb;
-use crate::bvh::Bvh;
 
 /// The distance at which `ray` meets the surface of `shape`, computed in f64 from the same
 /// f32 inputs, choosing the root nearest `near_t` (the f32 hit being checked). For triangles
@@ -98,15 +96,4 @@ pub fn precision(
         0.0
     };
     stats
-}
-
-/// Traces `rays` through a binned-SAH box tree over `shapes` and measures every closest hit
-/// against the reference.
-pub fn measure_rays(shapes: &[Shape], rays: &[Ray]) -> Result<PrecisionStats, BuildError> {
-    let bvh = Bvh::<Aabb>::build(shapes, BuilderKind::BinnedSah, &BuildParams::new())?;
-    let hits: Vec<_> = rays
-        .iter()
-        .filter_map(|ray| bvh.closest_hit(shapes, ray).map(|h| (*ray, h.t, h.prim)))
-        .collect();
-    Ok(precision(shapes, hits))
 }

@@ -2,8 +2,7 @@
 
 use glam::Vec3;
 
-use super::{Cone, PrimHit, Primitive, Ray, SpherePrim, Triangle};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, Cone, PrimHit, Primitive, Ray, SpherePrim, Triangle};
 
 /// A triangle, a sphere or a cone, dispatched by a `match` (no trait object in the hot loop).
 ///

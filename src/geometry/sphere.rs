@@ -4,8 +4,7 @@
 use glam::Vec3;
 
 use super::float::{distance_upper, gamma, inset_radius, pad_by_magnitude, round_out};
-use super::{PrimHit, Primitive, Ray};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Primitive, Ray};
 
 /// Both roots `t0 ≤ t1` of `|o + t·d − c|² = r²`, or `None` when the line misses the ball.
 ///

@@ -3,8 +3,7 @@
 use glam::{DVec3, Vec3};
 
 use super::float::{distance_upper, gamma};
-use super::{PrimHit, Primitive, Ray};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Primitive, Ray};
 
 /// A triangle given by its three vertices, counter-clockwise seen from its normal's side.
 ///

@@ -4,15 +4,15 @@
 //! usage error (bad flag values, an output extension that is neither `.png` nor `.exr`) or 1
 //! for anything else (unreadable or malformed scene, unwritable output, degenerate camera).
 
-use std::ffi::{OsStr, OsString};
+mod values;
+
+use std::ffi::OsString;
 use std::fmt;
 use std::io;
-use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::str::FromStr;
 
-use clap::builder::{PossibleValue, TypedValueParser};
+use clap::builder::TypedValueParser;
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -29,6 +29,8 @@ use crate::bvh::volume::BvKind;
 use crate::bvh::wide;
 use crate::bvh::TraversalKind;
 use crate::scene;
+pub use values::OrAuto;
+use values::{builder_parser, bv_parser, intersect_parser, layout_parser, traversal_parser};
 
 /// The image written when `--out` is not given — only if no file of that name exists.
 pub const DEFAULT_OUT: &str = "bvhrender.png";
@@ -86,115 +88,6 @@ pub enum Switch {
     On,
     /// Disabled.
     Off,
-}
-
-/// A flag value parsed by the library's own `FromStr` (so every spelling it accepts — `kdop6`,
-/// `sphere,aabb` — works and its message, which lists the names, is the error), with `names`
-/// listed as the possible values in `--help`.
-#[derive(Clone)]
-struct LibraryNames<T> {
-    names: Vec<&'static str>,
-    parsed: PhantomData<fn() -> T>,
-}
-
-impl<T> LibraryNames<T> {
-    fn new(names: impl IntoIterator<Item = &'static str>) -> Self {
-        Self {
-            names: names.into_iter().collect(),
-            parsed: PhantomData,
-        }
-    }
-}
-
-impl<T> TypedValueParser for LibraryNames<T>
-where
-    T: FromStr<Err = String> + Clone + Send + Sync + 'static,
-{
-    type Value = T;
-
-    fn parse_ref(
-        &self,
-        cmd: &clap::Command,
-        arg: Option<&clap::Arg>,
-        value: &OsStr,
-    ) -> Result<T, clap::Error> {
-        let flag = arg.map(ToString::to_string).unwrap_or_default();
-        let invalid = |message: String| {
-            clap::Error::raw(
-                clap::error::ErrorKind::InvalidValue,
-                format!(
-                    "invalid value '{}' for '{flag}': {message}\n",
-                    value.to_string_lossy()
-                ),
-            )
-            .with_cmd(cmd)
-        };
-        let text = value.to_str().ok_or_else(|| invalid("not UTF-8".into()))?;
-        text.parse::<T>().map_err(invalid)
-    }
-
-    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
-        Some(Box::new(self.names.iter().map(|&n| PossibleValue::new(n))))
-    }
-}
-
-/// A flag value that is either `auto` (chosen by [`auto::choose`]) or one the library names.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum OrAuto<T> {
-    /// Let the cost model pick.
-    Auto,
-    /// This one.
-    Given(T),
-}
-
-impl<T: FromStr<Err = String>> FromStr for OrAuto<T> {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        if s == AUTO {
-            return Ok(OrAuto::Auto);
-        }
-        s.parse::<T>()
-            .map(OrAuto::Given)
-            .map_err(|e| format!("{e}, or {AUTO}"))
-    }
-}
-
-impl<T> OrAuto<T> {
-    fn given_or(self, default: T) -> T {
-        match self {
-            OrAuto::Auto => default,
-            OrAuto::Given(t) => t,
-        }
-    }
-}
-
-/// The value of `--bv` and `--builder` that leaves the choice to the cost model.
-const AUTO: &str = "auto";
-
-/// `--builder` values: the library's builders, `brute`, then `auto`.
-fn builder_parser() -> LibraryNames<OrAuto<BuilderChoice>> {
-    LibraryNames::new(BuilderChoice::all().map(BuilderChoice::name).chain([AUTO]))
-}
-
-/// `--traverse` values, from [`TraversalKind::ALL`].
-fn traversal_parser() -> LibraryNames<TraversalKind> {
-    LibraryNames::new(TraversalKind::ALL.map(TraversalKind::name))
-}
-
-/// `--bv` values, from [`BvKind::ALL`] (the parse also takes `kdop6` for `aabb` and an
-/// intersection's parts in either order), then `auto`.
-fn bv_parser() -> LibraryNames<OrAuto<BvKind>> {
-    LibraryNames::new(BvKind::ALL.map(BvKind::name).into_iter().chain([AUTO]))
-}
-
-/// `--intersect` values.
-fn intersect_parser() -> LibraryNames<IntersectKind> {
-    LibraryNames::new(IntersectKind::ALL.map(IntersectKind::name))
-}
-
-/// `--layout` values.
-fn layout_parser() -> LibraryNames<Layout> {
-    LibraryNames::new(Layout::ALL.map(Layout::name))
 }
 
 /// The flags of `bvhrender`.

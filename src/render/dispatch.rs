@@ -2,8 +2,8 @@
 //! `--intersect` and `--layout` become concrete generic instantiations.
 //!
 //! Each `match` arm names a type; everything below it is monomorphised for that type, so no
-//! trait object sits in a traversal. Adding a bounding-volume kind is one arm of `for_kind!`
-//! (in the parent module, shared with `auto`), a traversal one arm here (the compiler points
+//! trait object sits in a traversal. Adding a bounding-volume kind is one line of its table
+//! (`bvh::volume`, whose `with_bv_kind!` this uses), a traversal one arm here (the compiler points
 //! at the `match` when a variant is added to `BvKind` or [`TraversalKind`]); a new builder needs nothing here, since [`BuilderKind::build`] already
 //! dispatches on it.
 //!
@@ -14,7 +14,9 @@ use std::time::Instant;
 use super::stats::WideTreeStats;
 use super::trace::{trace, Job, Traced, TreeQueries};
 use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
-use crate::bvh::build::{build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind};
+use crate::bvh::build::{
+    build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind, Hierarchy,
+};
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::{WideBuilder, WideBvh};
@@ -66,7 +68,7 @@ pub(crate) fn run(
             with_volume::<$v>(job, settings, builder)
         };
     }
-    for_kind!(settings.bv, with)
+    crate::with_bv_kind!(settings.bv, with)
 }
 
 /// Builds a tree of volume kind `V`, then traces with the chosen traversal.
@@ -170,7 +172,7 @@ fn build_tree<V: BoundingVolume, P: crate::geometry::Primitive>(
 ) -> Result<Bvh<V>, BuildError> {
     match (&scene.hierarchy, builder) {
         (Some(hierarchy), BuilderKind::SceneGraph) => {
-            let binary = build_from_hierarchy(prims, hierarchy, params)?;
+            let binary = build_from_hierarchy(prims, &Hierarchy::from(hierarchy), params)?;
             Ok(collapse(binary, params.arity))
         }
         _ => builder.build(prims, params),

@@ -23,35 +23,15 @@
 //!
 //! Modules: [`camera`] (the ray convention), [`shade`] (Lambert + shadows), `dispatch` (the
 //! one place where run-time choices become generic instantiations), [`output`] (PNG, EXR,
-//! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags).
-
-/// Runs `$m!(Type)` for the volume type of a [`BvKind`] (the renderer's dispatch and
-/// `auto` share it: a run-time kind becomes a type in this one `match`).
-macro_rules! for_kind {
-    ($kind:expr, $m:ident) => {
-        match $kind {
-            $crate::bvh::volume::BvKind::Aabb => $m!($crate::bvh::volume::Aabb),
-            $crate::bvh::volume::BvKind::Sphere => $m!($crate::bvh::volume::Sphere),
-            $crate::bvh::volume::BvKind::Obb => $m!($crate::bvh::volume::Obb),
-            $crate::bvh::volume::BvKind::Kdop14 => $m!($crate::bvh::volume::Kdop14),
-            $crate::bvh::volume::BvKind::Kdop18 => $m!($crate::bvh::volume::Kdop18),
-            $crate::bvh::volume::BvKind::Kdop26 => $m!($crate::bvh::volume::Kdop26),
-            $crate::bvh::volume::BvKind::Cylinder => $m!($crate::bvh::volume::Cylinder),
-            $crate::bvh::volume::BvKind::Hull => $m!($crate::bvh::volume::Hull),
-            $crate::bvh::volume::BvKind::Prism => $m!($crate::bvh::volume::Prism),
-            $crate::bvh::volume::BvKind::Shell => $m!($crate::bvh::volume::Shell),
-            $crate::bvh::volume::BvKind::AabbSphere => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Aabb, $crate::bvh::volume::Sphere>),
-            $crate::bvh::volume::BvKind::AabbObb => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Aabb, $crate::bvh::volume::Obb>),
-            $crate::bvh::volume::BvKind::SphereObb => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Sphere, $crate::bvh::volume::Obb>),
-            $crate::bvh::volume::BvKind::Kdop18Sphere => $m!($crate::bvh::volume::Intersection<$crate::bvh::volume::Kdop18, $crate::bvh::volume::Sphere>),
-        }
-    };
-}
+//! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags), [`auto`] (the
+//! `--bv auto` picker) and [`measure`] (the ray sample, timing loops and CPU-time clock it
+//! and the examples share).
 
 pub mod auto;
 pub mod camera;
 pub mod cli;
 mod dispatch;
+pub mod measure;
 pub mod output;
 pub mod shade;
 pub mod stats;
@@ -62,10 +42,11 @@ use std::str::FromStr;
 
 use glam::Vec3;
 
-use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
+use crate::bvh::build::{BuildError, BuildParams, BuilderKind, Hierarchy, HierarchyNode};
+use crate::bvh::names::named_choice;
 use crate::bvh::volume::BvKind;
-use crate::bvh::TraversalKind;
-use crate::scene::Scene;
+use crate::bvh::{TraversalKind, UnknownName};
+use crate::scene::{Scene, SceneHierarchy};
 use camera::{CameraError, CameraOrigin, CameraOverride};
 use shade::Lighting;
 pub use stats::{RayCounts, RenderStats};
@@ -110,72 +91,50 @@ impl fmt::Display for BuilderChoice {
 }
 
 impl FromStr for BuilderChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::all().find(|c| c.name() == s).ok_or_else(|| {
-            let names: Vec<_> = Self::all().map(BuilderChoice::name).collect();
-            format!("unknown builder '{s}' (one of: {})", names.join(", "))
-        })
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::all()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| UnknownName::new("builder", s, Self::all().map(BuilderChoice::name)))
     }
 }
 
-/// The ray–primitive test: the speed/accuracy knob of `--intersect`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum IntersectKind {
-    /// The watertight test of each primitive ([`Primitive::intersect`]): for triangles,
-    /// Woop–Benthin–Wald with its double-precision fallback, so a ray through a shared edge
-    /// or vertex never slips between the triangles.
-    ///
-    /// [`Primitive::intersect`]: crate::geometry::Primitive::intersect
-    #[default]
-    Watertight,
-    /// Möller–Trumbore for triangles ([`Fast`](crate::geometry::Fast)); other shapes keep
-    /// their test. Not watertight: rays aimed at shared edges can miss both triangles.
-    Fast,
-}
-
-impl IntersectKind {
-    /// Both, default first.
-    pub const ALL: [IntersectKind; 2] = [IntersectKind::Watertight, IntersectKind::Fast];
-
-    /// The name `--intersect` uses.
-    pub const fn name(self) -> &'static str {
-        match self {
-            IntersectKind::Watertight => "watertight",
-            IntersectKind::Fast => "fast",
-        }
+named_choice! {
+    /// The ray–primitive test: the speed/accuracy knob of `--intersect`.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub enum IntersectKind: "intersection test" {
+        /// The watertight test of each primitive ([`Primitive::intersect`]): for triangles,
+        /// Woop–Benthin–Wald with its double-precision fallback, so a ray through a shared edge
+        /// or vertex never slips between the triangles.
+        ///
+        /// [`Primitive::intersect`]: crate::geometry::Primitive::intersect
+        #[default]
+        Watertight = "watertight";
+        /// Möller–Trumbore for triangles ([`Fast`](crate::geometry::Fast)); other shapes keep
+        /// their test. Not watertight: rays aimed at shared edges can miss both triangles.
+        Fast = "fast";
     }
 }
 
-/// How the tree is laid out for tracing: `--layout`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Layout {
-    /// [`Layout::Wide`] where it applies ([`Layout::wide_obstacle`] is `None`) and no
-    /// traversal counters are wanted, else [`Layout::Generic`].
-    #[default]
-    Auto,
-    /// The generic tree ([`Bvh`](crate::bvh::Bvh)) of any volume kind and arity, traversed
-    /// by the chosen strategy, with or without counters.
-    Generic,
-    /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
-    /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
-    /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic path, no counters.
-    Wide,
+named_choice! {
+    /// How the tree is laid out for tracing: `--layout`.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub enum Layout: "layout" {
+        /// [`Layout::Wide`] where it applies ([`Layout::wide_obstacle`] is `None`) and no
+        /// traversal counters are wanted, else [`Layout::Generic`].
+        #[default]
+        Auto = "auto";
+        /// The generic tree ([`Bvh`](crate::bvh::Bvh)) of any volume kind and arity, traversed
+        /// by the chosen strategy, with or without counters.
+        Generic = "generic";
+        /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
+        /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
+        /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic path, no counters.
+        Wide = "wide";
+    }
 }
 
 impl Layout {
-    /// All three, default first.
-    pub const ALL: [Layout; 3] = [Layout::Auto, Layout::Generic, Layout::Wide];
-
-    /// The name `--layout` uses.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Layout::Auto => "auto",
-            Layout::Generic => "generic",
-            Layout::Wide => "wide",
-        }
-    }
-
     /// Why the wide layout cannot trace `scene` with `settings`, or `None` if it can.
     pub fn wide_obstacle(scene: &Scene, settings: &RenderSettings) -> Option<&'static str> {
         use crate::geometry::Shape;
@@ -194,35 +153,6 @@ impl Layout {
         }
     }
 }
-
-macro_rules! named_choice {
-    ($ty:ty, $what:literal) => {
-        impl fmt::Display for $ty {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str(self.name())
-            }
-        }
-
-        impl FromStr for $ty {
-            type Err = String;
-            fn from_str(s: &str) -> Result<Self, String> {
-                Self::ALL
-                    .into_iter()
-                    .find(|k| k.name() == s)
-                    .ok_or_else(|| {
-                        let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
-                        format!(
-                            concat!("unknown ", $what, " '{}' (one of: {})"),
-                            s,
-                            names.join(", ")
-                        )
-                    })
-            }
-        }
-    };
-}
-named_choice!(IntersectKind, "intersection test");
-named_choice!(Layout, "layout");
 
 /// Everything about a render that is not the scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -494,6 +424,23 @@ fn resolve_layout(scene: &Scene, settings: &RenderSettings) -> Result<Layout, Re
     }
 }
 
+/// The scene's own grouping as the scene-graph builder's input: where the renderer calls the
+/// builder, the file's groups become [`Hierarchy`] nodes one for one.
+impl From<&SceneHierarchy> for Hierarchy {
+    fn from(scene: &SceneHierarchy) -> Self {
+        Hierarchy {
+            nodes: scene
+                .nodes
+                .iter()
+                .map(|n| HierarchyNode {
+                    children: n.children.clone(),
+                    prims: n.prims.clone(),
+                })
+                .collect(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -509,6 +456,7 @@ mod tests {
         assert!("octree"
             .parse::<BuilderChoice>()
             .unwrap_err()
+            .to_string()
             .contains("brute"));
     }
 }

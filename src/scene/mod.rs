@@ -5,6 +5,7 @@
 //! the file (and the line, for text formats).
 
 mod gltf;
+mod hierarchy;
 mod nff;
 mod obj;
 mod support;
@@ -14,8 +15,9 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
-use crate::bvh::build::Hierarchy;
 use crate::geometry::{Shape, Triangle};
+
+pub use hierarchy::{SceneHierarchy, SceneNode};
 
 /// A diffuse material.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,12 +96,12 @@ pub struct Scene {
     pub camera: Option<CameraSpec>,
     /// Background colour (linear RGB) for rays that hit nothing.
     pub background: Option<Vec3>,
-    /// The modeller's grouping of `shapes`, for `--builder scene-graph`
-    /// ([`build_from_hierarchy`](crate::bvh::build::build_from_hierarchy)): the glTF node tree
+    /// The modeller's grouping of `shapes`, for `--builder scene-graph` (the renderer hands
+    /// it to the scene-graph builder as its `Hierarchy`): the glTF node tree
     /// (one group per node reached from the scene's roots, holding the triangles of its mesh
     /// instance), or OBJ's objects and groups (`o`/`g`, one level). `None` for NFF, which has
     /// no grouping.
-    pub hierarchy: Option<Hierarchy>,
+    pub hierarchy: Option<SceneHierarchy>,
 }
 
 /// A scene file that could not be loaded: which file, which line (text formats), and what.

@@ -8,7 +8,7 @@
 //!
 //! | family | builders |
 //! | --- | --- |
-//! | top-down ([`Splitter`]s of [`build_top_down`]) | [`Median`], [`SweepSah`], [`BinnedSah`], [`PcaSweep`] |
+//! | top-down ([`Splitter`]s of [`build_top_down`]) | [`Median`], [`Sah`], [`BinnedSah`], [`PcaSweep`] |
 //! | bottom-up (agglomerative) | [`build_bottom_up`] (exact greedy), [`build_ploc`] (PLOC) |
 //! | insertion | [`build_insertion`] (Goldsmith–Salmon 1987, three [`InsertionOrder`]s) |
 //! | given | [`build_from_hierarchy`] (a scene graph's [`Hierarchy`]) |
@@ -39,13 +39,16 @@ pub use median::{AxisChoice, Median};
 pub use pca_sweep::PcaSweep;
 pub use ploc::build_ploc;
 pub use reinsert::{reinsert, DEFAULT_REINSERTION_ROUNDS};
-pub use sah::SweepSah;
+pub use sah::Sah;
+/// The old name of [`Sah`] (the full-sweep SAH that [`BuilderKind::Sah`] builds with).
+#[doc(hidden)]
+pub use sah::Sah as SweepSah;
 pub use scene_graph::{build_from_hierarchy, Hierarchy, HierarchyNode};
 pub use top_down::{build_top_down, PrimRef, Split, Splitter};
 
 use std::fmt;
-use std::str::FromStr;
 
+use super::names::named_choice;
 use super::volume::{Aabb, BoundingVolume};
 use super::Bvh;
 use crate::geometry::Primitive;
@@ -288,70 +291,40 @@ impl fmt::Display for BuildError {
 
 impl std::error::Error for BuildError {}
 
-/// The builders, by the names `--builder` uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum BuilderKind {
-    /// Object median along the longest axis of the centroids' box.
-    MedianLongest,
-    /// Object median along x, y, z in turn by depth.
-    MedianCyclic,
-    /// Full-sweep SAH over all three axes.
-    Sah,
-    /// Binned SAH ([`BuildParams::bins`] bins per axis).
-    BinnedSah,
-    /// Full-sweep SAH along each node's principal axis ([`PcaSweep`]).
-    PcaSweep,
-    /// Exact greedy agglomerative clustering ([`build_bottom_up`]).
-    BottomUp,
-    /// Parallel locally-ordered clustering ([`build_ploc`]).
-    Ploc,
-    /// Goldsmith–Salmon insertion in the order given ([`InsertionOrder::AsGiven`]).
-    Insertion,
-    /// Goldsmith–Salmon insertion sorted along the scene's longest axis
-    /// ([`InsertionOrder::Sorted`]).
-    InsertionSorted,
-    /// Goldsmith–Salmon insertion in an order shuffled with [`BuildParams::seed`]
-    /// ([`InsertionOrder::Shuffled`]).
-    InsertionShuffled,
-    /// From a scene graph ([`build_from_hierarchy`]). Here, without one, the hierarchy is the
-    /// trivial one — a single node holding every primitive — so the tree is the binned SAH's;
-    /// callers with a real hierarchy (a glTF node tree) call [`build_from_hierarchy`].
-    SceneGraph,
+named_choice! {
+    /// The builders, by the names `--builder` uses.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    pub enum BuilderKind: "builder" {
+        /// Object median along the longest axis of the centroids' box.
+        MedianLongest = "median";
+        /// Object median along x, y, z in turn by depth.
+        MedianCyclic = "median-cyclic";
+        /// Full-sweep SAH over all three axes.
+        Sah = "sah";
+        /// Binned SAH ([`BuildParams::bins`] bins per axis).
+        BinnedSah = "binned";
+        /// Full-sweep SAH along each node's principal axis ([`PcaSweep`]).
+        PcaSweep = "pca";
+        /// Exact greedy agglomerative clustering ([`build_bottom_up`]).
+        BottomUp = "bottom-up";
+        /// Parallel locally-ordered clustering ([`build_ploc`]).
+        Ploc = "ploc";
+        /// Goldsmith–Salmon insertion in the order given ([`InsertionOrder::AsGiven`]).
+        Insertion = "insertion";
+        /// Goldsmith–Salmon insertion sorted along the scene's longest axis
+        /// ([`InsertionOrder::Sorted`]).
+        InsertionSorted = "insertion-sorted";
+        /// Goldsmith–Salmon insertion in an order shuffled with [`BuildParams::seed`]
+        /// ([`InsertionOrder::Shuffled`]).
+        InsertionShuffled = "insertion-shuffled";
+        /// From a scene graph ([`build_from_hierarchy`]). Here, without one, the hierarchy is the
+        /// trivial one — a single node holding every primitive — so the tree is the binned SAH's;
+        /// callers with a real hierarchy (a glTF node tree) call [`build_from_hierarchy`].
+        SceneGraph = "scene-graph";
+    }
 }
 
 impl BuilderKind {
-    /// Every builder, in the order reports list them.
-    pub const ALL: [BuilderKind; 11] = [
-        BuilderKind::MedianLongest,
-        BuilderKind::MedianCyclic,
-        BuilderKind::Sah,
-        BuilderKind::BinnedSah,
-        BuilderKind::PcaSweep,
-        BuilderKind::BottomUp,
-        BuilderKind::Ploc,
-        BuilderKind::Insertion,
-        BuilderKind::InsertionSorted,
-        BuilderKind::InsertionShuffled,
-        BuilderKind::SceneGraph,
-    ];
-
-    /// The name `--builder` uses.
-    pub const fn name(self) -> &'static str {
-        match self {
-            BuilderKind::MedianLongest => "median",
-            BuilderKind::MedianCyclic => "median-cyclic",
-            BuilderKind::Sah => "sah",
-            BuilderKind::BinnedSah => "binned",
-            BuilderKind::PcaSweep => "pca",
-            BuilderKind::BottomUp => "bottom-up",
-            BuilderKind::Ploc => "ploc",
-            BuilderKind::Insertion => "insertion",
-            BuilderKind::InsertionSorted => "insertion-sorted",
-            BuilderKind::InsertionShuffled => "insertion-shuffled",
-            BuilderKind::SceneGraph => "scene-graph",
-        }
-    }
-
     /// Builds a tree over `prims` with this builder, with at most [`BuildParams::arity`]
     /// children per inner node (see there for the insertion builders and scene graphs),
     /// optimised by reinsertion when [`BuildParams::reinsertion_rounds`] asks for it and the
@@ -439,7 +412,7 @@ impl BuilderKind {
                 build_top_down(prims, params, &Median(AxisChoice::Longest))
             }
             BuilderKind::MedianCyclic => build_top_down(prims, params, &Median(AxisChoice::Cyclic)),
-            BuilderKind::Sah => build_top_down(prims, params, &SweepSah),
+            BuilderKind::Sah => build_top_down(prims, params, &Sah),
             BuilderKind::BinnedSah => build_top_down(prims, params, &BinnedSah),
             BuilderKind::PcaSweep => build_top_down(prims, params, &PcaSweep),
             BuilderKind::BottomUp => build_bottom_up(prims, params),
@@ -453,24 +426,5 @@ impl BuilderKind {
                 build_insertion(prims, params, InsertionOrder::Shuffled(params.seed))
             }
         }
-    }
-}
-
-impl fmt::Display for BuilderKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for BuilderKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
-                format!("unknown builder '{s}' (one of: {})", names.join(", "))
-            })
     }
 }

@@ -10,7 +10,7 @@ use crate::bvh::pca::principal_axes;
 /// Primitives taken as their centroids; the axis of largest extent found by principal
 /// component analysis of the node's centroids ([`principal_axes`]), not among x, y, z; the
 /// centroids projected onto it and sorted; and the SAH minimum found by sweeping a plane
-/// along that order, costed with box areas exactly as [`SweepSah`](super::SweepSah) does.
+/// along that order, costed with box areas exactly as [`Sah`](super::Sah) does.
 ///
 /// One sort per node instead of three, so `T(n) = T(αn) + T((1−α)n) + O(n log n)`; on a
 /// diagonal structure (a staircase, a tilted plate) the principal axis separates what no

@@ -9,7 +9,7 @@ use crate::bvh::volume::Aabb;
 /// costed as `C_trav + C_isect · (A_L·n_L + A_R·n_R) / A`. O(n log n) per node, the
 /// reference the binned variant approximates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct SweepSah;
+pub struct Sah;
 
 /// The best candidate so far: cost, then distance from the middle (to keep ties balanced).
 #[derive(Clone, Copy, Debug)]
@@ -104,7 +104,7 @@ pub(crate) fn sweep_sorted(
     best
 }
 
-impl Splitter for SweepSah {
+impl Splitter for Sah {
     fn split(&self, refs: &mut [PrimRef], _depth: usize, params: &BuildParams) -> Split {
         let n = refs.len();
         let parent_area = bounds_of(refs).surface_area();

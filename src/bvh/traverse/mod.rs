@@ -19,9 +19,7 @@ pub use dfs::Dfs;
 pub use ordered::Ordered;
 pub use pqueue::PriorityQueue;
 
-use std::fmt;
-use std::str::FromStr;
-
+use super::names::named_choice;
 use super::volume::BoundingVolume;
 use super::{Bvh, Node};
 use crate::geometry::{closer, Hit, PrimHit, Primitive, Ray};
@@ -48,51 +46,16 @@ pub trait Traversal {
     ) -> bool;
 }
 
-/// The traversal strategies by the names `--traverse` uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum TraversalKind {
-    /// [`Dfs`].
-    Dfs,
-    /// [`Ordered`].
-    Ordered,
-    /// [`PriorityQueue`].
-    PriorityQueue,
-}
-
-impl TraversalKind {
-    /// Every strategy.
-    pub const ALL: [TraversalKind; 3] = [
-        TraversalKind::Dfs,
-        TraversalKind::Ordered,
-        TraversalKind::PriorityQueue,
-    ];
-
-    /// The name `--traverse` uses.
-    pub const fn name(self) -> &'static str {
-        match self {
-            TraversalKind::Dfs => Dfs::NAME,
-            TraversalKind::Ordered => Ordered::NAME,
-            TraversalKind::PriorityQueue => PriorityQueue::NAME,
-        }
-    }
-}
-
-impl fmt::Display for TraversalKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for TraversalKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
-                format!("unknown traversal '{s}' (one of: {})", names.join(", "))
-            })
+named_choice! {
+    /// The traversal strategies by the names `--traverse` uses.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    pub enum TraversalKind: "traversal" {
+        /// [`Dfs`].
+        Dfs = Dfs::NAME;
+        /// [`Ordered`].
+        Ordered = Ordered::NAME;
+        /// [`PriorityQueue`].
+        PriorityQueue = PriorityQueue::NAME;
     }
 }
 
@@ -137,21 +100,6 @@ impl Best {
         }
     }
 
-    /// Tests every primitive of a leaf.
-    #[inline]
-    pub fn test_leaf<V, P: Primitive, C: Counter>(
-        &mut self,
-        bvh: &Bvh<V>,
-        node: &Node<V>,
-        prims: &[P],
-        ray: &Ray,
-        counter: &mut C,
-    ) {
-        for &i in &bvh.prim_indices[node.range()] {
-            self.test(prims, i, ray, counter);
-        }
-    }
-
     /// The final [`Hit`], with the normal computed once.
     #[inline]
     pub fn finish<P: Primitive>(self, prims: &[P], ray: &Ray) -> Option<Hit> {
@@ -166,20 +114,126 @@ impl Best {
     }
 }
 
-/// True when a primitive of the leaf occludes the ray.
-#[inline]
-pub(crate) fn leaf_occludes<V, P: Primitive, C: Counter>(
-    bvh: &Bvh<V>,
-    node: &Node<V>,
-    prims: &[P],
-    ray: &Ray,
-    counter: &mut C,
-) -> bool {
-    bvh.prim_indices[node.range()].iter().any(|&i| {
-        counter.prim_test();
-        prims[i as usize].occludes(ray)
-    })
+/// What a search keeps as it walks: the closest hit so far, or (`ANY`, a shadow ray's
+/// question) whether an occluder was found. Each strategy writes its walk once, generic over
+/// `ANY`, and [`search_traversal!`] makes its [`Traversal`] of it.
+pub(crate) struct Search<const ANY: bool> {
+    best: Best,
+    occluded: bool,
 }
+
+impl<const ANY: bool> Search<ANY> {
+    /// Nothing found yet.
+    #[inline]
+    pub fn new(ray: &Ray) -> Self {
+        Self {
+            best: Best::new(ray),
+            occluded: false,
+        }
+    }
+
+    /// How far along the ray a volume must be entered to matter: the closest hit so far (for
+    /// any hit, that stays the ray's `t_max`).
+    #[inline]
+    pub fn t_max(&self) -> f32 {
+        self.best.t
+    }
+
+    /// Tests a leaf's primitives; true when the search is over (an occluder was found).
+    #[inline]
+    pub fn leaf<V, P: Primitive, C: Counter>(
+        &mut self,
+        bvh: &Bvh<V>,
+        node: &Node<V>,
+        prims: &[P],
+        ray: &Ray,
+        counter: &mut C,
+    ) -> bool {
+        let leaf = &bvh.prim_indices[node.range()];
+        if ANY {
+            self.occluded = leaf.iter().any(|&i| {
+                counter.prim_test();
+                prims[i as usize].occludes(ray)
+            });
+        } else {
+            for &i in leaf {
+                self.best.test(prims, i, ray, counter);
+            }
+        }
+        self.occluded
+    }
+
+    /// The closest hit found.
+    #[inline]
+    pub fn closest<P: Primitive>(self, prims: &[P], ray: &Ray) -> Option<Hit> {
+        self.best.finish(prims, ray)
+    }
+
+    /// Whether an occluder was found.
+    #[inline]
+    pub fn occluded(&self) -> bool {
+        self.occluded
+    }
+}
+
+/// What every search starts with: the per-ray cache of the volume kind, or `None` when the
+/// tree is empty or the ray invalid (nothing can be hit).
+#[inline]
+pub(crate) fn start<V: BoundingVolume>(bvh: &Bvh<V>, ray: &Ray) -> Option<V::RayCache> {
+    (!bvh.nodes.is_empty() && ray.is_valid()).then(|| V::prepare_ray(ray))
+}
+
+/// A strategy's [`Traversal`] from its walk, written once for both queries: the walk gets
+/// the tree, primitives, ray, the volume kind's per-ray cache, the [`Search`] (generic over
+/// `ANY`) and the counter, and runs only when [`start`] finds something to search. Closest
+/// hit is the walk with `ANY = false`, any hit with `ANY = true`.
+macro_rules! search_traversal {
+    (
+        $strategy:ty, $name:literal,
+        |$bvh:ident, $prims:ident, $ray:ident, $cache:ident, $query:ident, $counter:ident|
+        $walk:block
+    ) => {
+        impl $strategy {
+            /// The walk, for either query.
+            #[inline]
+            fn search<V: BoundingVolume, P: Primitive, C: Counter, const ANY: bool>(
+                $bvh: &Bvh<V>,
+                $prims: &[P],
+                $ray: &Ray,
+                $counter: &mut C,
+            ) -> $crate::bvh::traverse::Search<ANY> {
+                let mut $query = $crate::bvh::traverse::Search::new($ray);
+                if let Some($cache) = $crate::bvh::traverse::start($bvh, $ray) {
+                    $walk
+                }
+                $query
+            }
+        }
+
+        impl $crate::bvh::traverse::Traversal for $strategy {
+            const NAME: &'static str = $name;
+
+            fn closest_hit<V: BoundingVolume, P: Primitive, C: Counter>(
+                bvh: &Bvh<V>,
+                prims: &[P],
+                ray: &Ray,
+                counter: &mut C,
+            ) -> Option<Hit> {
+                Self::search::<V, P, C, false>(bvh, prims, ray, counter).closest(prims, ray)
+            }
+
+            fn any_hit<V: BoundingVolume, P: Primitive, C: Counter>(
+                bvh: &Bvh<V>,
+                prims: &[P],
+                ray: &Ray,
+                counter: &mut C,
+            ) -> bool {
+                Self::search::<V, P, C, true>(bvh, prims, ray, counter).occluded()
+            }
+        }
+    };
+}
+pub(crate) use search_traversal;
 
 /// Tests a node's volume against `[ray.t_min, t_max]`, counting; the entry distance on a hit.
 #[inline]

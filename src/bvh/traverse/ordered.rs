@@ -1,7 +1,7 @@
 //! Ordered depth-first traversal: nearer child first.
 
 use super::stack::SmallStack;
-use super::{enter, leaf_occludes, Best, Counter, Traversal};
+use super::{enter, search_traversal, Counter};
 use crate::bvh::volume::BoundingVolume;
 use crate::bvh::{Bvh, Node};
 use crate::geometry::{Hit, Primitive, Ray};
@@ -33,64 +33,31 @@ fn push_children_by_entry<V: BoundingVolume, C: Counter>(
     stack.sort_top_descending(base);
 }
 
-impl Traversal for Ordered {
-    const NAME: &'static str = "ordered";
-
-    fn closest_hit<V: BoundingVolume, P: Primitive, C: Counter>(
-        bvh: &Bvh<V>,
-        prims: &[P],
-        ray: &Ray,
-        counter: &mut C,
-    ) -> Option<Hit> {
-        if bvh.nodes.is_empty() || !ray.is_valid() {
-            return None;
-        }
-        let cache = V::prepare_ray(ray);
-        let mut best = Best::new(ray);
+search_traversal!(
+    Ordered,
+    "ordered",
+    |bvh, prims, ray, cache, query, counter| {
+        // For any hit the entry check never drops a node: every
+        // entry was clipped to the ray's own `t_max`.
         let mut stack = SmallStack::<(f32, u32)>::new();
-        let root_entry = enter(&bvh.nodes[0], ray, &cache, best.t, counter)?;
+        let Some(root_entry) = enter(&bvh.nodes[0], ray, &cache, query.t_max(), counter) else {
+            return query;
+        };
         stack.push((root_entry, 0));
         while let Some((entry, i)) = stack.pop() {
-            if entry > best.t {
+            if entry > query.t_max() {
                 continue;
             }
             counter.node_visit();
             let node = &bvh.nodes[i as usize];
             if node.is_leaf {
-                best.test_leaf(bvh, node, prims, ray, counter);
-            } else {
-                push_children_by_entry(bvh, node, ray, &cache, best.t, &mut stack, counter);
-            }
-        }
-        best.finish(prims, ray)
-    }
-
-    fn any_hit<V: BoundingVolume, P: Primitive, C: Counter>(
-        bvh: &Bvh<V>,
-        prims: &[P],
-        ray: &Ray,
-        counter: &mut C,
-    ) -> bool {
-        if bvh.nodes.is_empty() || !ray.is_valid() {
-            return false;
-        }
-        let cache = V::prepare_ray(ray);
-        let mut stack = SmallStack::<(f32, u32)>::new();
-        let Some(root_entry) = enter(&bvh.nodes[0], ray, &cache, ray.t_max, counter) else {
-            return false;
-        };
-        stack.push((root_entry, 0));
-        while let Some((_, i)) = stack.pop() {
-            counter.node_visit();
-            let node = &bvh.nodes[i as usize];
-            if node.is_leaf {
-                if leaf_occludes(bvh, node, prims, ray, counter) {
-                    return true;
+                if query.leaf(bvh, node, prims, ray, counter) {
+                    break;
                 }
             } else {
-                push_children_by_entry(bvh, node, ray, &cache, ray.t_max, &mut stack, counter);
+                let t_max = query.t_max();
+                push_children_by_entry(bvh, node, ray, &cache, t_max, &mut stack, counter);
             }
         }
-        false
     }
-}
+);

@@ -1,7 +1,7 @@
 //! The priority-queue traversal: always expand the volume the ray enters first.
 
 use super::stack::SmallHeap;
-use super::{enter, leaf_occludes, Best, Counter, Traversal};
+use super::{enter, search_traversal, Counter};
 use crate::bvh::volume::BoundingVolume;
 use crate::bvh::Bvh;
 use crate::geometry::{Hit, Primitive, Ray};
@@ -13,71 +13,34 @@ use crate::geometry::{Hit, Primitive, Ray};
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PriorityQueue;
 
-impl Traversal for PriorityQueue {
-    const NAME: &'static str = "pqueue";
-
-    fn closest_hit<V: BoundingVolume, P: Primitive, C: Counter>(
-        bvh: &Bvh<V>,
-        prims: &[P],
-        ray: &Ray,
-        counter: &mut C,
-    ) -> Option<Hit> {
-        if bvh.nodes.is_empty() || !ray.is_valid() {
-            return None;
-        }
-        let cache = V::prepare_ray(ray);
-        let mut best = Best::new(ray);
+search_traversal!(
+    PriorityQueue,
+    "pqueue",
+    |bvh, prims, ray, cache, query, counter| {
+        // For any hit the entry check never stops it early: every
+        // entry was clipped to the ray's own `t_max`.
         let mut heap = SmallHeap::new();
-        heap.push(enter(&bvh.nodes[0], ray, &cache, best.t, counter)?, 0);
+        let Some(root_entry) = enter(&bvh.nodes[0], ray, &cache, query.t_max(), counter) else {
+            return query;
+        };
+        heap.push(root_entry, 0);
         while let Some((entry, i)) = heap.pop() {
-            if entry > best.t {
+            if entry > query.t_max() {
                 break;
             }
             counter.node_visit();
             let node = &bvh.nodes[i as usize];
             if node.is_leaf {
-                best.test_leaf(bvh, node, prims, ray, counter);
-                continue;
-            }
-            for child in node.range() {
-                if let Some(near) = enter(&bvh.nodes[child], ray, &cache, best.t, counter) {
-                    heap.push(near, child as u32);
-                }
-            }
-        }
-        best.finish(prims, ray)
-    }
-
-    fn any_hit<V: BoundingVolume, P: Primitive, C: Counter>(
-        bvh: &Bvh<V>,
-        prims: &[P],
-        ray: &Ray,
-        counter: &mut C,
-    ) -> bool {
-        if bvh.nodes.is_empty() || !ray.is_valid() {
-            return false;
-        }
-        let cache = V::prepare_ray(ray);
-        let mut heap = SmallHeap::new();
-        let Some(root_entry) = enter(&bvh.nodes[0], ray, &cache, ray.t_max, counter) else {
-            return false;
-        };
-        heap.push(root_entry, 0);
-        while let Some((_, i)) = heap.pop() {
-            counter.node_visit();
-            let node = &bvh.nodes[i as usize];
-            if node.is_leaf {
-                if leaf_occludes(bvh, node, prims, ray, counter) {
-                    return true;
+                if query.leaf(bvh, node, prims, ray, counter) {
+                    break;
                 }
                 continue;
             }
             for child in node.range() {
-                if let Some(near) = enter(&bvh.nodes[child], ray, &cache, ray.t_max, counter) {
+                if let Some(near) = enter(&bvh.nodes[child], ray, &cache, query.t_max(), counter) {
                     heap.push(near, child as u32);
                 }
             }
         }
-        false
     }
-}
+);

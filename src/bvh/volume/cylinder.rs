@@ -6,7 +6,7 @@ use glam::{DVec3, Vec3};
 
 use super::planes::{
     magnitudes, padded_box, sample_points, support_lower, support_range, support_upper, widen,
-    DirRay, PlaneRay, Span, Vertex, DERIVED, EVERYTHING, MARGIN,
+    DirRay, PlaneRay, Span, DERIVED, EVERYTHING, MARGIN,
 };
 use super::{Aabb, BoundingVolume, Interval};
 use crate::bvh::pca::principal_axes;
@@ -356,11 +356,6 @@ impl BoundingVolume for Cylinder {
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .unwrap_or((0.0, Vec3::ZERO, Vec3::Z));
         Self::fit_line(prims, indices, center, axis)
-    }
-
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
     }
 
     /// No closed form: both cylinders, as exact support functions in f64, refitted.

@@ -3,12 +3,11 @@
 
 use glam::{DVec2, DVec3, Vec3};
 
-use super::convex::{edge_normals_2d, hull_2d, hull_3d, select_normals, HullShape};
+use super::convex_hull::{edge_normals_2d, hull_2d, hull_3d, select_normals, HullShape};
 use super::planes::{
     clip_half_spaces, magnitudes, push_out, sample_points, DirRay, HalfSpace, PlaneRay, Span,
-    Vertex,
 };
-use super::polytope::Polytope;
+use super::polytope::{measure_polytope, CutPolytope, Polytope};
 use super::{Aabb, BoundingVolume, Interval, Kdop26};
 use crate::geometry::{Primitive, Ray};
 
@@ -103,21 +102,23 @@ impl Hull {
             faces: push_out(prims, indices, &mags, &normals),
         }
     }
+}
 
-    /// The polytope: the box cut by the faces. `None` when empty or unbounded.
-    fn polytope(&self) -> Option<Polytope> {
+impl CutPolytope for Hull {
+    /// The box.
+    fn base(&self) -> Option<Polytope> {
         let b = self.bounds;
-        let mut p = Polytope::parallelepiped(std::array::from_fn(|i| {
+        Polytope::parallelepiped(std::array::from_fn(|i| {
             (DVec3::AXES[i], b.min[i] as f64, b.max[i] as f64)
-        }))?;
-        for f in &self.faces {
-            let (n, d) = f.as_dplane();
-            if !d.is_finite() {
-                return None;
-            }
-            p.clip(n, d);
-        }
-        Some(p)
+        }))
+    }
+
+    fn cuts(&self) -> &[HalfSpace] {
+        &self.faces
+    }
+
+    fn holds_nothing(&self) -> bool {
+        self.bounds.is_empty()
     }
 }
 
@@ -158,31 +159,20 @@ impl BoundingVolume for Hull {
         Self::fit_to(prims, indices, &points)
     }
 
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
-    }
-
     fn union(&self, other: &Self) -> Self {
-        if self.is_empty() {
-            return other.clone();
-        }
-        if other.is_empty() {
-            return self.clone();
-        }
-        let (Some(a), Some(b)) = (self.polytope(), other.polytope()) else {
-            return Self {
-                bounds: self.bounds.union(other.bounds),
-                faces: Vec::new(),
-            };
+        let both = self.bounds.union(other.bounds);
+        let fallback = || Self {
+            bounds: both,
+            faces: Vec::new(),
         };
-        let (v, idx) = Vertex::of_polytopes(&[&a, &b]);
-        let points: Vec<DVec3> = v.iter().map(|x| x.p).collect();
-        let mut out = Self::fit_to(&v, &idx, &points);
-        // The vertices' box is within DERIVED of the exact one; the operands' own boxes are
-        // exact, so the tighter of both is kept.
-        out.bounds = out.bounds.intersection(self.bounds.union(other.bounds));
-        out
+        self.union_by_vertices(other, fallback, |v, idx| {
+            let points: Vec<DVec3> = v.iter().map(|x| x.p).collect();
+            let mut out = Self::fit_to(v, idx, &points);
+            // The vertices' box is within DERIVED of the exact one; the operands' own boxes
+            // are exact, so the tighter of both is kept.
+            out.bounds = out.bounds.intersection(both);
+            out
+        })
     }
 
     fn is_empty(&self) -> bool {
@@ -201,17 +191,11 @@ impl BoundingVolume for Hull {
 
     /// Exact (up to f64 rounding): the area of the box clipped by the faces.
     fn surface_area(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.area() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::area)
     }
 
     fn volume(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.volume() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::volume)
     }
 
     fn contains_point(&self, p: Vec3) -> bool {

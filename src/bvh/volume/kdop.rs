@@ -3,8 +3,8 @@
 
 use glam::Vec3;
 
-use super::planes::{magnitudes, support_range, DirRay, PlaneRay, Span, Vertex};
-use super::polytope::Polytope;
+use super::planes::{magnitudes, support_range, DirRay, PlaneRay, Span};
+use super::polytope::{measure_polytope, Polytope};
 use super::{Aabb, BoundingVolume, Interval};
 use crate::geometry::{Primitive, Ray};
 
@@ -188,11 +188,6 @@ impl<const K: usize> BoundingVolume for Kdop<K> {
         out
     }
 
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
-    }
-
     /// Exact: the bound-wise min of the lows and max of the highs.
     fn union(&self, other: &Self) -> Self {
         Self {
@@ -226,17 +221,11 @@ impl<const K: usize> BoundingVolume for Kdop<K> {
 
     /// Exact (up to f64 rounding): the area of the box clipped by the diagonal slabs.
     fn surface_area(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.area() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::area)
     }
 
     fn volume(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.volume() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::volume)
     }
 
     fn contains_point(&self, p: Vec3) -> bool {

@@ -14,7 +14,7 @@
 //! rounding (the plane kinds share that machinery; its error bound is documented there).
 
 mod aabb;
-mod convex;
+mod convex_hull;
 mod cylinder;
 mod hull;
 mod intersection;
@@ -26,7 +26,9 @@ mod prism;
 mod shell;
 mod sphere;
 
-pub use aabb::Aabb;
+/// The box and the ray interval live in [`crate::geometry`] (primitives report their bounds
+/// as a box); they are re-exported here, where they have always been found.
+pub use crate::geometry::{Aabb, Interval};
 pub use cylinder::Cylinder;
 pub use hull::{BoxRay, Hull};
 pub use intersection::Intersection;
@@ -41,16 +43,9 @@ use std::fmt::Debug;
 
 use glam::Vec3;
 
+use super::names::named_kinds;
+use super::UnknownName;
 use crate::geometry::{Primitive, Ray};
-
-/// The part of a ray inside a volume: `near ≤ t ≤ far`, already clipped to the query's range.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Interval {
-    /// Where the ray enters (or the query's `t_min`, if it starts inside).
-    pub near: f32,
-    /// Where it leaves (or the query's current `t_max`).
-    pub far: f32,
-}
 
 /// A bounding volume kind.
 ///
@@ -72,8 +67,12 @@ pub trait BoundingVolume: Clone + Debug + Send + Sync + 'static {
     fn prepare_ray(ray: &Ray) -> Self::RayCache;
     /// The volume enclosing the primitives `prims[i]` for every `i` in `indices`.
     fn fit<P: Primitive>(prims: &[P], indices: &[u32]) -> Self;
-    /// The volume enclosing a point set.
-    fn fit_points(points: &[Vec3]) -> Self;
+    /// The volume enclosing a point set. By default, the fit of the points as primitives
+    /// (each its own exact support).
+    fn fit_points(points: &[Vec3]) -> Self {
+        let (vertices, indices) = planes::Vertex::points(points);
+        Self::fit(&vertices, &indices)
+    }
     /// A volume enclosing both (exact where a closed form exists, else conservative).
     fn union(&self, other: &Self) -> Self;
     /// True when the volume holds no point (the fit of no primitive).
@@ -90,125 +89,143 @@ pub trait BoundingVolume: Clone + Debug + Send + Sync + 'static {
     fn aabb(&self) -> Aabb;
 }
 
-/// The bounding-volume kinds by the names `--bv` uses, for choosing one at run time (the
-/// caller matches once and calls generic code, so nothing is dynamic in a traversal).
-///
-/// Intersections are written `a,b` (in either order; `kdop6` may stand for `aabb`). A run-time
-/// enum cannot name every pair without a combinatorial explosion, so it holds a fixed set —
-/// [`Intersection`] itself works for any pair in code.
-///
-/// ```
-/// use bvhrender::bvh::volume::BvKind;
-/// assert_eq!("sphere,aabb".parse::<BvKind>(), Ok(BvKind::AabbSphere));
-/// assert_eq!(BvKind::Kdop18Sphere.name(), "kdop18,sphere");
-/// assert!("obb,hull".parse::<BvKind>().unwrap_err().contains("aabb,obb"));
-/// ```
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum BvKind {
-    /// [`Aabb`] (`aabb`, also `kdop6`).
-    Aabb,
-    /// [`Sphere`].
-    Sphere,
-    /// [`Obb`].
-    Obb,
-    /// [`Kdop14`].
-    Kdop14,
-    /// [`Kdop18`].
-    Kdop18,
-    /// [`Kdop26`].
-    Kdop26,
-    /// [`Cylinder`].
-    Cylinder,
-    /// [`Hull`].
-    Hull,
-    /// [`Prism`].
-    Prism,
-    /// [`Shell`].
-    Shell,
-    /// [`Intersection`]`<`[`Aabb`]`, `[`Sphere`]`>` (`aabb,sphere`).
-    AabbSphere,
-    /// [`Intersection`]`<`[`Aabb`]`, `[`Obb`]`>` (`aabb,obb`).
-    AabbObb,
-    /// [`Intersection`]`<`[`Sphere`]`, `[`Obb`]`>` (`sphere,obb`).
-    SphereObb,
-    /// [`Intersection`]`<`[`Kdop18`]`, `[`Sphere`]`>` (`kdop18,sphere`).
-    Kdop18Sphere,
-}
-
-impl BvKind {
-    /// Every kind.
-    pub const ALL: [BvKind; 14] = [
-        BvKind::Aabb,
-        BvKind::Sphere,
-        BvKind::Obb,
-        BvKind::Kdop14,
-        BvKind::Kdop18,
-        BvKind::Kdop26,
-        BvKind::Cylinder,
-        BvKind::Hull,
-        BvKind::Prism,
-        BvKind::Shell,
-        BvKind::AabbSphere,
-        BvKind::AabbObb,
-        BvKind::SphereObb,
-        BvKind::Kdop18Sphere,
-    ];
-
-    /// The name `--bv` uses.
-    pub const fn name(self) -> &'static str {
-        match self {
-            BvKind::Aabb => Aabb::NAME,
-            BvKind::Sphere => Sphere::NAME,
-            BvKind::Obb => Obb::NAME,
-            BvKind::Kdop14 => Kdop14::NAME,
-            BvKind::Kdop18 => Kdop18::NAME,
-            BvKind::Kdop26 => Kdop26::NAME,
-            BvKind::Cylinder => Cylinder::NAME,
-            BvKind::Hull => Hull::NAME,
-            BvKind::Prism => Prism::NAME,
-            BvKind::Shell => Shell::NAME,
-            BvKind::AabbSphere => Intersection::<Aabb, Sphere>::NAME,
-            BvKind::AabbObb => Intersection::<Aabb, Obb>::NAME,
-            BvKind::SphereObb => Intersection::<Sphere, Obb>::NAME,
-            BvKind::Kdop18Sphere => Intersection::<Kdop18, Sphere>::NAME,
+/// The one table of bounding-volume kinds: variant, type and aliases, in the order of
+/// [`BvKind::ALL`]. It generates [`BvKind`] (with its names, aliases, `ALL`, `Display`) and the
+/// dispatch of [`with_bv_kind!`](crate::with_bv_kind): adding a kind is one line here plus
+/// its file. Not for direct use: it hands the table to the macro named in brackets.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __bv_kind_table {
+    ([$($callback:tt)*] $($args:tt)*) => {
+        $($callback)*! { [$($args)*]
+            /// [`Aabb`] (`aabb`, also `kdop6`).
+            Aabb: $crate::bvh::volume::Aabb, aliases ["kdop6"];
+            /// [`Sphere`].
+            Sphere: $crate::bvh::volume::Sphere;
+            /// [`Obb`].
+            Obb: $crate::bvh::volume::Obb;
+            /// [`Kdop14`].
+            Kdop14: $crate::bvh::volume::Kdop14;
+            /// [`Kdop18`].
+            Kdop18: $crate::bvh::volume::Kdop18;
+            /// [`Kdop26`].
+            Kdop26: $crate::bvh::volume::Kdop26;
+            /// [`Cylinder`].
+            Cylinder: $crate::bvh::volume::Cylinder;
+            /// [`Hull`].
+            Hull: $crate::bvh::volume::Hull;
+            /// [`Prism`].
+            Prism: $crate::bvh::volume::Prism;
+            /// [`Shell`].
+            Shell: $crate::bvh::volume::Shell;
+            /// [`Intersection`]`<`[`Aabb`]`, `[`Sphere`]`>` (`aabb,sphere`).
+            AabbSphere: $crate::bvh::volume::Intersection<
+                $crate::bvh::volume::Aabb, $crate::bvh::volume::Sphere>;
+            /// [`Intersection`]`<`[`Aabb`]`, `[`Obb`]`>` (`aabb,obb`).
+            AabbObb: $crate::bvh::volume::Intersection<
+                $crate::bvh::volume::Aabb, $crate::bvh::volume::Obb>;
+            /// [`Intersection`]`<`[`Sphere`]`, `[`Obb`]`>` (`sphere,obb`).
+            SphereObb: $crate::bvh::volume::Intersection<
+                $crate::bvh::volume::Sphere, $crate::bvh::volume::Obb>;
+            /// [`Intersection`]`<`[`Kdop18`]`, `[`Sphere`]`>` (`kdop18,sphere`).
+            Kdop18Sphere: $crate::bvh::volume::Intersection<
+                $crate::bvh::volume::Kdop18, $crate::bvh::volume::Sphere>;
         }
-    }
-
-    /// The kind named `name` exactly (no aliases, one order).
-    fn named(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == name)
-    }
+    };
 }
 
-impl std::fmt::Display for BvKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
+/// Runs `$m!(Type)` for the volume type of a [`BvKind`](crate::bvh::volume::BvKind) value: a
+/// run-time kind becomes a type in one `match`, generated from the kinds' table, so
+/// everything below it is monomorphised and nothing is dynamic in a traversal.
+///
+/// ```
+/// use bvhrender::bvh::volume::{BoundingVolume, BvKind};
+/// fn name_of<V: BoundingVolume>() -> &'static str {
+///     V::NAME
+/// }
+/// macro_rules! name {
+///     ($v:ty) => {
+///         name_of::<$v>()
+///     };
+/// }
+/// for kind in BvKind::ALL {
+///     assert_eq!(bvhrender::with_bv_kind!(kind, name), kind.name());
+/// }
+/// ```
+#[macro_export]
+macro_rules! with_bv_kind {
+    ($kind:expr, $m:ident) => {
+        $crate::__bv_kind_table!([$crate::__bv_kind_match] ($kind) $m)
+    };
 }
+
+/// The `match` of [`with_bv_kind!`](crate::with_bv_kind), from the kinds' table.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __bv_kind_match {
+    (
+        [($kind:expr) $m:ident]
+        $( $(#[$meta:meta])* $variant:ident: $ty:ty $(, aliases [$($alias:literal),*])?; )+
+    ) => {
+        match $kind {
+            $( $crate::bvh::volume::BvKind::$variant => $m!($ty), )+
+        }
+    };
+}
+
+/// [`BvKind`] from the kinds' table.
+macro_rules! define_bv_kind {
+    (
+        []
+        $( $(#[$meta:meta])* $variant:ident: $ty:ty $(, aliases [$($alias:literal),*])?; )+
+    ) => {
+        named_kinds! {
+            /// The bounding-volume kinds by the names `--bv` uses, for choosing one at run time
+            /// (the caller matches once — [`with_bv_kind!`](crate::with_bv_kind) — and calls
+            /// generic code, so nothing is dynamic in a traversal).
+            ///
+            /// Intersections are written `a,b` (in either order; `kdop6` may stand for
+            /// `aabb`). A run-time enum cannot name every pair without a combinatorial
+            /// explosion, so it holds a fixed set — [`Intersection`] itself works for any pair
+            /// in code.
+            ///
+            /// ```
+            /// use bvhrender::bvh::volume::BvKind;
+            /// assert_eq!("sphere,aabb".parse::<BvKind>(), Ok(BvKind::AabbSphere));
+            /// assert_eq!(BvKind::Kdop18Sphere.name(), "kdop18,sphere");
+            /// let err = "obb,hull".parse::<BvKind>().unwrap_err();
+            /// assert!(err.to_string().contains("aabb,obb"));
+            /// ```
+            #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+            pub enum BvKind: "bounding volume" {
+                $(
+                    $(#[$meta])*
+                    $variant = <$ty as BoundingVolume>::NAME $(, aliases [$($alias),*])?;
+                )+
+            }
+        }
+    };
+}
+
+crate::__bv_kind_table!([define_bv_kind]);
 
 impl std::str::FromStr for BvKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let alias = |n: &str| {
-            if n.trim() == "kdop6" {
-                "aabb".to_owned()
-            } else {
-                n.trim().to_owned()
-            }
-        };
+    type Err = UnknownName;
+    /// A kind's name or alias; an intersection's parts in either order, each by its name or
+    /// alias.
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        fn canonical(part: &str) -> String {
+            let part = part.trim();
+            BvKind::from_name(part).map_or_else(|| part.to_owned(), |k| k.name().to_owned())
+        }
         let found = match s.split_once(',') {
-            None => Self::named(&alias(s)),
+            None => Self::from_name(s.trim()),
             Some((a, b)) => {
-                let (a, b) = (alias(a), alias(b));
-                Self::named(&format!("{a},{b}")).or_else(|| Self::named(&format!("{b},{a}")))
+                let (a, b) = (canonical(a), canonical(b));
+                Self::from_name(&format!("{a},{b}"))
+                    .or_else(|| Self::from_name(&format!("{b},{a}")))
             }
         };
-        found.ok_or_else(|| {
-            let names: Vec<_> = Self::ALL.iter().map(|k| k.name()).collect();
-            format!(
-                "unknown bounding volume '{s}' (one of: {})",
-                names.join(", ")
-            )
-        })
+        found.ok_or_else(|| Self::unknown(s))
     }
 }

@@ -121,11 +121,6 @@ impl BoundingVolume for Obb {
         Self::fit_with_axes(prims, indices, Self::pca_axes(prims, indices))
     }
 
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
-    }
-
     /// No closed form: the box of the sixteen corners, along whichever of both boxes' axes and
     /// the corners' principal axes gives the smallest surface area (Gottschalk's merge uses
     /// the corners' PCA alone, which is poor for cube-like boxes).

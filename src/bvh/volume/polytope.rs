@@ -12,8 +12,68 @@
 
 use glam::{DMat3, DVec3};
 
-use super::planes::{padded_box, DERIVED};
+use super::planes::{padded_box, HalfSpace, Vertex, DERIVED};
 use super::Aabb;
+
+/// What the plane-bounded volumes that are a base (a box, an oriented box) cut by half-spaces
+/// — [`Hull`](super::Hull) and [`Prism`](super::Prism) — share: their polytope, its area and
+/// volume, and the union by refitting both polytopes' vertices.
+pub(crate) trait CutPolytope: Clone {
+    /// The base's polytope (before the cuts); `None` when empty or unbounded.
+    fn base(&self) -> Option<Polytope>;
+    /// The half-spaces that cut the base.
+    fn cuts(&self) -> &[HalfSpace];
+    /// True when the volume holds no point.
+    fn holds_nothing(&self) -> bool;
+
+    /// The base cut by every half-space. `None` when empty or unbounded.
+    fn polytope(&self) -> Option<Polytope> {
+        let mut p = self.base()?;
+        for f in self.cuts() {
+            let (n, d) = f.as_dplane();
+            if !d.is_finite() {
+                return None;
+            }
+            p.clip(n, d);
+        }
+        Some(p)
+    }
+
+    /// The union of `self` and `other`: the other when either is empty, `fallback` (their
+    /// bases' union, uncut) when either has no polytope, else `refit` of both polytopes'
+    /// vertices.
+    fn union_by_vertices(
+        &self,
+        other: &Self,
+        fallback: impl FnOnce() -> Self,
+        refit: impl FnOnce(&[Vertex], &[u32]) -> Self,
+    ) -> Self {
+        if self.holds_nothing() {
+            return other.clone();
+        }
+        if other.holds_nothing() {
+            return self.clone();
+        }
+        let (Some(a), Some(b)) = (self.polytope(), other.polytope()) else {
+            return fallback();
+        };
+        let (v, idx) = Vertex::of_polytopes(&[&a, &b]);
+        refit(&v, &idx)
+    }
+}
+
+/// `measure` of a volume's polytope: 0 when the volume is empty, ∞ when it has no polytope
+/// (unbounded) — the surface area and volume of every polytope-shaped kind.
+pub(crate) fn measure_polytope(
+    empty: bool,
+    polytope: impl FnOnce() -> Option<Polytope>,
+    measure: fn(&Polytope) -> f64,
+) -> f32 {
+    if empty {
+        return 0.0;
+    }
+    polytope().map_or(f32::INFINITY, |p| measure(&p) as f32)
+}
 
 /// A slab `lo ≤ n·x ≤ hi` in f64.
 pub(crate) type DSlab = (DVec3, f64, f64);

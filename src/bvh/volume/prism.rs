@@ -3,12 +3,11 @@
 
 use glam::{DVec2, DVec3, Vec3};
 
-use super::convex::{edge_normals_2d, hull_2d, select_normals};
+use super::convex_hull::{edge_normals_2d, hull_2d, select_normals};
 use super::planes::{
-    clip_half_spaces, magnitudes, push_out, sample_points, HalfSpace, PlaneRay, Span, Vertex,
-    EVERYTHING,
+    clip_half_spaces, magnitudes, push_out, sample_points, HalfSpace, PlaneRay, Span, EVERYTHING,
 };
-use super::polytope::Polytope;
+use super::polytope::{measure_polytope, CutPolytope, Polytope};
 use super::{Aabb, BoundingVolume, Interval, Obb};
 use crate::bvh::pca::principal_axes;
 use crate::geometry::{Primitive, Ray};
@@ -84,18 +83,20 @@ impl Prism {
             .collect();
         select_normals(&candidates, Self::MAX_SIDES, SPREAD_DEG, &[u, -u, v, -v])
     }
+}
 
-    /// The prism as a polytope: its box cut by the sides. `None` when empty or unbounded.
-    fn polytope(&self) -> Option<Polytope> {
-        let mut p = self.frame.polytope()?;
-        for s in &self.sides {
-            let (n, d) = s.as_dplane();
-            if !d.is_finite() {
-                return None;
-            }
-            p.clip(n, d);
-        }
-        Some(p)
+impl CutPolytope for Prism {
+    /// The oriented box.
+    fn base(&self) -> Option<Polytope> {
+        self.frame.polytope()
+    }
+
+    fn cuts(&self) -> &[HalfSpace] {
+        &self.sides
+    }
+
+    fn holds_nothing(&self) -> bool {
+        self.frame.is_empty()
     }
 }
 
@@ -120,26 +121,12 @@ impl BoundingVolume for Prism {
         }
     }
 
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
-    }
-
     fn union(&self, other: &Self) -> Self {
-        if self.is_empty() {
-            return other.clone();
-        }
-        if other.is_empty() {
-            return self.clone();
-        }
-        let (Some(a), Some(b)) = (self.polytope(), other.polytope()) else {
-            return Self {
-                frame: self.frame.union(&other.frame),
-                sides: Vec::new(),
-            };
+        let fallback = || Self {
+            frame: self.frame.union(&other.frame),
+            sides: Vec::new(),
         };
-        let (v, idx) = Vertex::of_polytopes(&[&a, &b]);
-        Self::fit(&v, &idx)
+        self.union_by_vertices(other, fallback, Self::fit)
     }
 
     fn is_empty(&self) -> bool {
@@ -156,17 +143,11 @@ impl BoundingVolume for Prism {
 
     /// Exact (up to f64 rounding): the area of the box clipped by the sides.
     fn surface_area(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.area() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::area)
     }
 
     fn volume(&self) -> f32 {
-        if self.is_empty() {
-            return 0.0;
-        }
-        self.polytope().map_or(f32::INFINITY, |p| p.volume() as f32)
+        measure_polytope(self.is_empty(), || self.polytope(), Polytope::volume)
     }
 
     fn contains_point(&self, p: Vec3) -> bool {

@@ -6,9 +6,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use glam::{DVec3, Vec3};
 
 use super::cylinder::Line;
-use super::planes::{
-    f64_lower, magnitude, sample_points, support_lower, widen, Span, Vertex, MARGIN, REL,
-};
+use super::planes::{f64_lower, magnitude, sample_points, support_lower, widen, Span, MARGIN, REL};
 use super::{Aabb, BoundingVolume, Interval, Sphere};
 use crate::bvh::pca::principal_axes;
 use crate::geometry::float::{f64_upper, round_out};
@@ -375,11 +373,6 @@ impl BoundingVolume for Shell {
         }
         let c = Self::choose(&points);
         Self::enclose(prims, indices, c.center, c.axis, c.cone)
-    }
-
-    fn fit_points(points: &[Vec3]) -> Self {
-        let (v, idx) = Vertex::points(points);
-        Self::fit(&v, &idx)
     }
 
     fn union(&self, other: &Self) -> Self {

@@ -4,8 +4,7 @@ use glam::{DVec3, Vec3};
 
 use super::{Aabb, BoundingVolume, Interval};
 use crate::geometry::float::{distance_upper, round_out, widen_interval, MACHINE_EPSILON};
-use crate::geometry::sphere::ray_sphere_roots;
-use crate::geometry::{Primitive, Ray};
+use crate::geometry::{ray_sphere_roots, Primitive, Ray};
 
 /// A ball `|p − center| ≤ radius`. A negative radius is the empty sphere.
 ///

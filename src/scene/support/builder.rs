@@ -2,9 +2,8 @@
 
 use glam::Vec3;
 
-use crate::bvh::build::Hierarchy;
 use crate::geometry::Shape;
-use crate::scene::{Material, Scene};
+use crate::scene::{Material, Scene, SceneHierarchy};
 
 /// Builds a [`Scene`] shape by shape.
 ///
@@ -15,7 +14,7 @@ use crate::scene::{Material, Scene};
 pub(crate) struct SceneBuilder {
     scene: Scene,
     normals: Option<Vec<[Vec3; 3]>>,
-    hierarchy: Option<Hierarchy>,
+    hierarchy: Option<SceneHierarchy>,
     /// The group that shapes pushed now belong to.
     open_group: Option<u32>,
 }
@@ -62,7 +61,7 @@ impl SceneBuilder {
         let h = self.hierarchy.get_or_insert_with(|| {
             // Shapes pushed before the first group get a root group of their own, so that
             // the hierarchy still holds every shape.
-            let mut h = Hierarchy::new();
+            let mut h = SceneHierarchy::new();
             if !self.scene.shapes.is_empty() {
                 let n = u32::try_from(self.scene.shapes.len()).unwrap_or(u32::MAX);
                 h.push(Vec::new(), (0..n).collect());

@@ -1,8 +1,9 @@
-//! Convex hulls of sample points, in f64, to *choose* the face normals of the hull and prism
-//! volumes. Nothing here needs to be exact: every chosen plane is afterwards pushed out to the
-//! exact support of the primitives, so a wrong or missing face costs tightness, never
-//! correctness. What it must be is total — no panic, no endless loop, no NaN normal — on any
-//! input, including duplicates and (nearly) coplanar or collinear points.
+//! Convex hulls of sample points — quickhull in 3D, a monotone chain in 2D — in f64, to
+//! *choose* the face normals of the hull and prism volumes. Nothing here needs to be exact:
+//! every chosen plane is afterwards pushed out to the exact support of the primitives, so a
+//! wrong or missing face costs tightness, never correctness. What it must be is total — no
+//! panic, no endless loop, no NaN normal — on any input, including duplicates and (nearly)
+//! coplanar or collinear points.
 
 use std::collections::{HashMap, HashSet};
 

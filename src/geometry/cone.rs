@@ -3,8 +3,7 @@
 use glam::Vec3;
 
 use super::float::{f64_upper, inset_radius, pad_by_magnitude};
-use super::{PrimHit, Primitive, Ray};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Primitive, Ray};
 
 /// A truncated cone (a cylinder when both radii are equal) between a base disc and an apex
 /// disc, **without end caps**, as in NFF: the lateral surface only.
