@@ -317,9 +317,11 @@ named_choice! {
         /// Goldsmith–Salmon insertion in an order shuffled with [`BuildParams::seed`]
         /// ([`InsertionOrder::Shuffled`]).
         InsertionShuffled = "insertion-shuffled";
-        /// From a scene graph ([`build_from_hierarchy`]). Here, without one, the hierarchy is the
-        /// trivial one — a single node holding every primitive — so the tree is the binned SAH's;
-        /// callers with a real hierarchy (a glTF node tree) call [`build_from_hierarchy`].
+        /// From a scene graph: [`build_from_hierarchy`], which a caller with a grouping calls
+        /// itself (the renderer does, for glTF nodes and OBJ groups). [`BuilderKind::build`]
+        /// has no grouping to give it, so here it is the flat hierarchy — one group holding
+        /// every primitive — whose tree is exactly the binned SAH's ([`BuilderKind::BinnedSah`]):
+        /// ask for that by name when no grouping is meant.
         SceneGraph = "scene-graph";
     }
 }
