@@ -47,6 +47,9 @@ pub(crate) fn compile<const W: usize>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Comp
     } else {
         c.inner(0);
     }
+    for node in &mut out.nodes {
+        node.set_order();
+    }
     out
 }
 

@@ -73,6 +73,7 @@
 mod binned;
 mod build;
 mod node;
+mod order;
 mod simd;
 mod traverse;
 

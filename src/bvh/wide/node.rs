@@ -18,9 +18,10 @@ pub const MAX_BLOCKS_PER_LEAF: usize = 16;
 pub(crate) const EMPTY_CHILD: u32 = 0;
 
 /// One inner node of `W` children (4: [`Node4`], 8: [`Node8`]): the boxes of up to `W`
-/// children, one array per slab plane, and a code per child naming either the child node or
-/// its leaf blocks. 32-byte aligned: 128 bytes for four children (two cache lines at most),
-/// 224 for eight.
+/// children, one array per slab plane, a code per child naming either the child node or
+/// its leaf blocks, and the order in which a ray of each direction octant should visit the
+/// children. 32-byte aligned: 128 bytes for four children, 256 for eight (four cache lines
+/// either way: the eight boxes alone take 192 bytes).
 ///
 /// Unused slots hold the empty box `[+∞, −∞]`, which the slab test rejects for every ray
 /// (including rays parallel to an axis), so no separate validity mask is needed.
@@ -32,6 +33,14 @@ pub struct WideNode<const W: usize> {
     /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block`, or 0 (the
     /// root, never a child) for an empty slot.
     pub child: [u32; W],
+    /// The visiting order per ray octant: for octant `q` (bit `a` set where the direction's
+    /// axis `a` is negative), bits `q·b … q·b + b − 1` of `order[j]` (`b = log₂ W`) hold the
+    /// slot of the `j`-th child from the farthest, by the children's near corners projected on
+    /// the octant's diagonal (see [`WideNode::set_order`]). Traversal pushes the hit children
+    /// in that order, so the nearest is taken next without sorting by entry distance; which
+    /// child is taken first never changes a hit (pending children are pruned by their entry
+    /// distance, and ties go to the lower index whatever the order).
+    pub order: [u32; W],
 }
 
 /// A node of four children, traced with SSE2 (or plain arrays off x86_64).
@@ -56,7 +65,35 @@ impl<const W: usize> WideNode<W> {
             [f32::NEG_INFINITY; W],
         ],
         child: [EMPTY_CHILD; W],
+        order: [0; W],
     };
+
+    /// Bits per slot index in [`WideNode::order`].
+    pub(crate) const ORDER_BITS: u32 = W.trailing_zeros();
+
+    /// Fills [`WideNode::order`] from the boxes: for each octant, slots by descending key
+    /// `Σ_axis ±near corner`, the near corner being the box's min on an axis the octant's
+    /// rays travel up and its max on one they travel down (Fuetterling et al. 2015; tinybvh's
+    /// BVH8 does the same). Empty slots sort last.
+    pub(crate) fn set_order(&mut self) {
+        self.order = [0; W];
+        for q in 0..8u32 {
+            let key = |k: usize| -> f32 {
+                let b = self.child_box(k);
+                if b.is_empty() {
+                    return f32::NEG_INFINITY;
+                }
+                (0..3)
+                    .map(|a| if q >> a & 1 == 0 { b.min[a] } else { -b.max[a] })
+                    .sum()
+            };
+            let mut slots: [usize; W] = std::array::from_fn(|k| k);
+            slots.sort_by(|&i, &j| key(j).total_cmp(&key(i)).then(i.cmp(&j)));
+            for (j, &k) in slots.iter().enumerate() {
+                self.order[j] |= (k as u32) << (q * Self::ORDER_BITS);
+            }
+        }
+    }
 
     /// Puts `bv` and `code` in slot `k`.
     pub(crate) fn set(&mut self, k: usize, bv: &Aabb, code: u32) {
@@ -174,7 +211,7 @@ mod tests {
         assert_eq!(std::mem::size_of::<Node4>(), 128);
         assert_eq!(std::mem::align_of::<Node4>(), 32);
         assert_eq!(std::mem::size_of::<TriBlock>(), 160);
-        assert_eq!(std::mem::size_of::<Node8>(), 224);
+        assert_eq!(std::mem::size_of::<Node8>(), 256);
     }
 
     #[test]

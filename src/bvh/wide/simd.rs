@@ -194,19 +194,20 @@ mod imp8 {
     #[repr(transparent)]
     pub(crate) struct F8(__m256);
 
-    // SAFETY (every `unsafe` block below): an `F8` exists only where its constructor's caller
-    // promised AVX2, which every intrinsic here needs; loads read eight (or twice four)
-    // in-bounds f32.
+    // SAFETY (every `unsafe` block below): these functions run with AVX2 enabled; loads and
+    // stores touch eight (or twice four) in-bounds f32.
     impl F8 {
         /// # Safety
         /// The CPU must have AVX2.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub unsafe fn splat(x: f32) -> Self {
-            unsafe { F8(_mm256_set1_ps(x)) }
+            F8(_mm256_set1_ps(x))
         }
         /// # Safety
         /// The CPU must have AVX2.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub unsafe fn load(a: &[f32; 8]) -> Self {
             unsafe { F8(_mm256_loadu_ps(a.as_ptr())) }
         }
@@ -214,70 +215,89 @@ mod imp8 {
         ///
         /// # Safety
         /// The CPU must have AVX2.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub unsafe fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
             unsafe { F8(_mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())) }
         }
-        #[inline(always)]
+        /// The register.
+        #[inline]
+        pub fn raw(self) -> __m256 {
+            self.0
+        }
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn to_array(self) -> [f32; 8] {
             let mut out = [0.0f32; 8];
             unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) };
             out
         }
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn add(self, o: Self) -> Self {
-            unsafe { F8(_mm256_add_ps(self.0, o.0)) }
+            F8(_mm256_add_ps(self.0, o.0))
         }
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn sub(self, o: Self) -> Self {
-            unsafe { F8(_mm256_sub_ps(self.0, o.0)) }
+            F8(_mm256_sub_ps(self.0, o.0))
         }
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn mul(self, o: Self) -> Self {
-            unsafe { F8(_mm256_mul_ps(self.0, o.0)) }
+            F8(_mm256_mul_ps(self.0, o.0))
         }
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn div(self, o: Self) -> Self {
-            unsafe { F8(_mm256_div_ps(self.0, o.0)) }
+            F8(_mm256_div_ps(self.0, o.0))
         }
         /// `self < o ? self : o` per lane (NaN in either gives `o`).
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn min(self, o: Self) -> Self {
-            unsafe { F8(_mm256_min_ps(self.0, o.0)) }
+            F8(_mm256_min_ps(self.0, o.0))
         }
         /// `self > o ? self : o` per lane (NaN in either gives `o`).
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn max(self, o: Self) -> Self {
-            unsafe { F8(_mm256_max_ps(self.0, o.0)) }
+            F8(_mm256_max_ps(self.0, o.0))
         }
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn abs(self) -> Self {
-            unsafe { F8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0)) }
+            F8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0))
         }
         /// Bit `i` set where lane `i` satisfies `self <= o` (false for NaN).
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn le_mask(self, o: Self) -> u32 {
-            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) as u32 }
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) as u32
         }
         /// Bit `i` set where lane `i` satisfies `self < o`.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn lt_mask(self, o: Self) -> u32 {
-            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) as u32 }
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) as u32
         }
         /// Bit `i` set where lane `i` satisfies `self > o`.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn gt_mask(self, o: Self) -> u32 {
-            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0)) as u32 }
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, o.0)) as u32
         }
         /// Bit `i` set where lane `i` satisfies `self == o`.
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn eq_mask(self, o: Self) -> u32 {
-            unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) as u32 }
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) as u32
         }
         /// Bit `i` set where lane `i` is finite (not NaN, not ±∞).
-        #[inline(always)]
+        #[inline]
+        #[target_feature(enable = "avx2")]
         pub fn finite_mask(self) -> u32 {
-            // SAFETY: `self` exists, so AVX2 was promised.
+            // SAFETY: this function runs with AVX2.
             self.abs().lt_mask(unsafe { F8::splat(f32::INFINITY) })
         }
     }
@@ -324,9 +344,11 @@ pub(crate) trait Lanes<const W: usize>: Copy {
     fn finite_mask(self) -> u32;
 }
 
-/// Forwards the safe methods of [`Lanes`] to the type's own.
+/// Forwards the methods of [`Lanes`] on a value to the type's own (`unsafe` calls for a
+/// type whose methods are `target_feature` functions: a value exists only where the CPU has
+/// the feature).
 macro_rules! forward_lanes {
-    ($w:literal) => {
+    ($w:literal, safe) => {
         #[inline(always)]
         fn to_array(self) -> [f32; $w] {
             Self::to_array(self)
@@ -380,6 +402,73 @@ macro_rules! forward_lanes {
             Self::finite_mask(self)
         }
     };
+    ($w:literal, unsafe) => {
+        #[inline(always)]
+        fn to_array(self) -> [f32; $w] {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::to_array(self) }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::add(self, o) }
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::sub(self, o) }
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::mul(self, o) }
+        }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::div(self, o) }
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::min(self, o) }
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::max(self, o) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::abs(self) }
+        }
+        #[inline(always)]
+        fn le_mask(self, o: Self) -> u32 {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::le_mask(self, o) }
+        }
+        #[inline(always)]
+        fn lt_mask(self, o: Self) -> u32 {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::lt_mask(self, o) }
+        }
+        #[inline(always)]
+        fn gt_mask(self, o: Self) -> u32 {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::gt_mask(self, o) }
+        }
+        #[inline(always)]
+        fn eq_mask(self, o: Self) -> u32 {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::eq_mask(self, o) }
+        }
+        #[inline(always)]
+        fn finite_mask(self) -> u32 {
+            // SAFETY: `self` exists, so the CPU has AVX2 (see `F8`).
+            unsafe { Self::finite_mask(self) }
+        }
+    };
 }
 
 impl Lanes<4> for F4 {
@@ -396,7 +485,7 @@ impl Lanes<4> for F4 {
     unsafe fn load_blocks(lo: &[f32; 4], _hi: &[f32; 4]) -> Self {
         F4::load(lo)
     }
-    forward_lanes!(4);
+    forward_lanes!(4, safe);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -417,5 +506,5 @@ impl Lanes<8> for F8 {
         // SAFETY: forwarded from the caller.
         unsafe { F8::load2(lo, hi) }
     }
-    forward_lanes!(8);
+    forward_lanes!(8, unsafe);
 }

@@ -3,6 +3,11 @@
 //! tested `W / 4` at a time with the watertight test's own arithmetic, and a [`Counter`]
 //! as a compile-time parameter ([`NoCount`](crate::bvh::traverse::NoCount) compiles it away).
 //!
+//! No closure touches a lane value here: a closure is a function of its own, without the
+//! AVX2 feature, so the `target_feature` lane methods it calls stay out-of-line calls (a
+//! profile of a closure-based version showed `F8::sub` and `F8::mul` as functions and ran
+//! at a third of Embree's speed). Everything on lanes is an `inline(always)` function.
+//!
 //! The loops are `inline(always)` functions generic over the lanes ([`Lanes`]): the 4-wide
 //! entry points instantiate them with SSE2 ([`F4`], the x86_64 baseline), the 8-wide ones
 //! inside a function compiled with AVX2 enabled, with [`F8`] — reached only on a tree laid
@@ -15,9 +20,8 @@
 //! child boxes hit, `prim_tests` the triangle lanes tested (a leaf's distinct triangles, not
 //! its padding lanes), `nodes_visited` the inner nodes tested plus the leaves reached.
 
-use std::mem::MaybeUninit;
-
 use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT};
+use super::order::{Order, StackSpace};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
@@ -28,9 +32,6 @@ use crate::geometry::{closer, Hit, Ray};
 /// The relative widening of both ends of a slab interval: `2γ(3)`, as in
 /// [`crate::bvh::volume::Aabb::slab_interval`].
 pub(crate) const SLACK: f32 = 2.0 * gamma(3);
-
-/// Stack entries held in place (2 KiB, left uninitialised); deeper trees use a heap stack.
-const INLINE_STACK: usize = 256;
 
 /// The tree as the traversal reads it: `W`-wide nodes (node 0 the root) and the leaf blocks
 /// their leaf codes name. Every code in `nodes` is valid for these arrays: the compiler
@@ -64,30 +65,61 @@ impl<const W: usize> Tree<'_, W> {
 /// What the box tests reuse of a ray.
 struct RayData<L> {
     origin: [L; 3],
-    inv_dir: [L; 3],
+    /// `1/d` per axis for the entry planes, and for the exit planes. For a ray with
+    /// `t_min ≥ 0` the two are prescaled by `1 ∓ 2γ(3)` (see [`intersect_node`]); otherwise
+    /// both are `1/d`.
+    inv_near: [L; 3],
+    inv_far: [L; 3],
     /// Per axis, 0 when the ray enters a slab through its min plane (`inv_dir ≥ +0`), else 1.
     near_plane: [usize; 3],
     t_min: L,
+    /// Where the ray's octant's bits start in [`WideNode::order`].
+    order_shift: u32,
 }
 
 impl<L> RayData<L> {
     /// # Safety
     /// The CPU must run `L` (see [`Lanes`]).
     #[inline(always)]
-    unsafe fn new<const W: usize>(ray: &Ray) -> Self
+    unsafe fn new<const W: usize, const NONNEG_T_MIN: bool>(ray: &Ray) -> Self
     where
         L: Lanes<W>,
     {
         let inv = ray.inv_dir;
+        let (scale_near, scale_far) = if NONNEG_T_MIN {
+            (1.0 - SLACK, 1.0 + SLACK)
+        } else {
+            (1.0, 1.0)
+        };
         // The sign bit, not `< 0`: a −0 direction gives −∞, whose near plane is the max one.
-        let near = |x: f32| x.is_sign_negative() as usize;
+        let near_plane = [
+            inv.x.is_sign_negative() as usize,
+            inv.y.is_sign_negative() as usize,
+            inv.z.is_sign_negative() as usize,
+        ];
+        let octant = near_plane[0] | near_plane[1] << 1 | near_plane[2] << 2;
         // SAFETY: forwarded from the caller.
-        let s = |x: f32| unsafe { L::splat(x) };
-        Self {
-            origin: [s(ray.origin.x), s(ray.origin.y), s(ray.origin.z)],
-            inv_dir: [s(inv.x), s(inv.y), s(inv.z)],
-            near_plane: [near(inv.x), near(inv.y), near(inv.z)],
-            t_min: s(ray.t_min),
+        unsafe {
+            Self {
+                origin: [
+                    L::splat(ray.origin.x),
+                    L::splat(ray.origin.y),
+                    L::splat(ray.origin.z),
+                ],
+                inv_near: [
+                    L::splat(inv.x * scale_near),
+                    L::splat(inv.y * scale_near),
+                    L::splat(inv.z * scale_near),
+                ],
+                inv_far: [
+                    L::splat(inv.x * scale_far),
+                    L::splat(inv.y * scale_far),
+                    L::splat(inv.z * scale_far),
+                ],
+                near_plane,
+                t_min: L::splat(ray.t_min),
+                order_shift: octant as u32 * WideNode::<W>::ORDER_BITS,
+            }
         }
     }
 }
@@ -109,11 +141,13 @@ impl<L> Shear<L> {
         L: Lanes<W>,
     {
         // Exactly `Triangle::intersect_watertight`'s frame, so the hits are bit-identical.
-        let (k, s) = crate::geometry::watertight_shear(ray.dir);
+        let (k, [sx, sy, sz]) = crate::geometry::watertight_shear(ray.dir);
         // SAFETY: forwarded from the caller.
-        Self {
-            k,
-            s: s.map(|x| unsafe { L::splat(x) }),
+        unsafe {
+            Self {
+                k,
+                s: [L::splat(sx), L::splat(sy), L::splat(sz)],
+            }
         }
     }
 }
@@ -128,46 +162,50 @@ impl<L> Shear<L> {
 /// `max`/`min` drop, leaving that slab unrestricting as `slab_interval` does. Empty slots
 /// (`[+∞, −∞]`) give an entry of `+∞` and an exit of `−∞`: never hit.
 ///
-/// The `2γ(3)` widening is applied once to the largest entry and smallest exit, which equals
-/// widening each axis first because the widening is monotone. Where the ray starts at
-/// `t_min ≥ 0` (`NONNEG_T_MIN`) it takes two multiplications instead of eight operations:
-/// each slab distance `(plane − o)·(1/d)` has the exact sign of the true distance (a
-/// difference of floats is zero or of the exact sign, and products keep signs), so only
-/// positive entries and exits matter — a negative entry is replaced by `t_min` anyway, and a
-/// negative exit is a miss whatever its rounding — and scaling the entry by `1 − 2γ(3)` and
-/// the exit by `1 + 2γ(3)` widens both as the general `x ∓ |x|·2γ(3)` does (±∞ stay ±∞).
-/// Measured 8 wide: about 4 % more closest-hit and 6 % more shadow rays per second
-/// (interleaved A/B, bunny and armadillo).
+/// In general the `2γ(3)` widening is applied once to the largest entry and smallest exit,
+/// which equals widening each axis first because the widening is monotone. Where the ray
+/// starts at `t_min ≥ 0` (`NONNEG_T_MIN`) it costs nothing per node: each slab distance
+/// `(plane − o)·(1/d)` has the exact sign of the true distance (a difference of floats is
+/// zero or of the exact sign, and products keep signs), so only positive entries and exits
+/// matter — a negative entry is replaced by `t_min` anyway, and a negative exit is a miss
+/// whatever its rounding — and for those, scaling by `1 ∓ 2γ(3)` widens as the general
+/// `x ∓ |x|·2γ(3)` does (±∞ stay ±∞). The scale is folded into the ray's `1/d` once
+/// ([`RayData`]): `fl(fl(p − o)·fl(fl(1/d)·(1 ∓ s)))` carries the same four roundings and the
+/// same factor `1 ∓ s` as scaling the node's `fl(fl(p − o)·fl(1/d))` afterwards, so it is
+/// as conservative (the same argument as Embree's robust node test, with our slack). Measured
+/// 8 wide: scaling after the min/max instead of eight operations gave about 4 % more
+/// closest-hit and 6 % more shadow rays per second (interleaved A/B, bunny and armadillo);
+/// folding the scale into `1/d` removes the two multiplications that were left.
 #[inline(always)]
 fn intersect_node<const W: usize, L: Lanes<W>, const NONNEG_T_MIN: bool>(
     node: &WideNode<W>,
     r: &RayData<L>,
     t_max: L,
-) -> (u32, [f32; W]) {
-    // SAFETY: `r` exists, so the caller of `RayData::new` promised the CPU runs `L`.
-    let splat = |x: f32| unsafe { L::splat(x) };
-    let mut near = splat(f32::NEG_INFINITY);
-    let mut far = splat(f32::INFINITY);
+) -> (u32, L) {
+    // SAFETY (the splats and loads below): `r` exists, so the caller of `RayData::new`
+    // promised the CPU runs `L`.
+    let mut near = unsafe { L::splat(f32::NEG_INFINITY) };
+    let mut far = unsafe { L::splat(f32::INFINITY) };
     for axis in 0..3 {
         let n = r.near_plane[axis];
-        // SAFETY: as above.
         let (lo, hi) = unsafe {
             (
                 L::load(&node.bounds[2 * axis + n]),
                 L::load(&node.bounds[2 * axis + 1 - n]),
             )
         };
-        let t0 = lo.sub(r.origin[axis]).mul(r.inv_dir[axis]);
-        let t1 = hi.sub(r.origin[axis]).mul(r.inv_dir[axis]);
+        let t0 = lo.sub(r.origin[axis]).mul(r.inv_near[axis]);
+        let t1 = hi.sub(r.origin[axis]).mul(r.inv_far[axis]);
         // A NaN in the first operand yields the second: the running bound.
         near = t0.max(near);
         far = t1.min(far);
     }
     let (near, far) = if NONNEG_T_MIN {
-        (near.mul(splat(1.0 - SLACK)), far.mul(splat(1.0 + SLACK)))
+        // Widened already, through the prescaled `1/d`.
+        (near, far)
     } else {
         // `x ∓ |x|·2γ(3)`; at ±∞ that is ∞ − ∞ = NaN, and the NaN-ignoring min/max keep `x`.
-        let slack = splat(SLACK);
+        let slack = unsafe { L::splat(SLACK) };
         (
             near.sub(near.abs().mul(slack)).min(near),
             far.add(far.abs().mul(slack)).max(far),
@@ -175,7 +213,7 @@ fn intersect_node<const W: usize, L: Lanes<W>, const NONNEG_T_MIN: bool>(
     };
     let near = near.max(r.t_min);
     let far = far.min(t_max);
-    (near.le_mask(far), near.to_array())
+    (near.le_mask(far), near)
 }
 
 /// The watertight test of `W` triangle lanes (lanes 0–3 from `b0`, 4–7 from `b1` when 8 wide).
@@ -190,9 +228,37 @@ struct BlockHits<const W: usize> {
     v: [f32; W],
 }
 
+/// Vertex `i` of the lanes' triangles in the ray's sheared frame: `Triangle::intersect_watertight`'s
+/// `(a_x − s_x·a_z, a_y − s_y·a_z, s_z·a_z)` with `a = v − o` permuted by the frame's axes.
+#[inline(always)]
+fn sheared_vertex<const W: usize, L: Lanes<W>>(
+    b0: &TriBlock,
+    b1: &TriBlock,
+    i: usize,
+    r: &RayData<L>,
+    s: &Shear<L>,
+) -> [L; 3] {
+    let [kx, ky, kz] = s.k;
+    let [sx, sy, sz] = s.s;
+    // SAFETY: `r` exists, so the CPU runs `L` (see `intersect_node`).
+    let (vx, vy, vz) = unsafe {
+        (
+            L::load_blocks(&b0.v[i][kx], &b1.v[i][kx]),
+            L::load_blocks(&b0.v[i][ky], &b1.v[i][ky]),
+            L::load_blocks(&b0.v[i][kz], &b1.v[i][kz]),
+        )
+    };
+    let a_x = vx.sub(r.origin[kx]);
+    let a_y = vy.sub(r.origin[ky]);
+    let a_z = vz.sub(r.origin[kz]);
+    [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)]
+}
+
 /// `Triangle::intersect_watertight` on `W` lanes, bit for bit its arithmetic: the same
 /// operations in the same order (no fused multiply-add) on exact copies of the vertices.
-/// `lanes` masks the lanes that count (the padding of a lone block 8 wide).
+/// `lanes` masks the lanes that count (the padding of a lone block 8 wide). `None` when no
+/// lane can hit: no lane passes the edge test and none needs the fallback — decided before
+/// the division and the range tests, which most leaf tests then skip.
 #[inline(always)]
 fn intersect_blocks<const W: usize, L: Lanes<W>>(
     b0: &TriBlock,
@@ -201,36 +267,28 @@ fn intersect_blocks<const W: usize, L: Lanes<W>>(
     r: &RayData<L>,
     s: &Shear<L>,
     t_max: f32,
-) -> BlockHits<W> {
-    // SAFETY: `r` exists, so the CPU runs `L` (see `intersect_node`).
-    let splat = |x: f32| unsafe { L::splat(x) };
-    let [kx, ky, kz] = s.k;
-    let [sx, sy, sz] = s.s;
-    let vertex = |i: usize| {
-        // SAFETY: as above.
-        let load = |axis: usize| unsafe { L::load_blocks(&b0.v[i][axis], &b1.v[i][axis]) };
-        let a_x = load(kx).sub(r.origin[kx]);
-        let a_y = load(ky).sub(r.origin[ky]);
-        let a_z = load(kz).sub(r.origin[kz]);
-        [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)]
-    };
-    let [ax, ay, az] = vertex(0);
-    let [bx, by, bz] = vertex(1);
-    let [cx, cy, cz] = vertex(2);
+) -> Option<BlockHits<W>> {
+    let [ax, ay, az] = sheared_vertex(b0, b1, 0, r, s);
+    let [bx, by, bz] = sheared_vertex(b0, b1, 1, r, s);
+    let [cx, cy, cz] = sheared_vertex(b0, b1, 2, r, s);
     let u = cx.mul(by).sub(cy.mul(bx));
     let v = ax.mul(cy).sub(ay.mul(cx));
     let w = bx.mul(ay).sub(by.mul(ax));
     let det = u.add(v).add(w);
     let t_scaled = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
-    let zero = splat(0.0);
+    // SAFETY (the splats below): `r` exists, so the CPU runs `L` (see `intersect_node`).
+    let zero = unsafe { L::splat(0.0) };
     let exact_zero = u.eq_mask(zero) | v.eq_mask(zero) | w.eq_mask(zero);
     let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & lanes;
     let negative = u.lt_mask(zero) | v.lt_mask(zero) | w.lt_mask(zero);
     let positive = u.gt_mask(zero) | v.gt_mask(zero) | w.gt_mask(zero);
     let inside = !(negative & positive) & !det.eq_mask(zero);
-    let inv_det = splat(1.0).div(det);
+    if (inside & lanes) | fallback == 0 {
+        return None;
+    }
+    let inv_det = unsafe { L::splat(1.0) }.div(det);
     let t = t_scaled.mul(inv_det);
-    let in_range = r.t_min.le_mask(t) & t.le_mask(splat(t_max)) & t.finite_mask();
+    let in_range = r.t_min.le_mask(t) & t.le_mask(unsafe { L::splat(t_max) }) & t.finite_mask();
     let mut hit = inside & in_range & !fallback & lanes;
     let t_arr = t.to_array();
     if hit != 0 {
@@ -240,13 +298,12 @@ fn intersect_blocks<const W: usize, L: Lanes<W>>(
         let sure = sure_of_t(t, [ax, ay, az, bx, by, bz, cx, cy, cz], [u, v, w], inv_det);
         let mut m = hit & !sure;
         if m != 0 {
-            let a = |x: L| x.to_array();
             let (xs, ys, zs) = (
-                [a(ax), a(bx), a(cx)],
-                [a(ay), a(by), a(cy)],
-                [a(az), a(bz), a(cz)],
+                [ax.to_array(), bx.to_array(), cx.to_array()],
+                [ay.to_array(), by.to_array(), cy.to_array()],
+                [az.to_array(), bz.to_array(), cz.to_array()],
             );
-            let (es, dets) = ([a(u), a(v), a(w)], a(det));
+            let (es, dets) = ([u.to_array(), v.to_array(), w.to_array()], det.to_array());
             while m != 0 {
                 let lane = m.trailing_zeros() as usize;
                 m &= m - 1;
@@ -258,13 +315,13 @@ fn intersect_blocks<const W: usize, L: Lanes<W>>(
             }
         }
     }
-    BlockHits {
+    Some(BlockHits {
         hit,
         fallback,
         t: t_arr,
         u: v.mul(inv_det).to_array(),
         v: w.mul(inv_det).to_array(),
-    }
+    })
 }
 
 /// `Triangle::intersect_watertight`'s bound on the rounding error of `t` (pbrt-v4 §6.8.4),
@@ -294,16 +351,28 @@ fn sure_of_t<const W: usize, L: Lanes<W>>(t: L, coords: [L; 9], edges: [L; 3], i
     const C_EM: f32 = 6.0 * gamma(3) * 1.001;
     const C_M3: f32 = 3.0 * (2.0 * gamma(2) + 8.0 * gamma(5)) * 1.001;
     const SMALLEST: f32 = 1e-9;
-    // SAFETY: `t` exists, so the CPU runs `L`.
-    let splat = |x: f32| unsafe { L::splat(x) };
-    let m = coords.iter().fold(splat(0.0), |m, c| m.max(c.abs()));
-    let e = edges.iter().fold(splat(0.0), |m, c| m.max(c.abs()));
-    let bound = splat(C_EM)
+    // SAFETY (the splats): `t` exists, so the CPU runs `L`.
+    let (zero, c_em, c_m3, normal) = unsafe {
+        (
+            L::splat(0.0),
+            L::splat(C_EM),
+            L::splat(C_M3),
+            L::splat(SMALLEST),
+        )
+    };
+    let mut m = zero;
+    for c in coords {
+        m = m.max(c.abs());
+    }
+    let mut e = zero;
+    for c in edges {
+        e = e.max(c.abs());
+    }
+    let bound = c_em
         .mul(e)
         .mul(m)
-        .add(splat(C_M3).mul(m).mul(m).mul(m))
+        .add(c_m3.mul(m).mul(m).mul(m))
         .mul(inv_det.abs());
-    let normal = splat(SMALLEST);
     bound.lt_mask(t) & normal.lt_mask(m) & normal.lt_mask(e)
 }
 
@@ -344,104 +413,20 @@ struct Best {
     at: (u32, u32),
 }
 
-/// A traversal stack of `(child code, entry distance)`.
-struct Stack<'a> {
-    items: &'a mut [MaybeUninit<(u32, f32)>],
-    len: usize,
-}
-
-impl<'a> Stack<'a> {
-    /// A stack deep enough for `tree`: `inline` for ordinary trees, `heap` (grown here) for
-    /// degenerate deep ones. A node pushes at most `W − 1` siblings, so a path of `depth`
-    /// nodes never holds more than `(W − 1)·depth` entries.
-    #[inline(always)]
-    fn for_tree<const W: usize>(
-        tree: &Tree<'_, W>,
-        inline: &'a mut [MaybeUninit<(u32, f32)>; INLINE_STACK],
-        heap: &'a mut Vec<MaybeUninit<(u32, f32)>>,
-    ) -> Self {
-        let need = (W - 1) * tree.depth + 1;
-        let items: &mut [MaybeUninit<(u32, f32)>] = if need <= INLINE_STACK {
-            inline
-        } else {
-            heap.resize(need, MaybeUninit::uninit());
-            heap
-        };
-        Stack { items, len: 0 }
-    }
-
-    #[inline(always)]
-    fn push(&mut self, code: u32, near: f32) {
-        // No path exceeds the capacity (see `for_tree`); the check stays as a cheap,
-        // well-predicted guard against a broken invariant.
-        assert!(self.len < self.items.len());
-        // SAFETY: just checked.
-        unsafe { self.items.get_unchecked_mut(self.len).write((code, near)) };
-        self.len += 1;
-    }
-
-    #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, f32)> {
-        if self.len == 0 {
-            return None;
-        }
-        self.len -= 1;
-        // SAFETY: entries below `len` were written by `push`.
-        Some(unsafe { self.items.get_unchecked(self.len).assume_init() })
-    }
-}
-
-/// Picks the nearest hit child of `node` to visit next and pushes the others, farthest
-/// first, so they pop in order of entry distance.
-#[inline(always)]
-fn descend<const W: usize>(
-    node: &WideNode<W>,
-    mask: u32,
-    near: &[f32; W],
-    stack: &mut Stack<'_>,
-) -> u32 {
-    let first = mask.trailing_zeros() as usize;
-    let rest = mask & (mask - 1);
-    if rest == 0 {
-        return node.child[first];
-    }
-    // Two or more hits: insertion-sort them by entry distance, nearest first.
-    let mut order = [(0.0f32, 0u32); W];
-    let mut n = 0;
-    let mut m = mask;
-    while m != 0 {
-        let k = m.trailing_zeros() as usize;
-        m &= m - 1;
-        let item = (near[k], node.child[k]);
-        let mut j = n;
-        while j > 0 && order[j - 1].0 > item.0 {
-            order[j] = order[j - 1];
-            j -= 1;
-        }
-        order[j] = item;
-        n += 1;
-    }
-    for &(d, code) in order[1..n].iter().rev() {
-        stack.push(code, d);
-    }
-    order[0].1
-}
-
 /// The closest hit of a valid ray.
 ///
 /// # Safety
 /// The CPU must run `L` (see [`Lanes`]).
 #[inline(always)]
-unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: bool>(
+unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: bool>(
     tree: &Tree<'_, W>,
     ray: &Ray,
     counter: &mut C,
 ) -> Option<Hit> {
-    let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
-    let mut heap = Vec::new();
-    let mut stack = Stack::for_tree(tree, &mut inline, &mut heap);
+    let mut space = StackSpace::new();
+    let mut stack = space.stack(W, tree.depth);
     // SAFETY: forwarded from the caller.
-    let r = unsafe { RayData::<L>::new::<W>(ray) };
+    let r = unsafe { RayData::<L>::new::<W, NONNEG_T_MIN>(ray) };
     let mut shear: Option<Shear<L>> = None;
     let mut best = Best {
         t: ray.t_max,
@@ -461,15 +446,26 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
             counter.add_bv_tests(u64::from(node.children()));
             counter.add_bv_hits(u64::from(mask.count_ones()));
             if mask != 0 {
-                cur = descend(node, mask, &near, &mut stack);
+                cur = if mask & (mask - 1) == 0 {
+                    node.child[mask.trailing_zeros() as usize]
+                } else {
+                    L::descend(node, mask, near, r.order_shift, &mut stack)
+                };
                 continue;
             }
         } else {
-            // SAFETY: forwarded from the caller.
-            let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
+            if shear.is_none() {
+                // SAFETY: forwarded from the caller.
+                shear = Some(unsafe { Shear::new::<W>(ray) });
+            }
+            let Some(s) = shear.as_ref() else {
+                unreachable!("made just above")
+            };
             for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, cur) {
                 counter.add_prim_tests(lanes_tested(b0, b1, lanes));
-                let h = intersect_blocks(b0, b1, lanes, &r, s, best.t);
+                let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, best.t) else {
+                    continue;
+                };
                 let mut hits = h.hit | h.fallback;
                 while hits != 0 {
                     let lane = hits.trailing_zeros() as usize;
@@ -524,16 +520,15 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
 /// # Safety
 /// The CPU must run `L` (see [`Lanes`]).
 #[inline(always)]
-unsafe fn any_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: bool>(
+unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: bool>(
     tree: &Tree<'_, W>,
     ray: &Ray,
     counter: &mut C,
 ) -> bool {
-    let mut inline = [MaybeUninit::<(u32, f32)>::uninit(); INLINE_STACK];
-    let mut heap = Vec::new();
-    let mut stack = Stack::for_tree(tree, &mut inline, &mut heap);
+    let mut space = StackSpace::new();
+    let mut stack = space.stack(W, tree.depth);
     // SAFETY: forwarded from the caller.
-    let r = unsafe { RayData::<L>::new::<W>(ray) };
+    let r = unsafe { RayData::<L>::new::<W, NONNEG_T_MIN>(ray) };
     // SAFETY: forwarded from the caller.
     let t_max = unsafe { L::splat(ray.t_max) };
     let mut shear: Option<Shear<L>> = None;
@@ -546,23 +541,29 @@ unsafe fn any_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: b
             counter.add_bv_tests(u64::from(node.children()));
             counter.add_bv_hits(u64::from(mask.count_ones()));
             if mask != 0 {
-                // Any hit will do: no sorting, children in slot order (the sort was a fifth
-                // of the shadow rays' time).
-                let mut m = mask & (mask - 1);
-                while m != 0 {
-                    let k = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    stack.push(node.child[k], 0.0);
-                }
-                cur = node.child[mask.trailing_zeros() as usize];
+                // Any hit will do: no order, children in slot order (the sort was a fifth of
+                // the shadow rays' time).
+                cur = if mask & (mask - 1) == 0 {
+                    node.child[mask.trailing_zeros() as usize]
+                } else {
+                    // SAFETY: forwarded from the caller.
+                    unsafe { L::push_hits(node, mask, &mut stack) }
+                };
                 continue;
             }
         } else {
-            // SAFETY: forwarded from the caller.
-            let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
+            if shear.is_none() {
+                // SAFETY: forwarded from the caller.
+                shear = Some(unsafe { Shear::new::<W>(ray) });
+            }
+            let Some(s) = shear.as_ref() else {
+                unreachable!("made just above")
+            };
             for (b0, b1, lanes, _) in block_tests::<W, L>(tree, cur) {
                 counter.add_prim_tests(lanes_tested(b0, b1, lanes));
-                let h = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max);
+                let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max) else {
+                    continue;
+                };
                 if h.hit != 0 {
                     return true;
                 }
