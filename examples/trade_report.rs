@@ -824,10 +824,12 @@ fn knobs(text: &mut String, scene: &Scene, sample: &RaySample, scale: f64, param
         writeln!(
             text,
             "| the renderer's default here: wide layout ({}-wide SIMD, its binned build) | {:.1} | \
-             {:.1} | – | – | {:.3} | {:.3} |",
+             {:.1} | {:.1} | {:.1} | {:.3} | {:.3} |",
             w.arity,
             w.build_seconds * 1e3,
             w.sah,
+            w.n,
+            w.p,
             w.trace_seconds * scale,
             w.build_seconds + w.trace_seconds * scale
         )
@@ -881,13 +883,17 @@ struct WideFigures {
     build_seconds: f64,
     /// SAH cost with unit costs, as the other rows.
     sah: f64,
+    /// Child boxes tested and triangle lanes tested per sample ray (the wide layout's `n` and
+    /// `p`, from a counted pass).
+    n: f64,
+    p: f64,
     trace_seconds: f64,
 }
 
 /// Builds the renderer's default layout for triangle scenes (`WideBvh` with its tuned
 /// parameters; best of 3 builds) and times the sample through it (best of 3 passes, closest
-/// hit for primary and any hit for shadow rays, as `measure::trace_time` times the generic trees);
-/// `None` when the scene has other shapes. It has no counters, so `n` and `p` are not known.
+/// hit for primary and any hit for shadow rays, as `measure::trace_time` times the generic trees),
+/// then counts `n` and `p` in a separate counted pass; `None` when the scene has other shapes.
 fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
     let tris = scene.all_triangles()?;
     let mut best_build = f64::INFINITY;
@@ -910,10 +916,20 @@ fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
         }
         best_trace = best_trace.min(clock.seconds());
     }
+    let mut counts = bvhrender::bvh::traverse::Counts::default();
+    for r in &sample.primary {
+        tree.closest_hit_with(r, &mut counts);
+    }
+    for r in &sample.shadow {
+        tree.any_hit_with(r, &mut counts);
+    }
+    let rays = (sample.primary.len() + sample.shadow.len()).max(1) as f64;
     Some(WideFigures {
         arity: tree.arity(),
         build_seconds: best_build,
         sah: tree.sah_cost(&BuildParams::new()),
+        n: counts.bv_tests as f64 / rays,
+        p: counts.prim_tests as f64 / rays,
         trace_seconds: best_trace,
     })
 }
