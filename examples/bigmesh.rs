@@ -11,8 +11,8 @@
 //! Each mode prints its wall-clock time; run it under `/usr/bin/time -v` for the peak
 //! resident set. `kernel` is the baseline of the renderer's memory: the triangles and the
 //! wide tree, nothing else. `scaling` builds the wide tree (`WideBvh::build` with
-//! `DEFAULT_PARAMS`) in rayon pools of one and two threads, best of three each, and checks
-//! that both trees are identical.
+//! `DEFAULT_PARAMS`) in rayon pools of one and two threads, best of three each
+//! (`BIGMESH_ROUNDS=n` for n), and checks that both trees are identical.
 
 use std::path::Path;
 use std::time::Instant;
@@ -66,6 +66,10 @@ fn main() {
         }
         "scaling" => {
             let tris = triangles(path);
+            let rounds: usize = std::env::var("BIGMESH_ROUNDS")
+                .ok()
+                .and_then(|r| r.parse().ok())
+                .unwrap_or(3);
             let mut trees = Vec::new();
             let mut best = Vec::new();
             for threads in [1, 2] {
@@ -75,7 +79,7 @@ fn main() {
                     .expect("a thread pool");
                 let mut fastest = f64::INFINITY;
                 let mut tree = None;
-                for _ in 0..3 {
+                for _ in 0..rounds.max(1) {
                     let start = Instant::now();
                     let wide = pool
                         .install(|| WideBvh::build(&tris, &DEFAULT_PARAMS))
@@ -83,12 +87,13 @@ fn main() {
                     fastest = fastest.min(start.elapsed().as_secs_f64());
                     tree = Some(wide);
                 }
-                println!("build, {threads} thread(s): {fastest:.3} s (best of 3)");
+                println!("build, {threads} thread(s): {fastest:.3} s (best of {rounds})");
                 best.push(fastest);
                 trees.push(tree.expect("built"));
             }
             let same = trees[0].blocks() == trees[1].blocks()
-                && trees[0].node_count() == trees[1].node_count()
+                && trees[0].nodes() == trees[1].nodes()
+                && trees[0].nodes8() == trees[1].nodes8()
                 && trees[0].depth() == trees[1].depth();
             println!(
                 "scaling 1 -> 2 threads: {:.2}x, trees identical: {same}",

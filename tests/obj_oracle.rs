@@ -7,9 +7,8 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use bvhrender::bvh::build::Hierarchy;
 use bvhrender::geometry::{Shape, Triangle};
-use bvhrender::scene::{load, Material, Scene};
+use bvhrender::scene::{load, Material, Scene, SceneHierarchy};
 use glam::Vec3;
 
 /// What the scene should hold, from tobj: shapes, material of each, materials, normals and
@@ -32,7 +31,7 @@ fn oracle(path: &Path) -> Scene {
         scene.materials.push(Material { diffuse });
     }
     let mut default = None;
-    let mut hierarchy = Hierarchy::new();
+    let mut hierarchy = SceneHierarchy::new();
     let mut normals: Vec<[Vec3; 3]> = Vec::new();
     let mut any_normals = false;
     for model in &models {

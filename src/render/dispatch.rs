@@ -123,21 +123,26 @@ fn with_wide(
 ) -> Result<Run, RenderError> {
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
-    let tris = job.scene.triangles();
     let reinserting = params.reinsertion_rounds > 0;
     let wide = match builder {
+        // The default: built from the shapes themselves (the same tree as from their
+        // triangles), so no copy of them is made (`docs/benchmarks.md`, "Large meshes").
         BuilderKind::BinnedSah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Binned)?
+            WideBvh::build_shapes(&job.scene.shapes, &params)?
         }
-        BuilderKind::Sah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
+        _ => {
+            let tris = job.scene.triangles();
+            match builder {
+                BuilderKind::Sah if !reinserting => {
+                    WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
+                }
+                BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
+                _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
+            }
+            // The wide tree holds its own copies of the triangles, and the binary tree was
+            // consumed by the compile: neither is kept through the trace.
         }
-        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
-        _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
     };
-    // The wide tree holds its own copies of the triangles (and the binary tree was consumed
-    // by the compile): this copy is not kept through the trace.
-    drop(tris);
     let build_seconds = start.elapsed().as_secs_f64();
     let traced = trace(job, &wide);
     Ok(Run {

@@ -17,6 +17,7 @@
 
 use glam::Vec3A;
 
+use super::build::Triangles;
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::volume::Aabb;
 use crate::bvh::{Bvh, Node};
@@ -100,27 +101,14 @@ struct Subtree {
 }
 
 /// Builds a binary tree over `tris` (checked as [`crate::bvh::Bvh::build`] checks them).
-pub(crate) fn build(tris: &[Triangle], params: &BuildParams) -> Result<Bvh<Aabb>, BuildError> {
-    if tris.len() >= u32::MAX as usize {
-        return Err(BuildError::TooManyPrimitives(tris.len()));
+pub(crate) fn build<S: Triangles + ?Sized>(
+    tris: &S,
+    params: &BuildParams,
+) -> Result<Bvh<Aabb>, BuildError> {
+    if tris.count() >= u32::MAX as usize {
+        return Err(BuildError::TooManyPrimitives(tris.count()));
     }
-    let mut refs = Vec::with_capacity(tris.len());
-    let mut bounds = Aabb::EMPTY;
-    let mut centres = Aabb::EMPTY;
-    for (index, t) in tris.iter().enumerate() {
-        if !t.is_finite() {
-            return Err(BuildError::NonFinite { index });
-        }
-        let b = t.bounds();
-        let r = Ref {
-            min: b.min.into(),
-            max: b.max.into(),
-            index: index as u32,
-        };
-        bounds = bounds.union(b);
-        centres = centres.grow(r.centre().into());
-        refs.push(r);
-    }
+    let (mut refs, bounds, centres) = refs_of(tris)?;
     if refs.is_empty() {
         return Ok(Bvh::empty());
     }
@@ -129,6 +117,51 @@ pub(crate) fn build(tris: &[Triangle], params: &BuildParams) -> Result<Bvh<Aabb>
         nodes: tree.nodes,
         prim_indices: refs.iter().map(|r| r.index).collect(),
     })
+}
+
+/// Each triangle's box and index, and the boxes of all boxes and all centres: the first
+/// non-finite triangle is an error.
+#[cfg(not(feature = "parallel"))]
+fn refs_of<S: Triangles + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
+    let n = tris.count();
+    if let Some(index) = (0..n).position(|i| !tris.triangle(i).is_finite()) {
+        return Err(BuildError::NonFinite { index });
+    }
+    let refs: Vec<Ref> = (0..n).map(|i| ref_of(i, &tris.triangle(i))).collect();
+    let (b, c) = side_boxes(&refs);
+    Ok((refs, b, c))
+}
+
+/// [`refs_of`] on all threads: the refs in order, the boxes as unions, so the same values
+/// for any number of threads (a union of boxes is exact in any order). The serial loop was
+/// a tenth of the 4.8M-triangle build on one thread.
+#[cfg(feature = "parallel")]
+fn refs_of<S: Triangles + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
+    use rayon::prelude::*;
+    let n = tris.count();
+    if let Some(index) = (0..n)
+        .into_par_iter()
+        .position_first(|i| !tris.triangle(i).is_finite())
+    {
+        return Err(BuildError::NonFinite { index });
+    }
+    let mut refs = Vec::with_capacity(n);
+    (0..n)
+        .into_par_iter()
+        .map(|i| ref_of(i, &tris.triangle(i)))
+        .collect_into_vec(&mut refs);
+    let (b, c) = side_boxes(&refs);
+    Ok((refs, b, c))
+}
+
+#[inline(always)]
+fn ref_of(index: usize, t: &Triangle) -> Ref {
+    let b = t.bounds();
+    Ref {
+        min: b.min.into(),
+        max: b.max.into(),
+        index: index as u32,
+    }
 }
 
 /// The subtree over `refs` (which start at `offset` in the whole array), with their box and
@@ -209,6 +242,22 @@ type Side = (Aabb, Aabb);
 /// the array are neighbours in space — do not wait on each other's store.
 type Tables = [[[Bin; MAX_BINS]; 3]; 2];
 
+/// Adds table `b`'s first `bins` bins of each axis into `a`'s.
+#[inline(always)]
+fn merge(a: &mut [[Bin; MAX_BINS]; 3], b: &[[Bin; MAX_BINS]; 3], bins: usize) {
+    for (a0, a1) in a.iter_mut().zip(b.iter()) {
+        for (b0, b1) in a0[..bins].iter_mut().zip(&a1[..bins]) {
+            b0.bounds = b0.bounds.union(b1.bounds);
+            b0.count += b1.count;
+        }
+    }
+}
+
+/// Nodes at least this large are binned, and their boxes taken, in parallel chunks (with
+/// `parallel`): the top levels, where too few subtrees run side by side to use the threads.
+#[cfg(feature = "parallel")]
+const PARALLEL_SCAN_MIN: usize = 1 << 17;
+
 /// Below this many primitives a node is binned into one table (clearing the second costs
 /// more than it saves).
 const TWO_TABLES_MIN: usize = 64;
@@ -266,7 +315,33 @@ fn split(
             }
         }
         let [t0, t1] = &mut *tables;
-        if two {
+        #[cfg(feature = "parallel")]
+        let serial = if n >= PARALLEL_SCAN_MIN {
+            use rayon::prelude::*;
+            // Chunks binned on their own and merged: bins are unions and counts, so the
+            // same table for any number of threads.
+            let empty = || [[EMPTY_BIN; MAX_BINS]; 3];
+            *t0 = refs
+                .par_chunks(PARALLEL_SCAN_MIN / 4)
+                .map(|chunk| {
+                    let mut t = empty();
+                    for r in chunk {
+                        add(&mut t, bin_of(r.centre()), r);
+                    }
+                    t
+                })
+                .reduce(empty, |mut a, b| {
+                    merge(&mut a, &b, bins);
+                    a
+                });
+            false
+        } else {
+            true
+        };
+        #[cfg(not(feature = "parallel"))]
+        let serial = true;
+        if !serial {
+        } else if two {
             let mut pairs = refs.chunks_exact(2);
             for pair in &mut pairs {
                 add(t0, bin_of(pair[0].centre()), &pair[0]);
@@ -275,12 +350,7 @@ fn split(
             for r in pairs.remainder() {
                 add(t0, bin_of(r.centre()), r);
             }
-            for (a0, a1) in t0.iter_mut().zip(t1.iter()) {
-                for (b0, b1) in a0[..bins].iter_mut().zip(&a1[..bins]) {
-                    b0.bounds = b0.bounds.union(b1.bounds);
-                    b0.count += b1.count;
-                }
-            }
+            merge(t0, t1, bins);
         } else {
             for r in refs.iter() {
                 add(t0, bin_of(r.centre()), r);
@@ -375,14 +445,32 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Side, Sid
     (k, side_boxes(&refs[..k]), side_boxes(&refs[k..]))
 }
 
-/// The box and the centroid box of `refs`.
+/// The box and the centroid box of `refs` (in parallel chunks for the top levels' large
+/// nodes, with `parallel`: unions, so the same boxes for any number of threads).
 fn side_boxes(refs: &[Ref]) -> Side {
+    #[cfg(feature = "parallel")]
+    if refs.len() >= PARALLEL_SCAN_MIN {
+        use rayon::prelude::*;
+        let (b, c) = refs
+            .par_chunks(PARALLEL_SCAN_MIN / 4)
+            .map(side_box3)
+            .reduce(
+                || (Box3::EMPTY, Box3::EMPTY),
+                |(b0, c0), (b1, c1)| (b0.union(b1), c0.union(c1)),
+            );
+        return (b.aabb(), c.aabb());
+    }
+    let (b, c) = side_box3(refs);
+    (b.aabb(), c.aabb())
+}
+
+fn side_box3(refs: &[Ref]) -> (Box3, Box3) {
     let (mut b, mut c) = (Box3::EMPTY, Box3::EMPTY);
     for r in refs {
         b.grow_ref(r);
         c.grow(r.centre());
     }
-    (b.aabb(), c.aabb())
+    (b, c)
 }
 
 /// Refs classified per block of the partition (offsets fit a `u8`).

@@ -5,7 +5,9 @@ use std::ops::Range;
 
 use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
-use crate::geometry::{Primitive, Triangle};
+use glam::Vec3;
+
+use crate::geometry::{Primitive, Shape, Triangle};
 
 use super::node::{leaf_code, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
@@ -23,7 +25,10 @@ pub(crate) struct Compiled<const W: usize> {
 /// becomes `⌈n/4⌉` blocks of four triangles. A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile<const W: usize>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled<W> {
+pub(crate) fn compile<const W: usize, S: Triangles + ?Sized>(
+    bvh: Bvh<Aabb>,
+    tris: &S,
+) -> Compiled<W> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
@@ -74,13 +79,13 @@ impl Slot {
     }
 }
 
-struct Compiler<'a, const W: usize> {
+struct Compiler<'a, const W: usize, S: ?Sized> {
     src: &'a Bvh<Aabb>,
-    tris: &'a [Triangle],
+    tris: &'a S,
     out: &'a mut Compiled<W>,
 }
 
-impl<const W: usize> Compiler<'_, W> {
+impl<const W: usize, S: Triangles + ?Sized> Compiler<'_, W, S> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -177,13 +182,13 @@ impl<const W: usize> Compiler<'_, W> {
         // gather are scattered in memory: fetching the next leaf's while this one is copied
         // hid most of the misses (armadillo build 12.8 → 11.7 ms, best of 50).
         for &i in all.iter().skip(prims.end).take(MAX_BLOCKS_PER_LEAF * WIDTH) {
-            prefetch(&self.tris[i as usize]);
+            self.tris.prefetch(i as usize);
         }
         let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
             let first = self.out.blocks.len();
             for chunk in all[prims].chunks(WIDTH) {
-                self.out.blocks.push(TriBlock::new(self.tris, chunk));
+                self.out.blocks.push(block(self.tris, chunk));
             }
             return leaf_code(first, blocks);
         }
@@ -193,9 +198,9 @@ impl<const W: usize> Compiler<'_, W> {
         let part = prims.len().div_ceil(W);
         for (k, start) in prims.clone().step_by(part).enumerate() {
             let chunk = start..(start + part).min(prims.end);
-            let bv = all[chunk.clone()]
-                .iter()
-                .fold(Aabb::EMPTY, |b, &i| b.union(self.tris[i as usize].bounds()));
+            let bv = all[chunk.clone()].iter().fold(Aabb::EMPTY, |b, &i| {
+                b.union(self.tris.triangle(i as usize).bounds())
+            });
             let code = self.leaf(chunk, depth + 1);
             self.out.nodes[index].set(k, &bv, code);
         }
@@ -203,17 +208,75 @@ impl<const W: usize> Compiler<'_, W> {
     }
 }
 
+/// Where the compile and the binned build read triangles from: a slice of them, or a scene's
+/// shapes (all triangles), so that the renderer needs no copy of them.
+pub(crate) trait Triangles: Sync {
+    /// How many.
+    fn count(&self) -> usize;
+    /// Triangle `i` (a shape that is not a triangle reads as a non-finite one, which the
+    /// build rejects).
+    fn triangle(&self, i: usize) -> Triangle;
+    /// Asks for triangle `i`'s cache lines ahead of their use.
+    fn prefetch(&self, i: usize);
+}
+
+impl Triangles for [Triangle] {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline(always)]
+    fn triangle(&self, i: usize) -> Triangle {
+        self[i]
+    }
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        prefetch(&self[i]);
+    }
+}
+
+impl Triangles for [Shape] {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline(always)]
+    fn triangle(&self, i: usize) -> Triangle {
+        self[i]
+            .as_triangle()
+            .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
+    }
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        prefetch(&self[i]);
+    }
+}
+
+/// The block of triangles `indices` (1 to 4) of `tris`: [`TriBlock::new`] on copies.
+fn block<S: Triangles + ?Sized>(tris: &S, indices: &[u32]) -> TriBlock {
+    let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
+    for (slot, &i) in local.iter_mut().zip(indices) {
+        *slot = tris.triangle(i as usize);
+    }
+    let lanes: [u32; WIDTH] = [0, 1, 2, 3];
+    let mut b = TriBlock::new(&local, &lanes[..indices.len()]);
+    for (lane, p) in b.prim.iter_mut().enumerate() {
+        *p = *indices.get(lane).unwrap_or(&indices[0]);
+    }
+    b
+}
+
 /// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).
 #[inline(always)]
-fn prefetch(t: &Triangle) {
+fn prefetch<T>(t: &T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let p = (t as *const Triangle).cast::<i8>();
+        let p = (t as *const T).cast::<i8>();
         // SAFETY: prefetching has no effect on memory; both addresses are within `*t`.
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<Triangle>() - 1));
+            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<T>() - 1));
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -273,12 +273,27 @@ impl WideBvh {
 
     /// Compiles an existing box tree into a chosen node width (see [`NodeWidth`]).
     pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], width: NodeWidth) -> Self {
+        Self::compiled(bvh, tris, width)
+    }
+
+    /// [`WideBvh::build`] straight from a scene's shapes, all triangles (another shape fails
+    /// as a non-finite triangle would): the tree is the one `build` gives on their triangles,
+    /// without a copy of them.
+    pub(crate) fn build_shapes(
+        shapes: &[crate::geometry::Shape],
+        params: &BuildParams,
+    ) -> Result<Self, BuildError> {
+        let bvh = binned::build(shapes, params)?;
+        Ok(Self::compiled(bvh, shapes, NodeWidth::Widest))
+    }
+
+    fn compiled<S: build::Triangles + ?Sized>(bvh: Bvh<Aabb>, tris: &S, width: NodeWidth) -> Self {
         let prims = bvh.prim_indices().len();
         let (nodes, blocks, depth) = if width.width() == WIDTH8 {
-            let c = build::compile::<WIDTH8>(bvh, tris);
+            let c = build::compile::<WIDTH8, S>(bvh, tris);
             (Nodes::Eight(c.nodes), c.blocks, c.depth)
         } else {
-            let c = build::compile::<WIDTH>(bvh, tris);
+            let c = build::compile::<WIDTH, S>(bvh, tris);
             (Nodes::Four(c.nodes), c.blocks, c.depth)
         };
         Self {
