@@ -1,0 +1,235 @@
+"""Ray casting against triangle meshes from numpy, over the bvhrender crate.
+
+>>> import numpy as np, bvhrender
+>>> vertices = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], dtype=np.float32)
+>>> mesh = bvhrender.Mesh(vertices, np.array([[0, 1, 2]]))
+>>> hits = mesh.intersect(np.array([[0.0, 0.0, -5.0]]), np.array([[0.0, 0.0, 1.0]]))
+>>> float(hits["t"][0]), int(hits["prim"][0])
+(5.0, 0)
+
+`Mesh` builds the tree with any of the crate's bounding volumes (`bv`), builders (`builder`,
+or ``"brute"`` for none) and traversals (`traverse`); ``layout="auto"`` traces the crate's
+wide SIMD tree where it applies (boxes, ordered traversal). `Mesh.counts` gives the lecture's
+per-ray `n` (BV tests), `m` (BV hits) and primitive tests of the tree that `intersect` traces.
+`bvhrender.trimesh.RayMeshIntersector` plugs a mesh into trimesh's ray interface.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from . import _bvhrender
+from ._bvhrender import eight_wide, names, pool_threads
+
+__all__ = ["Mesh", "NO_HIT", "BV_KINDS", "BUILDERS", "TRAVERSALS", "LAYOUTS",
+           "eight_wide", "pool_threads"]
+
+#: The ``prim`` of a ray that hit nothing (``4294967295``).
+NO_HIT = _bvhrender.NO_HIT
+
+_NAMES = names()
+#: Every ``bv=`` name.
+BV_KINDS = tuple(_NAMES["bv"])
+#: Every ``builder=`` name, ``"brute"`` (no tree) last.
+BUILDERS = tuple(_NAMES["builder"]) + (_bvhrender.BRUTE,)
+#: Every ``traverse=`` name.
+TRAVERSALS = tuple(_NAMES["traverse"])
+#: Every ``layout=`` name.
+LAYOUTS = ("auto", "generic", "wide")
+
+
+def _array(x, name, kinds, what):
+    try:
+        a = np.asarray(x)
+    except Exception as e:  # ragged lists and the like
+        raise ValueError(f"{name} must be an array of {what}: {e}") from None
+    if a.dtype.kind not in kinds:
+        raise ValueError(f"{name} must be an array of {what}, got dtype {a.dtype}")
+    return a
+
+
+def _rows3(x, name, rows=None, kinds="fiu", what="numbers"):
+    a = _array(x, name, kinds, what)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape ({'R' if rows is None else rows}, 3), "
+                         f"got {a.shape}")
+    if rows is not None and a.shape[0] != rows:
+        raise ValueError(f"{name} must have shape ({rows}, 3) like origins, got {a.shape}")
+    return a
+
+
+def _floats3(x, name, rows=None):
+    # float32 C-contiguous input passes through without a copy.
+    return np.ascontiguousarray(_rows3(x, name, rows), dtype=np.float32)
+
+
+def _limit(x, name, rows):
+    a = _array(x, name, "fiu", "numbers")
+    if a.ndim == 0:
+        a = a.reshape(1)
+    elif a.shape != (rows,):
+        raise ValueError(f"{name} must be a number or have shape ({rows},), got {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def _int(x, name, low, allow_none=False):
+    if x is None and allow_none:
+        return None
+    if isinstance(x, bool) or not isinstance(x, numbers.Integral):
+        raise ValueError(f"{name} must be an integer{' or None' if allow_none else ''}, "
+                         f"got {x!r}")
+    if x < low:
+        raise ValueError(f"{name} must be at least {low}, got {x}")
+    return int(x)
+
+
+def _name(x, name, choices):
+    if not isinstance(x, str):
+        raise ValueError(f"{name} must be a string (one of: {', '.join(choices)}), got {x!r}")
+    return x
+
+
+class Mesh:
+    """A triangle mesh with a bounding-volume hierarchy built over it.
+
+    Parameters
+    ----------
+    vertices : (N, 3) float array
+        Vertex positions (converted to float32; a float32 C-contiguous array is not copied).
+    faces : (M, 3) integer array
+        Vertex indices of each triangle, each in ``0..N``.
+    bv : str
+        The bounding-volume kind: one of `BV_KINDS` (``"aabb"``, ``"sphere"``, ``"obb"``,
+        ``"kdop14"``, ..., ``"aabb,sphere"`` for an intersection of two).
+    builder : str
+        The builder: one of `BUILDERS`; ``"brute"`` builds no tree (every ray tests every
+        triangle: the oracle).
+    traverse : str
+        The traversal: ``"dfs"``, ``"ordered"`` or ``"pqueue"``.
+    arity : int
+        Children per inner node of the generic tree (at least 2). The wide layout takes 2 as
+        "the CPU's widest" (8 with AVX2, else 4), or 4 or 8 explicitly.
+    leaf_size : int or None
+        Most triangles per leaf; ``None`` takes the layout's default (4 for the generic tree,
+        16 for the wide one, whose leaves are tested four triangles at a time).
+    layout : str
+        ``"wide"`` (the crate's SIMD tree: ``bv="aabb"``, ``traverse="ordered"``),
+        ``"generic"`` (any volume and traversal), or ``"auto"``: wide where it applies.
+
+    Raises
+    ------
+    ValueError
+        Naming the problem: a NaN or infinite vertex, a face index out of range, a wrong shape
+        or dtype, an unknown name.
+    """
+
+    def __init__(self, vertices, faces, bv="aabb", builder="binned", traverse="ordered",
+                 arity=2, leaf_size=None, layout="auto"):
+        v = _floats3(vertices, "vertices")
+        f = _rows3(faces, "faces", kinds="iu", what="integers")
+        if f.size:
+            low, high = f.min(), f.max()
+            if low < 0 or high >= len(v):
+                bad = int(np.argmax(((f < 0) | (f >= len(v))).any(axis=1)))
+                raise ValueError(f"faces[{bad}] = {f[bad].tolist()} names a vertex outside "
+                                 f"0..{len(v) - 1} (there are {len(v)} vertices)")
+        if len(f) >= NO_HIT:
+            raise ValueError(f"{len(f)} faces: at most {NO_HIT - 1} fit a uint32 index")
+        f = np.ascontiguousarray(f, dtype=np.uint32)
+        self._core = _bvhrender.MeshCore(
+            v, f,
+            _name(bv, "bv", BV_KINDS),
+            _name(builder, "builder", BUILDERS),
+            _name(traverse, "traverse", TRAVERSALS),
+            _int(arity, "arity", 2),
+            _int(leaf_size, "leaf_size", 1, allow_none=True),
+            _name(layout, "layout", LAYOUTS),
+        )
+        #: The vertices as traced (float32).
+        self.vertices = v
+        #: The faces as traced (uint32).
+        self.faces = f
+
+    @property
+    def layout(self):
+        """Which tree traces: ``"wide"``, ``"generic"`` or ``"brute"``."""
+        return self._core.layout
+
+    def __len__(self):
+        return len(self._core)
+
+    def __repr__(self):
+        s = self.stats()
+        return (f"<bvhrender.Mesh {s['triangles']} triangles, layout={s['layout']}, "
+                f"bv={s['bv']}, builder={s['builder']}, traverse={s['traverse']}>")
+
+    def _rays(self, origins, directions, t_min, t_max, threads):
+        o = _floats3(origins, "origins")
+        d = _floats3(directions, "directions", rows=len(o))
+        threads = _int(threads, "threads", 1, allow_none=True)
+        return o, d, _limit(t_min, "t_min", len(o)), _limit(t_max, "t_max", len(o)), threads
+
+    def intersect(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
+        """The closest hit of each ray ``origin + t * direction``, ``t_min <= t <= t_max``.
+
+        `t_min` and `t_max` are numbers or per-ray ``(R,)`` arrays. `threads`: ``None`` uses
+        the crate's thread pool (all cores), 1 this thread alone, ``n`` a pool of ``n``.
+        The GIL is released while tracing.
+
+        Returns a dict of arrays: ``t`` (R,) float32, ``inf`` on a miss, in units of
+        ``|direction|``; ``prim`` (R,) uint32, `NO_HIT` on a miss; ``u``, ``v`` (R,) float32
+        barycentric weights of the triangle's second and third vertex; ``normal`` (R, 3)
+        float32 unit geometric normal (not flipped towards the ray; zero on a miss).
+        """
+        o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
+        r = len(o)
+        out = {
+            "t": np.empty(r, np.float32),
+            "prim": np.empty(r, np.uint32),
+            "u": np.empty(r, np.float32),
+            "v": np.empty(r, np.float32),
+            "normal": np.empty((r, 3), np.float32),
+        }
+        self._core.intersect(o, d, lo, hi, threads, out["t"], out["prim"], out["u"], out["v"],
+                             out["normal"])
+        return out
+
+    def occluded(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
+        """Whether each ray hits anything with ``t_min <= t <= t_max``: a (R,) bool array."""
+        o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
+        out = np.empty(len(o), np.uint8)
+        self._core.occluded(o, d, lo, hi, threads, out)
+        return out.view(np.bool_)
+
+    def counts(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None,
+               query="closest"):
+        """The lecture's per-ray counters of the tree `intersect` traces.
+
+        ``query="closest"`` counts the closest-hit query, ``"any"`` the any-hit (shadow ray)
+        query of `occluded`. Returns a dict of (R,) uint64 arrays ``bv_tests`` (``n``),
+        ``bv_hits`` (``m``) and ``prim_tests``, and ``prim`` (uint32: the primitive hit, or
+        `NO_HIT`; for ``query="any"`` 0 on a hit).
+        """
+        o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
+        r = len(o)
+        out = {k: np.empty(r, np.uint64) for k in ("bv_tests", "bv_hits", "prim_tests")}
+        out["prim"] = np.empty(r, np.uint32)
+        self._core.counts(o, d, lo, hi, threads, _name(query, "query", ("closest", "any")),
+                          out["bv_tests"], out["bv_hits"], out["prim_tests"], out["prim"])
+        return out
+
+    def stats(self):
+        """The tree: ``nodes``, ``sah`` (its SAH cost), ``bytes``, and more per layout
+        (leaves, depth, arity, ...), with the names it was built with."""
+        return dict(self._core.stats())
+
+
+def __getattr__(name):
+    # `bvhrender.trimesh` without an explicit import (trimesh itself stays optional).
+    if name == "trimesh":
+        import importlib
+
+        return importlib.import_module(".trimesh", __name__)
+    raise AttributeError(f"module 'bvhrender' has no attribute {name!r}")

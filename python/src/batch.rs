@@ -1,0 +1,283 @@
+//! Numpy arrays as slices, and the loops that trace a batch of rays into them — serially, on
+//! the crate's rayon pool, or on a pool of a chosen size.
+
+use std::collections::HashMap;
+use std::ptr::NonNull;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use glam::Vec3;
+use pyo3::buffer::{Element, PyBuffer};
+use pyo3::exceptions::PyValueError;
+use pyo3::PyResult;
+use rayon::prelude::*;
+
+use bvhrender::geometry::Ray;
+
+/// A C-contiguous buffer's memory, checked for shape, that can cross into the GIL-free part of
+/// a call. It does not own the memory: the [`PyBuffer`] it was made from must outlive it.
+pub struct View<T> {
+    ptr: NonNull<T>,
+    len: usize,
+}
+
+// SAFETY: a `View` is a pointer and length into a numpy buffer that the calling method keeps
+// exported (the `PyBuffer` lives until the method returns); the element types are plain
+// numbers, so sending or sharing the pointer between the traversal threads is as safe as
+// sending a `&[T]` or `&mut [T]`, which is what `slice` and `slice_mut` hand out.
+unsafe impl<T: Send> Send for View<T> {}
+// SAFETY: as for `Send`.
+unsafe impl<T: Sync> Sync for View<T> {}
+
+impl<T: Element> View<T> {
+    /// The buffer `buf` (argument `name`), which must be C-contiguous with `shape` (a `None`
+    /// entry takes any length there), and writable when `write` is set.
+    pub fn new(
+        buf: &PyBuffer<T>,
+        name: &str,
+        shape: &[Option<usize>],
+        write: bool,
+    ) -> PyResult<Self> {
+        let got = buf.shape();
+        let fits = got.len() == shape.len()
+            && got
+                .iter()
+                .zip(shape)
+                .all(|(g, s)| s.is_none_or(|s| s == *g));
+        if !fits {
+            let want: Vec<String> = shape
+                .iter()
+                .map(|s| s.map_or("any".to_owned(), |n| n.to_string()))
+                .collect();
+            return Err(PyValueError::new_err(format!(
+                "{name} must have shape ({}), got {got:?}",
+                want.join(", ")
+            )));
+        }
+        if write && buf.readonly() {
+            return Err(PyValueError::new_err(format!("{name} must be writable")));
+        }
+        let Some(ptr) = buf.as_slice_ptr() else {
+            return Err(PyValueError::new_err(format!(
+                "{name} must be C-contiguous"
+            )));
+        };
+        Ok(Self {
+            ptr: ptr.cast(),
+            len: buf.item_count(),
+        })
+    }
+
+    /// The elements.
+    pub fn slice(&self) -> &[T] {
+        // SAFETY: `ptr` and `len` describe the exported, C-contiguous memory of a live buffer
+        // of `T`s (format checked by `PyBuffer<T>`, contiguity by `as_slice_ptr`); the buffer
+        // protocol keeps it from being freed or resized while exported. Concurrent writes by
+        // another Python thread during a call are the caller's contract, as for every numpy
+        // function that releases the GIL.
+        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+    }
+
+    /// The elements, to write. Only for the output arrays the Python layer allocated for this
+    /// call (checked writable), each made into one `View` and borrowed mutably once.
+    pub fn slice_mut(&mut self) -> &mut [T] {
+        // SAFETY: as in `slice`; the `&mut self` borrow makes this the only reference made
+        // through this view, and the output arrays are fresh and distinct, so no other
+        // reference to their memory exists during the call.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+/// Per-ray interval bounds: one value for all rays, or one per ray.
+pub struct Limit<'a>(pub &'a [f32]);
+
+impl Limit<'_> {
+    #[inline]
+    fn at(&self, i: usize) -> f32 {
+        if self.0.len() == 1 {
+            self.0[0]
+        } else {
+            self.0[i]
+        }
+    }
+}
+
+/// The rays of one call: flat `(R, 3)` origins and directions and their intervals.
+pub struct Rays<'a> {
+    /// Origins, `3R` floats.
+    pub origins: &'a [f32],
+    /// Directions, `3R` floats.
+    pub dirs: &'a [f32],
+    /// `t_min`, 1 or `R` values.
+    pub t_min: Limit<'a>,
+    /// `t_max`, 1 or `R` values.
+    pub t_max: Limit<'a>,
+}
+
+impl Rays<'_> {
+    /// Ray `i`.
+    #[inline]
+    pub fn ray(&self, i: usize) -> Ray {
+        let o = Vec3::from_slice(&self.origins[3 * i..3 * i + 3]);
+        let d = Vec3::from_slice(&self.dirs[3 * i..3 * i + 3]);
+        Ray::with_interval(o, d, self.t_min.at(i), self.t_max.at(i))
+    }
+
+    /// Fails naming the first ray with a NaN or infinite origin or direction component, or a
+    /// NaN bound.
+    pub fn check(&self) -> Result<(), String> {
+        let bad = |v: &[f32]| {
+            v.chunks_exact(3)
+                .position(|c| !c.iter().all(|x| x.is_finite()))
+        };
+        if let Some(i) = bad(self.origins) {
+            let o = &self.origins[3 * i..3 * i + 3];
+            return Err(format!(
+                "origins[{i}] = {o:?} is not finite (NaN or infinite)"
+            ));
+        }
+        if let Some(i) = bad(self.dirs) {
+            let d = &self.dirs[3 * i..3 * i + 3];
+            return Err(format!(
+                "directions[{i}] = {d:?} is not finite (NaN or infinite)"
+            ));
+        }
+        for (name, b) in [("t_min", &self.t_min), ("t_max", &self.t_max)] {
+            if let Some(i) = b.0.iter().position(|x| x.is_nan()) {
+                return Err(format!("{name}[{i}] is NaN"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Rays per task handed to a worker: large enough that scheduling costs nothing next to
+/// tracing, small enough that two threads balance on a few thousand rays.
+pub const CHUNK: usize = 256;
+
+/// Runs `f` on the pool `threads` asks for: `None` = the crate's (rayon's global) pool, 1 =
+/// this thread alone (no pool at all), `n` = a pool of `n` threads, made once and kept.
+pub fn on_pool<R: Send>(threads: Option<usize>, f: impl FnOnce(bool) -> R + Send) -> R {
+    match threads {
+        None => f(true),
+        Some(1) => f(false),
+        Some(n) => {
+            static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
+            let pool = {
+                let mut pools = POOLS
+                    .get_or_init(Default::default)
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner());
+                match pools.get(&n) {
+                    Some(p) => Some(p.clone()),
+                    None => rayon::ThreadPoolBuilder::new()
+                        .num_threads(n)
+                        .build()
+                        .ok()
+                        .map(|p| pools.entry(n).or_insert(Arc::new(p)).clone()),
+                }
+            };
+            match pool {
+                Some(p) => p.install(|| f(true)),
+                // A pool that could not be made (no threads to be had): this thread alone.
+                None => f(false),
+            }
+        }
+    }
+}
+
+/// Output arrays that split into per-chunk pieces of `n` rays each.
+pub trait Chunked: Sized + Send {
+    /// Splits into consecutive pieces of `n` rays (the last may be shorter).
+    fn chunks(self, n: usize) -> Vec<Self>;
+}
+
+impl<T: Send> Chunked for &mut [T] {
+    fn chunks(self, n: usize) -> Vec<Self> {
+        self.chunks_mut(n).collect()
+    }
+}
+
+/// The closest-hit outputs: `t`, `prim`, `u`, `v` and the `(R, 3)` normals.
+pub struct HitOut<'a> {
+    /// Distances (∞ on a miss).
+    pub t: &'a mut [f32],
+    /// Triangle indices (`u32::MAX` on a miss).
+    pub prim: &'a mut [u32],
+    /// First barycentric coordinate.
+    pub u: &'a mut [f32],
+    /// Second barycentric coordinate.
+    pub v: &'a mut [f32],
+    /// Unit geometric normals, 3 floats per ray.
+    pub normal: &'a mut [f32],
+}
+
+impl Chunked for HitOut<'_> {
+    fn chunks(self, n: usize) -> Vec<Self> {
+        let mut t = self.t.chunks_mut(n);
+        let mut prim = self.prim.chunks_mut(n);
+        let mut u = self.u.chunks_mut(n);
+        let mut v = self.v.chunks_mut(n);
+        let mut normal = self.normal.chunks_mut(3 * n);
+        let mut out = Vec::new();
+        while let (Some(t), Some(prim), Some(u), Some(v), Some(normal)) =
+            (t.next(), prim.next(), u.next(), v.next(), normal.next())
+        {
+            out.push(HitOut {
+                t,
+                prim,
+                u,
+                v,
+                normal,
+            });
+        }
+        out
+    }
+}
+
+/// The counting outputs: per-ray `bv_tests`, `bv_hits`, `prim_tests`, and whether it hit.
+pub struct CountOut<'a> {
+    /// `n`.
+    pub bv_tests: &'a mut [u64],
+    /// `m`.
+    pub bv_hits: &'a mut [u64],
+    /// Primitive tests.
+    pub prim_tests: &'a mut [u64],
+    /// The primitive hit (`u32::MAX` on a miss, or for an any-hit query, 0 on a hit).
+    pub prim: &'a mut [u32],
+}
+
+impl Chunked for CountOut<'_> {
+    fn chunks(self, n: usize) -> Vec<Self> {
+        let mut a = self.bv_tests.chunks_mut(n);
+        let mut b = self.bv_hits.chunks_mut(n);
+        let mut c = self.prim_tests.chunks_mut(n);
+        let mut d = self.prim.chunks_mut(n);
+        let mut out = Vec::new();
+        while let (Some(bv_tests), Some(bv_hits), Some(prim_tests), Some(prim)) =
+            (a.next(), b.next(), c.next(), d.next())
+        {
+            out.push(CountOut {
+                bv_tests,
+                bv_hits,
+                prim_tests,
+                prim,
+            });
+        }
+        out
+    }
+}
+
+/// Calls `f(first_ray, piece)` for consecutive chunks of [`CHUNK`] rays of `out`, in parallel
+/// when `parallel`.
+pub fn for_chunks<O: Chunked, F>(parallel: bool, out: O, f: F)
+where
+    F: Fn(usize, O) + Sync + Send,
+{
+    let pieces = out.chunks(CHUNK);
+    let run = |(c, piece): (usize, O)| f(c * CHUNK, piece);
+    if parallel {
+        pieces.into_par_iter().enumerate().for_each(run);
+    } else {
+        pieces.into_iter().enumerate().for_each(run);
+    }
+}

@@ -1,0 +1,434 @@
+//! `bvhrender._bvhrender`: the native half of the `bvhrender` Python package.
+//!
+//! The Python layer (`bvhrender/__init__.py`) checks and converts the caller's arrays
+//! (dtypes, shapes, index ranges) and allocates the output arrays; this module reads and
+//! writes them in place through the buffer protocol — no copies — and traces with the GIL
+//! released, on the crate's rayon pool.
+
+mod batch;
+mod tree;
+
+use glam::Vec3;
+use pyo3::buffer::PyBuffer;
+use pyo3::exceptions::{PyNotImplementedError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use bvhrender::bvh::traverse::Counts;
+use bvhrender::geometry::{Hit, Ray, Triangle};
+
+use batch::{for_chunks, on_pool, CountOut, HitOut, Limit, Rays, View};
+use tree::{Request, Resolved, Tree};
+
+/// The miss value of `prim`.
+const NO_HIT: u32 = u32::MAX;
+
+/// A triangle mesh with a tree built over it. Made by `bvhrender.Mesh`, which checks the
+/// arrays first; the checks here are the last line (a bad array never reaches the crate).
+#[pyclass(frozen, module = "bvhrender._bvhrender")]
+struct MeshCore {
+    tris: Vec<Triangle>,
+    tree: Tree,
+    resolved: Resolved,
+}
+
+/// The rays of a call, read from its buffers.
+struct RayViews {
+    origins: View<f32>,
+    dirs: View<f32>,
+    t_min: View<f32>,
+    t_max: View<f32>,
+    len: usize,
+}
+
+impl RayViews {
+    fn new(
+        origins: &PyBuffer<f32>,
+        dirs: &PyBuffer<f32>,
+        t_min: &PyBuffer<f32>,
+        t_max: &PyBuffer<f32>,
+    ) -> PyResult<Self> {
+        let origins_view = View::new(origins, "origins", &[None, Some(3)], false)?;
+        let len = origins.shape()[0];
+        let dirs = View::new(dirs, "directions", &[Some(len), Some(3)], false)?;
+        let bound = |b: &PyBuffer<f32>, name: &str| {
+            let n = if b.item_count() == 1 { 1 } else { len };
+            View::new(b, name, &[Some(n)], false)
+        };
+        Ok(Self {
+            origins: origins_view,
+            dirs,
+            t_min: bound(t_min, "t_min")?,
+            t_max: bound(t_max, "t_max")?,
+            len,
+        })
+    }
+
+    fn rays(&self) -> Rays<'_> {
+        Rays {
+            origins: self.origins.slice(),
+            dirs: self.dirs.slice(),
+            t_min: Limit(self.t_min.slice()),
+            t_max: Limit(self.t_max.slice()),
+        }
+    }
+}
+
+impl MeshCore {
+    /// The closest-hit query of the tree, with `f` called per chunk of rays.
+    fn trace_closest(&self, parallel: bool, rays: &Rays<'_>, out: HitOut<'_>) {
+        fn fill(o: &mut HitOut<'_>, k: usize, hit: Option<Hit>) {
+            match hit {
+                Some(h) => {
+                    o.t[k] = h.t;
+                    o.prim[k] = h.prim;
+                    o.u[k] = h.u;
+                    o.v[k] = h.v;
+                    o.normal[3 * k..3 * k + 3].copy_from_slice(&h.normal.to_array());
+                }
+                None => {
+                    o.t[k] = f32::INFINITY;
+                    o.prim[k] = NO_HIT;
+                    o.u[k] = 0.0;
+                    o.v[k] = 0.0;
+                    o.normal[3 * k..3 * k + 3].fill(0.0);
+                }
+            }
+        }
+        fn run<F: Fn(&Ray) -> Option<Hit> + Sync>(
+            parallel: bool,
+            rays: &Rays<'_>,
+            out: HitOut<'_>,
+            query: F,
+        ) {
+            for_chunks(parallel, out, |first, mut o| {
+                for k in 0..o.t.len() {
+                    let hit = query(&rays.ray(first + k));
+                    fill(&mut o, k, hit);
+                }
+            });
+        }
+        match &self.tree {
+            Tree::Wide(w) => run(parallel, rays, out, |r| w.closest_hit(r)),
+            Tree::Dyn(d) => run(parallel, rays, out, |r| d.closest(&self.tris, r)),
+        }
+    }
+
+    fn trace_any(&self, parallel: bool, rays: &Rays<'_>, out: &mut [u8]) {
+        fn run<F: Fn(&Ray) -> bool + Sync>(parallel: bool, rays: &Rays<'_>, out: &mut [u8], f: F) {
+            for_chunks(parallel, out, |first, o: &mut [u8]| {
+                for (k, slot) in o.iter_mut().enumerate() {
+                    *slot = f(&rays.ray(first + k)) as u8;
+                }
+            });
+        }
+        match &self.tree {
+            Tree::Wide(w) => run(parallel, rays, out, |r| w.any_hit(r)),
+            Tree::Dyn(d) => run(parallel, rays, out, |r| d.any(&self.tris, r)),
+        }
+    }
+
+    fn trace_counted(
+        &self,
+        parallel: bool,
+        rays: &Rays<'_>,
+        any: bool,
+        out: CountOut<'_>,
+    ) -> Result<(), String> {
+        let Tree::Dyn(d) = &self.tree else {
+            return Err(
+                "counts() on layout=\"wide\" needs the crate's wide-tree counters; \
+                        build the mesh with layout=\"generic\" to count"
+                    .to_owned(),
+            );
+        };
+        for_chunks(parallel, out, |first, o| {
+            for k in 0..o.prim.len() {
+                let ray = rays.ray(first + k);
+                let mut c = Counts::default();
+                o.prim[k] = if any {
+                    if d.any_counted(&self.tris, &ray, &mut c) {
+                        0
+                    } else {
+                        NO_HIT
+                    }
+                } else {
+                    d.closest_counted(&self.tris, &ray, &mut c)
+                        .map_or(NO_HIT, |h| h.prim)
+                };
+                o.bv_tests[k] = c.bv_tests;
+                o.bv_hits[k] = c.bv_hits;
+                o.prim_tests[k] = c.prim_tests;
+            }
+        });
+        Ok(())
+    }
+}
+
+fn value_error(e: String) -> PyErr {
+    PyValueError::new_err(e)
+}
+
+fn check_threads(threads: Option<usize>) -> PyResult<()> {
+    if threads == Some(0) {
+        return Err(value_error(
+            "threads must be at least 1 (or None for the crate's pool)".into(),
+        ));
+    }
+    Ok(())
+}
+
+#[pymethods]
+impl MeshCore {
+    /// Builds the tree over `vertices` `(N, 3)` float32 and `faces` `(M, 3)` uint32.
+    #[new]
+    #[pyo3(signature = (vertices, faces, bv, builder, traverse, arity, leaf_size, layout))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        vertices: PyBuffer<f32>,
+        faces: PyBuffer<u32>,
+        bv: &str,
+        builder: &str,
+        traverse: &str,
+        arity: usize,
+        leaf_size: Option<usize>,
+        layout: &str,
+    ) -> PyResult<Self> {
+        let vview = View::new(&vertices, "vertices", &[None, Some(3)], false)?;
+        let fview = View::new(&faces, "faces", &[None, Some(3)], false)?;
+        let req = Request {
+            bv,
+            builder,
+            traverse,
+            arity,
+            leaf_size,
+            layout,
+        };
+        let (tris, built) = py
+            .detach(|| {
+                let v = vview.slice();
+                let f = fview.slice();
+                let n = v.len() / 3;
+                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                    return Err(format!(
+                        "vertices[{}] = {:?} is not finite (NaN or infinite)",
+                        i / 3,
+                        &v[i / 3 * 3..i / 3 * 3 + 3]
+                    ));
+                }
+                if let Some(i) = f.iter().position(|&x| x as usize >= n) {
+                    return Err(format!(
+                        "faces[{}] = {:?} names vertex {}, but there are {n} vertices",
+                        i / 3,
+                        &f[i / 3 * 3..i / 3 * 3 + 3],
+                        f[i]
+                    ));
+                }
+                let vert = |k: u32| Vec3::from_slice(&v[3 * k as usize..3 * k as usize + 3]);
+                let tris: Vec<Triangle> = f
+                    .chunks_exact(3)
+                    .map(|c| Triangle::new(vert(c[0]), vert(c[1]), vert(c[2])))
+                    .collect();
+                let built = tree::build(&tris, &req)?;
+                Ok((tris, built))
+            })
+            .map_err(value_error)?;
+        let (tree, resolved) = built;
+        Ok(Self {
+            tris,
+            tree,
+            resolved,
+        })
+    }
+
+    /// Closest hits of the rays into the given output arrays.
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads, t, prim, u, v, normal))]
+    #[allow(clippy::too_many_arguments)]
+    fn intersect(
+        &self,
+        py: Python<'_>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+        t: PyBuffer<f32>,
+        prim: PyBuffer<u32>,
+        u: PyBuffer<f32>,
+        v: PyBuffer<f32>,
+        normal: PyBuffer<f32>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let r = Some(rv.len);
+        let mut t = View::new(&t, "t", &[r], true)?;
+        let mut prim = View::new(&prim, "prim", &[r], true)?;
+        let mut u = View::new(&u, "u", &[r], true)?;
+        let mut v = View::new(&v, "v", &[r], true)?;
+        let mut normal = View::new(&normal, "normal", &[r, Some(3)], true)?;
+        py.detach(|| {
+            let rays = rv.rays();
+            rays.check()?;
+            let out = HitOut {
+                t: t.slice_mut(),
+                prim: prim.slice_mut(),
+                u: u.slice_mut(),
+                v: v.slice_mut(),
+                normal: normal.slice_mut(),
+            };
+            on_pool(threads, |par| self.trace_closest(par, &rays, out));
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Whether each ray hits anything in its interval, into `out` (uint8, viewed as bool).
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
+    #[allow(clippy::too_many_arguments)]
+    fn occluded(
+        &self,
+        py: Python<'_>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+        out: PyBuffer<u8>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
+        py.detach(|| {
+            let rays = rv.rays();
+            rays.check()?;
+            let out = out.slice_mut();
+            on_pool(threads, |par| self.trace_any(par, &rays, out));
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Per-ray counters of the closest-hit (`query="closest"`) or any-hit (`"any"`) query.
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads, query, bv_tests, bv_hits, prim_tests, prim))]
+    #[allow(clippy::too_many_arguments)]
+    fn counts(
+        &self,
+        py: Python<'_>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+        query: &str,
+        bv_tests: PyBuffer<u64>,
+        bv_hits: PyBuffer<u64>,
+        prim_tests: PyBuffer<u64>,
+        prim: PyBuffer<u32>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let any = match query {
+            "closest" => false,
+            "any" => true,
+            other => {
+                return Err(value_error(format!(
+                    "unknown query '{other}' (one of: closest, any)"
+                )))
+            }
+        };
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let r = Some(rv.len);
+        let mut a = View::new(&bv_tests, "bv_tests", &[r], true)?;
+        let mut b = View::new(&bv_hits, "bv_hits", &[r], true)?;
+        let mut c = View::new(&prim_tests, "prim_tests", &[r], true)?;
+        let mut d = View::new(&prim, "prim", &[r], true)?;
+        let result = py.detach(|| {
+            let rays = rv.rays();
+            rays.check().map_err(value_error)?;
+            let out = CountOut {
+                bv_tests: a.slice_mut(),
+                bv_hits: b.slice_mut(),
+                prim_tests: c.slice_mut(),
+                prim: d.slice_mut(),
+            };
+            on_pool(threads, |par| self.trace_counted(par, &rays, any, out))
+                .map_err(PyNotImplementedError::new_err)
+        });
+        result
+    }
+
+    /// The tree's statistics (`nodes`, `sah`, `bytes`, …) and how it was resolved.
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let p = &self.resolved.params;
+        let pairs = match &self.tree {
+            Tree::Wide(w) => tree::wide_stats(w, p),
+            Tree::Dyn(t) => t.stats(p),
+        };
+        for (k, v) in pairs {
+            if v.fract() == 0.0 && v.abs() < 9.0e15 && k != "sah" && !k.starts_with("mean_") {
+                d.set_item(k, v as i64)?;
+            } else {
+                d.set_item(k, v)?;
+            }
+        }
+        d.set_item("triangles", self.tris.len())?;
+        d.set_item("layout", self.resolved.layout)?;
+        d.set_item("bv", self.resolved.bv.map(|k| k.name()))?;
+        d.set_item("builder", self.resolved.builder.map(|k| k.name()))?;
+        d.set_item("traverse", self.resolved.traverse.map(|k| k.name()))?;
+        d.set_item("leaf_size", p.max_leaf_size)?;
+        if let Tree::Dyn(_) = &self.tree {
+            d.set_item("arity", p.arity)?;
+        }
+        Ok(d)
+    }
+
+    /// `"wide"`, `"generic"` or `"brute"`: which tree traces.
+    #[getter]
+    fn layout(&self) -> &'static str {
+        self.resolved.layout
+    }
+
+    /// Number of triangles.
+    fn __len__(&self) -> usize {
+        self.tris.len()
+    }
+}
+
+/// Whether this CPU traces the wide layout 8 wide (AVX2) rather than 4 wide.
+#[pyfunction]
+fn eight_wide() -> bool {
+    bvhrender::bvh::wide::Layout::eight_available()
+}
+
+/// The number of threads of the crate's (rayon's global) pool.
+#[pyfunction]
+fn pool_threads() -> usize {
+    rayon::current_num_threads()
+}
+
+/// The names `bv=`, `builder=` (without brute force) and `traverse=` take.
+#[pyfunction]
+fn names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    use bvhrender::bvh::build::BuilderKind;
+    use bvhrender::bvh::volume::BvKind;
+    use bvhrender::bvh::TraversalKind;
+    let d = PyDict::new(py);
+    d.set_item("bv", BvKind::ALL.map(|k| k.name()).to_vec())?;
+    d.set_item("builder", BuilderKind::ALL.map(|k| k.name()).to_vec())?;
+    d.set_item("traverse", TraversalKind::ALL.map(|k| k.name()).to_vec())?;
+    Ok(d)
+}
+
+/// The native module.
+#[pymodule]
+fn _bvhrender(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<MeshCore>()?;
+    m.add_function(wrap_pyfunction!(eight_wide, m)?)?;
+    m.add_function(wrap_pyfunction!(pool_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(names, m)?)?;
+    m.add("NO_HIT", NO_HIT)?;
+    m.add("BRUTE", tree::BRUTE)?;
+    Ok(())
+}
