@@ -61,8 +61,11 @@ def _rows3(x, name, rows=None, kinds="fiu", what="numbers"):
 
 
 def _floats3(x, name, rows=None):
-    # float32 C-contiguous input passes through without a copy.
-    return np.ascontiguousarray(_rows3(x, name, rows), dtype=np.float32)
+    # float32 C-contiguous input passes through without a copy. A value beyond float32's
+    # range becomes inf here, which the native layer then reports with its index.
+    a = _rows3(x, name, rows)
+    with np.errstate(over="ignore"):
+        return np.ascontiguousarray(a, dtype=np.float32)
 
 
 def _limit(x, name, rows):
