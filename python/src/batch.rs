@@ -114,16 +114,42 @@ pub struct Rays<'a> {
 }
 
 impl Rays<'_> {
-    /// Ray `i`.
+    /// Calls `f(k, ray)` for rays `first..first + n` (`k` counting from 0), and returns
+    /// whether all of them had a finite origin and direction (the others are skipped: the
+    /// caller then reports [`Rays::check`]'s error). One pass: the check costs no extra read.
     #[inline]
-    pub fn ray(&self, i: usize) -> Ray {
-        let o = Vec3::from_slice(&self.origins[3 * i..3 * i + 3]);
-        let d = Vec3::from_slice(&self.dirs[3 * i..3 * i + 3]);
-        Ray::with_interval(o, d, self.t_min.at(i), self.t_max.at(i))
+    pub fn each(&self, first: usize, n: usize, mut f: impl FnMut(usize, &Ray)) -> bool {
+        let o = &self.origins[3 * first..3 * (first + n)];
+        let d = &self.dirs[3 * first..3 * (first + n)];
+        let mut finite = true;
+        for (k, (o, d)) in o.chunks_exact(3).zip(d.chunks_exact(3)).enumerate() {
+            let origin = Vec3::new(o[0], o[1], o[2]);
+            let dir = Vec3::new(d[0], d[1], d[2]);
+            if !(origin.is_finite() && dir.is_finite()) {
+                finite = false;
+                continue;
+            }
+            let i = first + k;
+            f(
+                k,
+                &Ray::with_interval(origin, dir, self.t_min.at(i), self.t_max.at(i)),
+            );
+        }
+        finite
     }
 
-    /// Fails naming the first ray with a NaN or infinite origin or direction component, or a
-    /// NaN bound.
+    /// Fails naming the first NaN bound.
+    pub fn check_bounds(&self) -> Result<(), String> {
+        for (name, b) in [("t_min", &self.t_min), ("t_max", &self.t_max)] {
+            if let Some(i) = b.0.iter().position(|x| x.is_nan()) {
+                return Err(format!("{name}[{i}] is NaN"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Fails naming the first ray with a NaN or infinite origin or direction component (the
+    /// slow path, run only once [`Rays::each`] has found one).
     pub fn check(&self) -> Result<(), String> {
         let bad = |v: &[f32]| {
             v.chunks_exact(3)
@@ -140,11 +166,6 @@ impl Rays<'_> {
             return Err(format!(
                 "directions[{i}] = {d:?} is not finite (NaN or infinite)"
             ));
-        }
-        for (name, b) in [("t_min", &self.t_min), ("t_max", &self.t_max)] {
-            if let Some(i) = b.0.iter().position(|x| x.is_nan()) {
-                return Err(format!("{name}[{i}] is NaN"));
-            }
         }
         Ok(())
     }

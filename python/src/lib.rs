@@ -8,6 +8,8 @@
 mod batch;
 mod tree;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use glam::Vec3;
 use pyo3::buffer::PyBuffer;
 use pyo3::exceptions::{PyNotImplementedError, PyValueError};
@@ -75,8 +77,8 @@ impl RayViews {
 }
 
 impl MeshCore {
-    /// The closest-hit query of the tree, with `f` called per chunk of rays.
-    fn trace_closest(&self, parallel: bool, rays: &Rays<'_>, out: HitOut<'_>) {
+    /// The closest hits of `rays` into `out`; false if a ray had a non-finite component.
+    fn trace_closest(&self, parallel: bool, rays: &Rays<'_>, out: HitOut<'_>) -> bool {
         fn fill(o: &mut HitOut<'_>, k: usize, hit: Option<Hit>) {
             match hit {
                 Some(h) => {
@@ -100,13 +102,15 @@ impl MeshCore {
             rays: &Rays<'_>,
             out: HitOut<'_>,
             query: F,
-        ) {
+        ) -> bool {
+            let finite = AtomicBool::new(true);
             for_chunks(parallel, out, |first, mut o| {
-                for k in 0..o.t.len() {
-                    let hit = query(&rays.ray(first + k));
-                    fill(&mut o, k, hit);
+                let n = o.t.len();
+                if !rays.each(first, n, |k, ray| fill(&mut o, k, query(ray))) {
+                    finite.store(false, Ordering::Relaxed);
                 }
             });
+            finite.into_inner()
         }
         match &self.tree {
             Tree::Wide(w) => run(parallel, rays, out, |r| w.closest_hit(r)),
@@ -114,13 +118,21 @@ impl MeshCore {
         }
     }
 
-    fn trace_any(&self, parallel: bool, rays: &Rays<'_>, out: &mut [u8]) {
-        fn run<F: Fn(&Ray) -> bool + Sync>(parallel: bool, rays: &Rays<'_>, out: &mut [u8], f: F) {
+    /// Whether each ray hits anything, into `out`; false if a ray had a non-finite component.
+    fn trace_any(&self, parallel: bool, rays: &Rays<'_>, out: &mut [u8]) -> bool {
+        fn run<F: Fn(&Ray) -> bool + Sync>(
+            parallel: bool,
+            rays: &Rays<'_>,
+            out: &mut [u8],
+            f: F,
+        ) -> bool {
+            let finite = AtomicBool::new(true);
             for_chunks(parallel, out, |first, o: &mut [u8]| {
-                for (k, slot) in o.iter_mut().enumerate() {
-                    *slot = f(&rays.ray(first + k)) as u8;
+                if !rays.each(first, o.len(), |k, ray| o[k] = f(ray) as u8) {
+                    finite.store(false, Ordering::Relaxed);
                 }
             });
+            finite.into_inner()
         }
         match &self.tree {
             Tree::Wide(w) => run(parallel, rays, out, |r| w.any_hit(r)),
@@ -128,13 +140,14 @@ impl MeshCore {
         }
     }
 
+    /// Per-ray counters into `out`; `Ok(false)` if a ray had a non-finite component.
     fn trace_counted(
         &self,
         parallel: bool,
         rays: &Rays<'_>,
         any: bool,
         out: CountOut<'_>,
-    ) -> Result<(), String> {
+    ) -> Result<bool, String> {
         let Tree::Dyn(d) = &self.tree else {
             return Err(
                 "counts() on layout=\"wide\" needs the crate's wide-tree counters; \
@@ -142,26 +155,38 @@ impl MeshCore {
                     .to_owned(),
             );
         };
+        let finite = AtomicBool::new(true);
         for_chunks(parallel, out, |first, o| {
-            for k in 0..o.prim.len() {
-                let ray = rays.ray(first + k);
+            let ok = rays.each(first, o.prim.len(), |k, ray| {
                 let mut c = Counts::default();
                 o.prim[k] = if any {
-                    if d.any_counted(&self.tris, &ray, &mut c) {
+                    if d.any_counted(&self.tris, ray, &mut c) {
                         0
                     } else {
                         NO_HIT
                     }
                 } else {
-                    d.closest_counted(&self.tris, &ray, &mut c)
+                    d.closest_counted(&self.tris, ray, &mut c)
                         .map_or(NO_HIT, |h| h.prim)
                 };
                 o.bv_tests[k] = c.bv_tests;
                 o.bv_hits[k] = c.bv_hits;
                 o.prim_tests[k] = c.prim_tests;
+            });
+            if !ok {
+                finite.store(false, Ordering::Relaxed);
             }
         });
+        Ok(finite.into_inner())
+    }
+}
+
+/// `Ok` when every ray was finite, else the error naming the first that was not.
+fn finite_or_error(finite: bool, rays: &Rays<'_>) -> Result<(), String> {
+    if finite {
         Ok(())
+    } else {
+        rays.check()
     }
 }
 
@@ -269,7 +294,7 @@ impl MeshCore {
         let mut normal = View::new(&normal, "normal", &[r, Some(3)], true)?;
         py.detach(|| {
             let rays = rv.rays();
-            rays.check()?;
+            rays.check_bounds()?;
             let out = HitOut {
                 t: t.slice_mut(),
                 prim: prim.slice_mut(),
@@ -277,8 +302,8 @@ impl MeshCore {
                 v: v.slice_mut(),
                 normal: normal.slice_mut(),
             };
-            on_pool(threads, |par| self.trace_closest(par, &rays, out));
-            Ok(())
+            let finite = on_pool(threads, |par| self.trace_closest(par, &rays, out));
+            finite_or_error(finite, &rays)
         })
         .map_err(value_error)
     }
@@ -301,10 +326,10 @@ impl MeshCore {
         let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
         py.detach(|| {
             let rays = rv.rays();
-            rays.check()?;
+            rays.check_bounds()?;
             let out = out.slice_mut();
-            on_pool(threads, |par| self.trace_any(par, &rays, out));
-            Ok(())
+            let finite = on_pool(threads, |par| self.trace_any(par, &rays, out));
+            finite_or_error(finite, &rays)
         })
         .map_err(value_error)
     }
@@ -344,15 +369,16 @@ impl MeshCore {
         let mut d = View::new(&prim, "prim", &[r], true)?;
         let result = py.detach(|| {
             let rays = rv.rays();
-            rays.check().map_err(value_error)?;
+            rays.check_bounds().map_err(value_error)?;
             let out = CountOut {
                 bv_tests: a.slice_mut(),
                 bv_hits: b.slice_mut(),
                 prim_tests: c.slice_mut(),
                 prim: d.slice_mut(),
             };
-            on_pool(threads, |par| self.trace_counted(par, &rays, any, out))
-                .map_err(PyNotImplementedError::new_err)
+            let finite = on_pool(threads, |par| self.trace_counted(par, &rays, any, out))
+                .map_err(PyNotImplementedError::new_err)?;
+            finite_or_error(finite, &rays).map_err(value_error)
         });
         result
     }
