@@ -173,8 +173,9 @@ def main():
         print(f"\n### {name}: {len(f)} triangles, {len(o)} rays ({width}x{height})\n")
         t_build, mesh = best_of(1, lambda: bvhrender.Mesh(v, f, builder=args.builder))
         print(f"bvhrender.Mesh build: {t_build * 1e3:.1f} ms (layout {mesh.layout})\n")
-        print("| threads | what | ms | Mrays/s | bvhrender speed-up | same triangle |")
-        print("| --- | --- | ---: | ---: | ---: | ---: |")
+        print("| threads | what | wall ms | CPU ms | Mrays/s (wall) | bvhrender speed-up | "
+              "same triangle |")
+        print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
         ref_prim, t_all = None, None
         for th in args.threads.split(","):
             threads = None if th == "all" else int(th)
@@ -189,29 +190,33 @@ def main():
             # Interleaved rounds, best of each: a change in the machine's load during the
             # run then hits every library alike.
             best = [np.inf] * len(runs)
+            cpu = [np.inf] * len(runs)
             answers = [None] * len(runs)
             for _ in range(args.rounds):
                 for k, (_, scene, trace) in enumerate(runs):
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     answers[k] = trace(scene)
                     best[k] = min(best[k], time.perf_counter() - t0)
+                    cpu[k] = min(cpu[k], time.process_time() - c0)
             prim = answers[0].astype(np.int64)
             prim[answers[0] == bvhrender.NO_HIT] = -1
             ref_prim, t_all = prim, best[0]
+            # One thread: the ratio of CPU times (the process's, all its threads), which a
+            # busy machine disturbs far less than wall time. All threads: wall time.
+            clock = cpu if threads == 1 else best
             for k, (what, _, _) in enumerate(runs):
-                t = best[k]
                 same = (f"hit {np.mean(prim >= 0):.1%}" if k == 0 else
                         f"{np.mean(np.asarray(answers[k], np.int64) == prim):.4%}")
-                print(f"| {label} | {what} | {t * 1e3:.1f} | {len(o) / t / 1e6:.2f} | "
-                      f"{t / best[0]:.2f} | {same} |")
+                print(f"| {label} | {what} | {best[k] * 1e3:.1f} | {cpu[k] * 1e3:.1f} | "
+                      f"{len(o) / best[k] / 1e6:.2f} | {clock[k] / clock[0]:.2f} | {same} |")
             for n in notes:
-                print(f"| {label} | {n} | | | | |")
+                print(f"| {label} | {n} | | | | | |")
         for what, per_ray, theirs, pick in trimesh_rows(v, f, o, d, args.trimesh_rays):
             want = ref_prim if pick is None else ref_prim[pick]
             same = np.mean(np.asarray(theirs, np.int64) == want)
-            print(f"| (its own) | {what} | {per_ray * len(o) * 1e3:.0f} (for all rays) | "
-                  f"{1 / per_ray / 1e6:.4f} | vs all threads: "
-                  f"{per_ray * len(o) / t_all:.0f} | {same:.4%} |")
+            print(f"| (its own) | {what} | {per_ray * len(o) * 1e3:.0f} (all rays) | | "
+                  f"{1 / per_ray / 1e6:.4f} | {per_ray * len(o) / t_all:.0f} (vs all "
+                  f"threads) | {same:.4%} |")
 
 
 if __name__ == "__main__":

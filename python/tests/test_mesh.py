@@ -280,3 +280,15 @@ def test_scanned_mesh_wide_and_generic_match_brute_force():
     assert (want["prim"] != bvhrender.NO_HIT).mean() > 0.3
     for kw in ({}, {"layout": "generic", "bv": "obb", "traverse": "pqueue"}):
         same_hits(bvhrender.Mesh(v, f, **kw).intersect(o, d), want)
+
+
+def test_float32_contiguous_arrays_are_not_copied():
+    f32 = np.ascontiguousarray(F, dtype=np.uint32)
+    mesh = bvhrender.Mesh(V, f32)
+    assert np.shares_memory(mesh.vertices, V) and np.shares_memory(mesh.faces, f32)
+    o, d, *_ = mesh._rays(O, D, 0.0, np.inf, None)
+    assert np.shares_memory(o, O) and np.shares_memory(d, D)
+
+
+def test_the_extension_is_abi3():
+    assert ".abi3." in os.path.basename(bvhrender._bvhrender.__file__)
