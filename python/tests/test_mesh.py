@@ -292,3 +292,9 @@ def test_float32_contiguous_arrays_are_not_copied():
 
 def test_the_extension_is_abi3():
     assert ".abi3." in os.path.basename(bvhrender._bvhrender.__file__)
+
+
+def test_docstring_example():
+    import doctest
+
+    assert doctest.testmod(bvhrender).failed == 0

@@ -126,3 +126,9 @@ def test_plugs_into_a_mesh_and_follows_its_changes():
     after = mesh.ray.intersects_first(ORIGINS, DIRS)
     np.testing.assert_array_equal(after, Reference(mesh).intersects_first(ORIGINS, DIRS))
     assert not np.array_equal(before, after)
+
+
+def test_docstring_example():
+    import doctest
+
+    assert doctest.testmod(bvhrender.trimesh).failed == 0
