@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use glam::Vec3;
 use pyo3::buffer::PyBuffer;
-use pyo3::exceptions::{PyNotImplementedError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -140,44 +140,46 @@ impl MeshCore {
         }
     }
 
-    /// Per-ray counters into `out`; `Ok(false)` if a ray had a non-finite component.
-    fn trace_counted(
-        &self,
-        parallel: bool,
-        rays: &Rays<'_>,
-        any: bool,
-        out: CountOut<'_>,
-    ) -> Result<bool, String> {
-        let Tree::Dyn(d) = &self.tree else {
-            return Err(
-                "counts() on layout=\"wide\" needs the crate's wide-tree counters; \
-                        build the mesh with layout=\"generic\" to count"
-                    .to_owned(),
-            );
-        };
-        let finite = AtomicBool::new(true);
-        for_chunks(parallel, out, |first, o| {
-            let ok = rays.each(first, o.prim.len(), |k, ray| {
-                let mut c = Counts::default();
-                o.prim[k] = if any {
-                    if d.any_counted(&self.tris, ray, &mut c) {
-                        0
-                    } else {
-                        NO_HIT
-                    }
-                } else {
-                    d.closest_counted(&self.tris, ray, &mut c)
-                        .map_or(NO_HIT, |h| h.prim)
-                };
-                o.bv_tests[k] = c.bv_tests;
-                o.bv_hits[k] = c.bv_hits;
-                o.prim_tests[k] = c.prim_tests;
+    /// Per-ray counters of the tree `intersect` traces into `out`; false if a ray had a
+    /// non-finite component.
+    fn trace_counted(&self, parallel: bool, rays: &Rays<'_>, any: bool, out: CountOut<'_>) -> bool {
+        fn run<F: Fn(&Ray, &mut Counts) -> u32 + Sync>(
+            parallel: bool,
+            rays: &Rays<'_>,
+            out: CountOut<'_>,
+            query: F,
+        ) -> bool {
+            let finite = AtomicBool::new(true);
+            for_chunks(parallel, out, |first, o| {
+                let ok = rays.each(first, o.prim.len(), |k, ray| {
+                    let mut c = Counts::default();
+                    o.prim[k] = query(ray, &mut c);
+                    o.bv_tests[k] = c.bv_tests;
+                    o.bv_hits[k] = c.bv_hits;
+                    o.prim_tests[k] = c.prim_tests;
+                });
+                if !ok {
+                    finite.store(false, Ordering::Relaxed);
+                }
             });
-            if !ok {
-                finite.store(false, Ordering::Relaxed);
+            finite.into_inner()
+        }
+        let any_prim = |hit: bool| if hit { 0 } else { NO_HIT };
+        let prim = |hit: Option<Hit>| hit.map_or(NO_HIT, |h| h.prim);
+        match (&self.tree, any) {
+            (Tree::Wide(w), false) => {
+                run(parallel, rays, out, |r, c| prim(w.closest_hit_with(r, c)))
             }
-        });
-        Ok(finite.into_inner())
+            (Tree::Wide(w), true) => {
+                run(parallel, rays, out, |r, c| any_prim(w.any_hit_with(r, c)))
+            }
+            (Tree::Dyn(d), false) => run(parallel, rays, out, |r, c| {
+                prim(d.closest_counted(&self.tris, r, c))
+            }),
+            (Tree::Dyn(d), true) => run(parallel, rays, out, |r, c| {
+                any_prim(d.any_counted(&self.tris, r, c))
+            }),
+        }
     }
 }
 
@@ -367,20 +369,19 @@ impl MeshCore {
         let mut b = View::new(&bv_hits, "bv_hits", &[r], true)?;
         let mut c = View::new(&prim_tests, "prim_tests", &[r], true)?;
         let mut d = View::new(&prim, "prim", &[r], true)?;
-        let result = py.detach(|| {
+        py.detach(|| {
             let rays = rv.rays();
-            rays.check_bounds().map_err(value_error)?;
+            rays.check_bounds()?;
             let out = CountOut {
                 bv_tests: a.slice_mut(),
                 bv_hits: b.slice_mut(),
                 prim_tests: c.slice_mut(),
                 prim: d.slice_mut(),
             };
-            let finite = on_pool(threads, |par| self.trace_counted(par, &rays, any, out))
-                .map_err(PyNotImplementedError::new_err)?;
-            finite_or_error(finite, &rays).map_err(value_error)
-        });
-        result
+            let finite = on_pool(threads, |par| self.trace_counted(par, &rays, any, out));
+            finite_or_error(finite, &rays)
+        })
+        .map_err(value_error)
     }
 
     /// The tree's statistics (`nodes`, `sah`, `bytes`, …) and how it was resolved.
@@ -425,7 +426,7 @@ impl MeshCore {
 /// Whether this CPU traces the wide layout 8 wide (AVX2) rather than 4 wide.
 #[pyfunction]
 fn eight_wide() -> bool {
-    bvhrender::bvh::wide::Layout::eight_available()
+    bvhrender::bvh::wide::NodeWidth::eight_available()
 }
 
 /// The number of threads of the crate's (rayon's global) pool.

@@ -267,9 +267,9 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
     };
     if wide {
         let layout = match req.arity {
-            4 => wide::Layout::Four,
-            8 => wide::Layout::Eight,
-            _ => wide::Layout::Auto,
+            4 => wide::NodeWidth::Four,
+            8 => wide::NodeWidth::Eight,
+            _ => wide::NodeWidth::Widest,
         };
         let tree = match builder {
             BuilderKind::BinnedSah => WideBvh::build_as(tris, &params, WideBuilder::Binned, layout),
