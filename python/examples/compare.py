@@ -56,6 +56,31 @@ def camera_rays(vertices, width, height, fov_degrees=45.0):
     return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
 
 
+#: Close views, where most rays hit (the framed view misses with 83-89 % of its rays): eye,
+#: look-at point and vertical field of view, the views `benches/compare.rs` measures.
+CLOSE_VIEWS = {
+    "cgal-bunny00.obj": ((0.1, 0.15, 0.95), (0, 0, 0), 50.0),
+    "cgal-armadillo.obj": ((30, 60, 90), (0, 30, 0), 50.0),
+}
+
+
+def look_at_rays(eye, at, width, height, fov_degrees):
+    """One ray per pixel centre of a camera at `eye` looking at `at`, up = +y."""
+    eye, at = np.asarray(eye, np.float64), np.asarray(at, np.float64)
+    forward = (at - eye) / np.linalg.norm(at - eye)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    step = np.tan(np.radians(fov_degrees) / 2) / ((height - 1) / 2)
+    x = (np.arange(width) - (width - 1) / 2) * step
+    y = ((height - 1) / 2 - np.arange(height)) * step
+    xx, yy = np.meshgrid(x, y)
+    d = forward + xx[..., None] * right + yy[..., None] * up
+    d = d.reshape(-1, 3) / np.linalg.norm(d.reshape(-1, 3), axis=1, keepdims=True)
+    o = np.broadcast_to(eye, d.shape)
+    return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+
+
 def best_of(rounds, f):
     times = []
     out = None
@@ -158,6 +183,8 @@ def main():
     ap.add_argument("--trimesh-rays", type=int, default=3168)
     ap.add_argument("--threads", default="1,all")
     ap.add_argument("--builder", default="binned", help="bvhrender.Mesh's builder")
+    ap.add_argument("--views", default="framed,close",
+                    help="framed (the renderer's automatic camera) and/or close")
     args = ap.parse_args()
     width, height = (int(x) for x in args.size.split("x"))
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} "
@@ -169,54 +196,66 @@ def main():
             print(f"skipping {name}: {path} is absent")
             continue
         v, f = load_obj(path)
-        o, d = camera_rays(v, width, height)
-        print(f"\n### {name}: {len(f)} triangles, {len(o)} rays ({width}x{height})\n")
-        t_build, mesh = best_of(1, lambda: bvhrender.Mesh(v, f, builder=args.builder))
-        print(f"bvhrender.Mesh build: {t_build * 1e3:.1f} ms (layout {mesh.layout})\n")
-        print("| threads | what | wall ms | CPU ms | Mrays/s (wall) | bvhrender speed-up | "
-              "same triangle |")
-        print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
-        ref_prim, t_all = None, None
-        for th in args.threads.split(","):
-            threads = None if th == "all" else int(th)
-            label = th if th != "all" else f"all ({bvhrender.pool_threads()})"
-            found, notes = peers(v, f, o, d, threads)
-            ours = ("bvhrender `Mesh.intersect`", None,
-                    lambda _: mesh.intersect(o, d, threads=threads)["prim"])
-            runs = [(what, build() if build else None, trace)
-                    for what, build, trace in [ours] + found]
-            for _, scene, trace in runs:
-                trace(scene)  # first-call costs (lazy commits, pools) out of the timing
-            # Interleaved rounds, best of each: a change in the machine's load during the
-            # run then hits every library alike.
-            best = [np.inf] * len(runs)
-            cpu = [np.inf] * len(runs)
-            answers = [None] * len(runs)
-            for _ in range(args.rounds):
-                for k, (_, scene, trace) in enumerate(runs):
-                    t0, c0 = time.perf_counter(), time.process_time()
-                    answers[k] = trace(scene)
-                    best[k] = min(best[k], time.perf_counter() - t0)
-                    cpu[k] = min(cpu[k], time.process_time() - c0)
-            prim = answers[0].astype(np.int64)
-            prim[answers[0] == bvhrender.NO_HIT] = -1
-            ref_prim, t_all = prim, best[0]
-            # One thread: the ratio of CPU times (the process's, all its threads), which a
-            # busy machine disturbs far less than wall time. All threads: wall time.
-            clock = cpu if threads == 1 else best
-            for k, (what, _, _) in enumerate(runs):
-                same = (f"hit {np.mean(prim >= 0):.1%}" if k == 0 else
-                        f"{np.mean(np.asarray(answers[k], np.int64) == prim):.4%}")
-                print(f"| {label} | {what} | {best[k] * 1e3:.1f} | {cpu[k] * 1e3:.1f} | "
-                      f"{len(o) / best[k] / 1e6:.2f} | {clock[k] / clock[0]:.2f} | {same} |")
-            for n in notes:
-                print(f"| {label} | {n} | | | | | |")
-        for what, per_ray, theirs, pick in trimesh_rows(v, f, o, d, args.trimesh_rays):
-            want = ref_prim if pick is None else ref_prim[pick]
-            same = np.mean(np.asarray(theirs, np.int64) == want)
-            print(f"| (its own) | {what} | {per_ray * len(o) * 1e3:.0f} (all rays) | | "
-                  f"{1 / per_ray / 1e6:.4f} | {per_ray * len(o) / t_all:.0f} (vs all "
-                  f"threads) | {same:.4%} |")
+        for view in args.views.split(","):
+            if view == "framed":
+                o, d = camera_rays(v, width, height)
+            elif name in CLOSE_VIEWS:
+                o, d = look_at_rays(*CLOSE_VIEWS[name][:2], width, height, CLOSE_VIEWS[name][2])
+            else:
+                continue
+            run_view(args, name, view, v, f, o, d, width, height)
+
+
+def run_view(args, name, view, v, f, o, d, width, height):
+    """Times every library on one view's rays and prints its table."""
+    print(f"\n### {name}, {view} view: {len(f)} triangles, {len(o)} rays "
+          f"({width}x{height})\n")
+    t_build, mesh = best_of(1, lambda: bvhrender.Mesh(v, f, builder=args.builder))
+    print(f"bvhrender.Mesh build: {t_build * 1e3:.1f} ms (layout {mesh.layout})\n")
+    print("| threads | what | wall ms | CPU ms | Mrays/s (wall) | bvhrender speed-up | "
+          "same triangle |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
+    ref_prim, t_all = None, None
+    for th in args.threads.split(","):
+        threads = None if th == "all" else int(th)
+        label = th if th != "all" else f"all ({bvhrender.pool_threads()})"
+        found, notes = peers(v, f, o, d, threads)
+        ours = ("bvhrender `Mesh.intersect`", None,
+                lambda _: mesh.intersect(o, d, threads=threads)["prim"])
+        runs = [(what, build() if build else None, trace)
+                for what, build, trace in [ours] + found]
+        for _, scene, trace in runs:
+            trace(scene)  # first-call costs (lazy commits, pools) out of the timing
+        # Interleaved rounds, best of each: a change in the machine's load during the
+        # run then hits every library alike.
+        best = [np.inf] * len(runs)
+        cpu = [np.inf] * len(runs)
+        answers = [None] * len(runs)
+        for _ in range(args.rounds):
+            for k, (_, scene, trace) in enumerate(runs):
+                t0, c0 = time.perf_counter(), time.process_time()
+                answers[k] = trace(scene)
+                best[k] = min(best[k], time.perf_counter() - t0)
+                cpu[k] = min(cpu[k], time.process_time() - c0)
+        prim = answers[0].astype(np.int64)
+        prim[answers[0] == bvhrender.NO_HIT] = -1
+        ref_prim, t_all = prim, best[0]
+        # One thread: the ratio of CPU times (the process's, all its threads), which a
+        # busy machine disturbs far less than wall time. All threads: wall time.
+        clock = cpu if threads == 1 else best
+        for k, (what, _, _) in enumerate(runs):
+            same = (f"hit {np.mean(prim >= 0):.1%}" if k == 0 else
+                    f"{np.mean(np.asarray(answers[k], np.int64) == prim):.4%}")
+            print(f"| {label} | {what} | {best[k] * 1e3:.1f} | {cpu[k] * 1e3:.1f} | "
+                  f"{len(o) / best[k] / 1e6:.2f} | {clock[k] / clock[0]:.2f} | {same} |")
+        for n in notes:
+            print(f"| {label} | {n} | | | | | |")
+    for what, per_ray, theirs, pick in trimesh_rows(v, f, o, d, args.trimesh_rays):
+        want = ref_prim if pick is None else ref_prim[pick]
+        same = np.mean(np.asarray(theirs, np.int64) == want)
+        print(f"| (its own) | {what} | {per_ray * len(o) * 1e3:.0f} (all rays) | | "
+              f"{1 / per_ray / 1e6:.4f} | {per_ray * len(o) / t_all:.0f} (vs all "
+              f"threads) | {same:.4%} |")
 
 
 if __name__ == "__main__":

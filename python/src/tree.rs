@@ -129,29 +129,6 @@ pub enum Tree {
     Dyn(Box<dyn Tracer>),
 }
 
-/// Runs `$m!(Type)` for the volume type of a [`BvKind`]: a run-time kind becomes a type here.
-macro_rules! with_kind {
-    ($kind:expr, $m:ident) => {{
-        use bvhrender::bvh::volume::*;
-        match $kind {
-            BvKind::Aabb => $m!(Aabb),
-            BvKind::Sphere => $m!(Sphere),
-            BvKind::Obb => $m!(Obb),
-            BvKind::Kdop14 => $m!(Kdop14),
-            BvKind::Kdop18 => $m!(Kdop18),
-            BvKind::Kdop26 => $m!(Kdop26),
-            BvKind::Cylinder => $m!(Cylinder),
-            BvKind::Hull => $m!(Hull),
-            BvKind::Prism => $m!(Prism),
-            BvKind::Shell => $m!(Shell),
-            BvKind::AabbSphere => $m!(Intersection<Aabb, Sphere>),
-            BvKind::AabbObb => $m!(Intersection<Aabb, Obb>),
-            BvKind::SphereObb => $m!(Intersection<Sphere, Obb>),
-            BvKind::Kdop18Sphere => $m!(Intersection<Kdop18, Sphere>),
-        }
-    }};
-}
-
 fn generic<V, T>(
     tris: &[Triangle],
     builder: BuilderKind,
@@ -184,7 +161,7 @@ fn generic_of_kind(
             }
         };
     }
-    with_kind!(bv, build)
+    bvhrender::with_bv_kind!(bv, build)
 }
 
 /// Why the wide layout cannot hold this request, or `None` if it can.
@@ -220,11 +197,11 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
     if req.leaf_size == Some(0) {
         return Err("leaf_size must be at least 1, got 0".to_owned());
     }
-    let bv: BvKind = req.bv.parse().map_err(|e: String| format!("bv: {e}"))?;
+    let bv: BvKind = req.bv.parse().map_err(|e| format!("bv: {e}"))?;
     let traverse: TraversalKind = req
         .traverse
         .parse()
-        .map_err(|e: String| format!("traverse: {e}"))?;
+        .map_err(|e| format!("traverse: {e}"))?;
     if req.builder == BRUTE {
         if req.layout == "wide" {
             return Err("layout=\"wide\" needs a tree, and builder=\"brute\" builds none".into());
@@ -242,7 +219,7 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
     let builder: BuilderKind = req
         .builder
         .parse()
-        .map_err(|e: String| format!("builder: {e}, or {BRUTE}"))?;
+        .map_err(|e| format!("builder: {e}, or {BRUTE}"))?;
     let obstacle = wide_obstacle(bv, traverse, req.arity);
     let wide = match (req.layout, obstacle) {
         ("wide", Some(why)) => return Err(format!("layout=\"wide\" cannot be used: {why}")),
