@@ -198,10 +198,7 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
         return Err("leaf_size must be at least 1, got 0".to_owned());
     }
     let bv: BvKind = req.bv.parse().map_err(|e| format!("bv: {e}"))?;
-    let traverse: TraversalKind = req
-        .traverse
-        .parse()
-        .map_err(|e| format!("traverse: {e}"))?;
+    let traverse: TraversalKind = req.traverse.parse().map_err(|e| format!("traverse: {e}"))?;
     if req.builder == BRUTE {
         if req.layout == "wide" {
             return Err("layout=\"wide\" needs a tree, and builder=\"brute\" builds none".into());
