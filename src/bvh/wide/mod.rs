@@ -184,7 +184,9 @@ impl NodeWidth {
     pub fn eight_available() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
-            std::is_x86_feature_detected!("avx2")
+            // POPCNT for the child counts of the 8-wide descent (without it `count_ones` is
+            // a multiply-and-shift sequence on the hot path); every AVX2 CPU has it.
+            std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {

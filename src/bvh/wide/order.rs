@@ -177,9 +177,9 @@ impl Stack<'_> {
     /// Stores eight codes and distances at the top and keeps the first `n`.
     ///
     /// # Safety
-    /// The CPU must have AVX2.
+    /// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
     #[inline]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     unsafe fn push8(
         &mut self,
         codes: std::arch::x86_64::__m256i,
@@ -202,10 +202,10 @@ impl Stack<'_> {
 /// inline into it (and it into the AVX2 traversal).
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn descend8(
     node: &WideNode<8>,
     mask: u32,
@@ -241,10 +241,10 @@ unsafe fn descend8(
 /// [`Order::push_hits`] eight wide.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn push_hits8(node: &WideNode<8>, mask: u32, stack: &mut Stack<'_>) -> u32 {
     use std::arch::x86_64::*;
     // SAFETY: the load reads the node's own array.

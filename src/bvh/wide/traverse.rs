@@ -612,9 +612,9 @@ pub(crate) fn any_hit4<C: Counter>(tree: &Tree<'_, 4>, ray: &Ray, c: &mut C) -> 
 /// The closest hit through an 8-wide tree, compiled with AVX2.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_hit8<C: Counter>(
     tree: &Tree<'_, 8>,
     ray: &Ray,
@@ -633,9 +633,9 @@ pub(crate) unsafe fn closest_hit8<C: Counter>(
 /// Any hit through an 8-wide tree, compiled with AVX2.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn any_hit8<C: Counter>(tree: &Tree<'_, 8>, ray: &Ray, c: &mut C) -> bool {
     // SAFETY: forwarded from the caller.
     unsafe {
