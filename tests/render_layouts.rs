@@ -299,7 +299,7 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
     );
 
     // Asked for explicitly, the wide layout says why it cannot trace the scene; with
-    // counting asked for too it traces and leaves the counters out.
+    // counting asked for too it traces and counts its child boxes and triangle lanes.
     let forced = RenderSettings {
         layout: Layout::Wide,
         size: Some((8, 6)),
@@ -316,5 +316,5 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
             ..forced
         },
     );
-    assert!(!f.has_counts() && f.stats.wide_tree.is_some() && f.stats.tree.is_none());
+    assert!(f.has_counts() && f.stats.wide_tree.is_some() && f.stats.tree.is_none());
 }
