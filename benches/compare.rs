@@ -208,9 +208,16 @@ fn load_scenes(filters: &[String]) -> Vec<Bench> {
         .map(|s| s.split(',').map(str::to_owned).collect());
     let want = |name: &str| {
         only.as_ref().is_none_or(|o| o.iter().any(|s| s == name))
-            && ["build", "closest", "shadow"]
-                .iter()
-                .any(|g| wanted(&format!("{g}/{name}"), filters))
+            && [
+                "build",
+                "closest",
+                "shadow",
+                "batch-closest",
+                "batch-occluded",
+                "batch-shadow",
+            ]
+            .iter()
+            .any(|g| wanted(&format!("{g}/{name}"), filters))
     };
     let meshes: [(&str, &str); 4] = [
         ("bunny", "meshes/cgal-bunny00.obj"),
@@ -1068,7 +1075,213 @@ fn main() {
         {
             let built = build_all(&b);
             bench_queries(&mut c, &b, &built, &filters);
+            bench_batches(&mut c, &b, &built, &filters);
+        } else if ["batch-closest", "batch-occluded", "batch-shadow"]
+            .iter()
+            .any(|g| wanted(&format!("{g}/{}", b.name), &filters))
+        {
+            bench_batches(&mut c, &b, &build_all(&b), &filters);
         }
     }
     c.final_summary();
+}
+
+/// The camera's rays of a 4:3 frame (scanline order) regrouped into 4×4 tiles, as a renderer
+/// passes them to a batch query.
+fn batch_tiles(rays: &[Ray]) -> Vec<Ray> {
+    let width = ((rays.len() as f64 * 4.0 / 3.0).sqrt().round()) as usize;
+    let height = rays.len() / width.max(1);
+    let mut out = Vec::with_capacity(rays.len());
+    for ty in (0..height).step_by(4) {
+        for tx in (0..width).step_by(4) {
+            for y in ty..(ty + 4).min(height) {
+                for x in tx..(tx + 4).min(width) {
+                    out.push(rays[y * width + x]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A batch configuration: answers a whole slice of rays at once.
+type BatchRun<'a> = Box<dyn Fn(&[Ray], &mut [Answer]) + 'a>;
+
+/// Batch groups (issue #14): `batch-closest/<scene>` (primary rays in 4×4 tiles, closest
+/// hit), `batch-occluded/<scene>` (the same rays as occlusion queries: primary-like rays) and
+/// `batch-shadow/<scene>` (the shadow rays, in the order of their pixels). Configurations: our
+/// single-ray loop (`wide`, `wide4`) against the batch query (`wide-batch`, `wide4-batch`),
+/// whose answers must equal the single-ray ones exactly; with `bench-embree`, Embree 3's
+/// `rtcIntersect1`/`rtcOccluded1` on the same order and `rtcIntersect16`/`rtcOccluded16` on
+/// the same 4×4 tiles (context flagged coherent). obvhs 0.4 has no batch or packet query.
+/// `COMPARE_QUICK=1` prints best-of-N interleaved rounds instead of criterion groups.
+fn bench_batches(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]) {
+    let tiles = batch_tiles(&b.primary);
+    for group in ["batch-closest", "batch-occluded", "batch-shadow"] {
+        if !wanted(&format!("{group}/{}", b.name), filters) {
+            continue;
+        }
+        let closest = group == "batch-closest";
+        let rays: &[Ray] = if group == "batch-shadow" {
+            &b.shadow
+        } else {
+            &tiles
+        };
+        let mut runs: Vec<(&str, BatchRun<'_>)> = Vec::new();
+        for (name, wide) in [("wide", &built.wide), ("wide4", &built.wide4)] {
+            if closest {
+                runs.push((
+                    name,
+                    Box::new(move |r, o| {
+                        for (r, o) in r.iter().zip(o) {
+                            *o = answer(wide.closest_hit(r));
+                        }
+                    }),
+                ));
+            } else {
+                runs.push((
+                    name,
+                    Box::new(move |r, o| {
+                        for (r, o) in r.iter().zip(o) {
+                            *o = wide.any_hit(r).then_some((0.0, 0));
+                        }
+                    }),
+                ));
+            }
+            let batch: BatchRun<'_> = if closest {
+                Box::new(move |r, o| {
+                    let mut hits = vec![None; r.len()];
+                    wide.closest_hits(r, &mut hits);
+                    for (h, o) in hits.into_iter().zip(o) {
+                        *o = answer(h);
+                    }
+                })
+            } else {
+                Box::new(move |r, o| {
+                    let mut any = vec![false; r.len()];
+                    wide.any_hits(r, &mut any);
+                    for (h, o) in any.into_iter().zip(o) {
+                        *o = h.then_some((0.0, 0));
+                    }
+                })
+            };
+            runs.push((
+                if name == "wide" {
+                    "wide-batch"
+                } else {
+                    "wide4-batch"
+                },
+                batch,
+            ));
+        }
+        #[cfg(feature = "bench-embree")]
+        {
+            let scene = &built.embree;
+            if closest {
+                runs.push((
+                    "embree-medium",
+                    Box::new(move |r, o| {
+                        for (r, o) in r.iter().zip(o) {
+                            *o = scene.closest_hit(r);
+                        }
+                    }),
+                ));
+                runs.push((
+                    "embree-medium-16",
+                    Box::new(move |r, o| scene.closest_hits16(r, o)),
+                ));
+            } else {
+                runs.push((
+                    "embree-medium",
+                    Box::new(move |r, o| {
+                        for (r, o) in r.iter().zip(o) {
+                            *o = scene.any_hit(r).then_some((0.0, 0));
+                        }
+                    }),
+                ));
+                runs.push((
+                    "embree-medium-16",
+                    Box::new(move |r, o| {
+                        let mut any = vec![false; r.len()];
+                        scene.any_hits16(r, &mut any);
+                        for (h, o) in any.into_iter().zip(o) {
+                            *o = h.then_some((0.0, 0));
+                        }
+                    }),
+                ));
+            }
+        }
+        // Ours batched must be ours single, exactly; Embree's packets must agree with its
+        // single rays but at shared edges (counted).
+        let answers: Vec<Vec<Answer>> = runs
+            .iter()
+            .map(|(_, run)| {
+                let mut o = vec![None; rays.len()];
+                run(rays, &mut o);
+                o
+            })
+            .collect();
+        let bits = |a: &Answer| a.map(|(t, p)| (t.to_bits(), p));
+        for (k, (name, _)) in runs.iter().enumerate() {
+            let differ = answers[k]
+                .iter()
+                .zip(&answers[0])
+                .filter(|(a, b)| bits(a) != bits(b))
+                .count();
+            if name.starts_with("wide") {
+                assert_eq!(differ, 0, "{group}/{}/{name}: batch answers differ", b.name);
+            } else {
+                eprintln!(
+                    "compare: {group}/{}/{name}: {differ} answers differ from ours",
+                    b.name
+                );
+            }
+        }
+        eprintln!(
+            "compare: {group}/{}: {} rays, {} hit; wide batches equal wide single rays",
+            b.name,
+            rays.len(),
+            answers[0].iter().filter(|a| a.is_some()).count()
+        );
+        let mut out = vec![None; rays.len()];
+        if std::env::var_os("COMPARE_QUICK").is_some() {
+            let rounds: usize = std::env::var("COMPARE_ROUNDS")
+                .ok()
+                .and_then(|r| r.parse().ok())
+                .unwrap_or(7);
+            let mut best = vec![f64::INFINITY; runs.len()];
+            for _ in 0..rounds {
+                for (k, (_, run)) in runs.iter().enumerate() {
+                    let start = Instant::now();
+                    run(black_box(rays), &mut out);
+                    black_box(&out);
+                    best[k] = best[k].min(start.elapsed().as_secs_f64());
+                }
+            }
+            eprintln!(
+                "compare: {group}/{}: best of {rounds} interleaved rounds",
+                b.name
+            );
+            for ((name, _), t) in runs.iter().zip(&best) {
+                eprintln!(
+                    "  {name:<18} {:>7.2} MRays/s  wide-batch is {:.2}x",
+                    rays.len() as f64 / t / 1e6,
+                    t / best[1]
+                );
+            }
+            continue;
+        }
+        let mut g = c.benchmark_group(format!("{group}/{}", b.name));
+        g.throughput(Throughput::Elements(rays.len() as u64));
+        g.sample_size(10);
+        for (name, run) in &runs {
+            g.bench_function(BenchmarkId::from_parameter(name), |bch| {
+                bch.iter(|| {
+                    run(black_box(rays), &mut out);
+                    out.iter().filter(|a| a.is_some()).count()
+                })
+            });
+        }
+        g.finish();
+    }
 }

@@ -70,6 +70,116 @@ struct RTCRayHit {
     hit: RTCHit,
 }
 
+/// `struct RTCRay16`: twelve rows of sixteen lanes.
+#[repr(C, align(64))]
+#[derive(Clone, Copy)]
+struct RTCRay16 {
+    /// `org_x, org_y, org_z, tnear, dir_x, dir_y, dir_z, time, tfar`.
+    f: [[f32; 16]; 9],
+    mask: [c_uint; 16],
+    id: [c_uint; 16],
+    flags: [c_uint; 16],
+}
+
+/// `struct RTCHit16`.
+#[repr(C, align(64))]
+#[derive(Clone, Copy)]
+struct RTCHit16 {
+    /// `Ng_x, Ng_y, Ng_z, u, v`.
+    f: [[f32; 16]; 5],
+    prim_id: [c_uint; 16],
+    geom_id: [c_uint; 16],
+    inst_id: [[c_uint; 16]; 1],
+}
+
+/// `struct RTCRayHit16`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct RTCRayHit16 {
+    ray: RTCRay16,
+    hit: RTCHit16,
+}
+
+const RTC_INTERSECT_CONTEXT_FLAG_COHERENT: c_int = 1;
+
+#[link(name = "embree3")]
+extern "C" {
+    fn rtcIntersect16(
+        valid: *const c_int,
+        scene: RTCScene,
+        context: *mut RTCIntersectContext,
+        rayhit: *mut RTCRayHit16,
+    );
+    fn rtcOccluded16(
+        valid: *const c_int,
+        scene: RTCScene,
+        context: *mut RTCIntersectContext,
+        ray: *mut RTCRay16,
+    );
+}
+
+/// Sixteen (or fewer: the rest invalid) rays as Embree's packet and its `valid` mask.
+fn rtc_ray16(rays: &[Ray]) -> (RTCRay16, [c_int; 16]) {
+    let mut p = RTCRay16 {
+        f: [[0.0; 16]; 9],
+        mask: [u32::MAX; 16],
+        id: [0; 16],
+        flags: [0; 16],
+    };
+    let mut valid = [0; 16];
+    for (i, r) in rays.iter().enumerate().take(16) {
+        let row = [
+            r.origin.x, r.origin.y, r.origin.z, r.t_min, r.dir.x, r.dir.y, r.dir.z, 0.0, r.t_max,
+        ];
+        for (k, x) in row.into_iter().enumerate() {
+            p.f[k][i] = x;
+        }
+        valid[i] = -1;
+    }
+    (p, valid)
+}
+
+impl Scene {
+    /// Closest hits `(t, primitive)` of `rays` in packets of sixteen (`rtcIntersect16`, the
+    /// context flagged coherent): a renderer's 4×4 tiles.
+    pub fn closest_hits16(&self, rays: &[Ray], out: &mut [Option<(f32, u32)>]) {
+        for (group, out) in rays.chunks(16).zip(out.chunks_mut(16)) {
+            let (ray, valid) = rtc_ray16(group);
+            let mut rh = RTCRayHit16 {
+                ray,
+                hit: RTCHit16 {
+                    f: [[0.0; 16]; 5],
+                    prim_id: [RTC_INVALID_GEOMETRY_ID; 16],
+                    geom_id: [RTC_INVALID_GEOMETRY_ID; 16],
+                    inst_id: [[RTC_INVALID_GEOMETRY_ID; 16]],
+                },
+            };
+            let mut ctx = init_context();
+            ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+            // SAFETY: valid scene, context, 64-byte aligned packet and a mask of 16 ints.
+            unsafe { rtcIntersect16(valid.as_ptr(), self.0, &mut ctx, &mut rh) };
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = (rh.hit.geom_id[i] != RTC_INVALID_GEOMETRY_ID)
+                    .then_some((rh.ray.f[8][i], rh.hit.prim_id[i]));
+            }
+        }
+    }
+
+    /// Occlusion of `rays` in packets of sixteen (`rtcOccluded16`, coherent).
+    pub fn any_hits16(&self, rays: &[Ray], out: &mut [bool]) {
+        for (group, out) in rays.chunks(16).zip(out.chunks_mut(16)) {
+            let (mut ray, valid) = rtc_ray16(group);
+            let mut ctx = init_context();
+            ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+            // SAFETY: as in `closest_hits16`.
+            unsafe { rtcOccluded16(valid.as_ptr(), self.0, &mut ctx, &mut ray) };
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = ray.f[8][i] == f32::NEG_INFINITY;
+            }
+        }
+    }
+}
+
 #[link(name = "embree3")]
 extern "C" {
     fn rtcNewDevice(config: *const c_char) -> RTCDevice;

@@ -56,6 +56,29 @@ impl<V: BoundingVolume> Bvh<V> {
         Ordered::any_hit(self, prims, ray, &mut NoCount)
     }
 
+    /// The closest hit of every ray, into `out` (one entry per ray, in order): a loop over
+    /// [`Bvh::closest_hit`], so exactly its answers. The same call as
+    /// [`wide::WideBvh::closest_hits`], which traces coherent rays as packets.
+    ///
+    /// Panics if `out` and `rays` differ in length.
+    pub fn closest_hits<P: Primitive>(&self, prims: &[P], rays: &[Ray], out: &mut [Option<Hit>]) {
+        assert_eq!(rays.len(), out.len(), "closest_hits: one output per ray");
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.closest_hit(prims, r);
+        }
+    }
+
+    /// Whether each ray hits anything within its range, into `out`: a loop over
+    /// [`Bvh::any_hit`].
+    ///
+    /// Panics if `out` and `rays` differ in length.
+    pub fn any_hits<P: Primitive>(&self, prims: &[P], rays: &[Ray], out: &mut [bool]) {
+        assert_eq!(rays.len(), out.len(), "any_hits: one output per ray");
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.any_hit(prims, r);
+        }
+    }
+
     /// The closest hit with a chosen strategy and counter.
     pub fn closest_hit_with<T: Traversal, P: Primitive, C: Counter>(
         &self,

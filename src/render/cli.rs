@@ -65,7 +65,9 @@ glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned
 height, primitives, shadows, layout, intersect, hierarchy_groups, auto_seconds, build_seconds, trace_seconds (primary + shadow ray casting and \
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
-rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
+rays; the same with primary_ and shadow_ prefixes for each kind), primary_rays_per_packet, \
+primary_packet_fraction, primary_leaf_lanes_active (the same with shadow_; wide layout with \
+--packets on), nodes, leaves, max_depth, \
 mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
 keys are null for brute force). Times are always those of an uncounted trace; when counters \
 are wanted (--stats, --stats-json, .exr, --aov cost) a second, counted pass over the same \
@@ -292,6 +294,11 @@ pub struct Args {
     /// Whether shadow rays are cast.
     #[arg(long, value_name = "SWITCH", value_enum, default_value_t = Switch::On)]
     pub shadows: Switch,
+
+    /// Whether the wide layout traces primary rays in 4×4 tiles and shadow rays per light as
+    /// packets (coherent rays together; the same image either way).
+    #[arg(long, value_name = "SWITCH", value_enum, default_value_t = Switch::On)]
+    pub packets: Switch,
 
     /// Image size, e.g. 640x480 [default: the scene's, else 512x512].
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
@@ -537,6 +544,7 @@ fn settings_of(args: &Args, count: bool) -> RenderSettings {
         size: args.size,
         camera: args.camera.unwrap_or_default(),
         count,
+        packets: args.packets == Switch::On,
     }
 }
 

@@ -259,6 +259,10 @@ pub struct RenderSettings {
     /// the counters (its time is [`RenderStats::count_seconds`]). It never changes the layout
     /// or tree that is traced.
     pub count: bool,
+    /// Whether the wide layout traces in batches — primary rays in 4×4 tiles, shadow rays
+    /// per light — as packets where the rays are coherent (on by default; the same image
+    /// either way). Other layouts always trace ray by ray.
+    pub packets: bool,
 }
 
 impl RenderSettings {
@@ -292,6 +296,7 @@ impl Default for RenderSettings {
             size: None,
             camera: CameraOverride::default(),
             count: false,
+            packets: true,
         }
     }
 }
@@ -447,6 +452,7 @@ pub fn render_with_progress(
         camera: &camera,
         lighting: &lighting,
         count,
+        packets: settings.packets,
         progress,
     };
     let run = pool.install(|| dispatch::run(&job, settings, layout))?;
@@ -472,6 +478,8 @@ pub fn render_with_progress(
         primary_rays: run.traced.totals.primary_rays,
         shadow_rays: run.traced.totals.shadow_rays,
         counts: count.then_some(run.traced.totals.counts),
+        packets: (count && run.traced.totals.packets.iter().any(|p| p.packets > 0))
+            .then_some(run.traced.totals.packets),
         tree: run.tree,
         wide_tree: run.wide_tree,
         auto_seconds: None,

@@ -114,12 +114,26 @@ pub fn shade(
     hit: &Hit,
     mut occluded: impl FnMut(&Ray) -> bool,
 ) -> Vec3 {
+    shade_lights(scene, lighting, ray, hit, |_, r| occluded(r))
+}
+
+/// [`shade`], telling `occluded` which light (its index in [`Lighting::lights`]) each shadow
+/// ray goes to. The calls depend only on the hit, never on the answers, so a caller may first
+/// collect the shadow rays (answering "not occluded"), trace them in batches per light, then
+/// shade again answering each call, in the same order, from the batch.
+pub fn shade_lights(
+    scene: &Scene,
+    lighting: &Lighting,
+    ray: &Ray,
+    hit: &Hit,
+    mut occluded: impl FnMut(usize, &Ray) -> bool,
+) -> Vec3 {
     let diffuse = material_of(scene, hit.prim).diffuse;
     let (p, p_error) = scene.shapes[hit.prim as usize].hit_point(ray, &hit.prim_hit());
     let geometric = hit.facing(ray.dir);
     let shading = interpolated_normal(scene, hit, geometric).unwrap_or(geometric);
     let mut colour = diffuse * AMBIENT;
-    for light in &lighting.lights {
+    for (index, light) in lighting.lights.iter().enumerate() {
         let Some((l, reach)) = towards(light, p) else {
             continue;
         };
@@ -132,7 +146,7 @@ pub fn shade(
             // The offset uses the geometric normal: the shading normal can point into the
             // surface near silhouettes and would start the ray on the wrong side.
             let origin = offset_ray_origin(p, p_error, geometric);
-            if occluded(&Ray::with_interval(origin, l, SHADOW_T_MIN, reach)) {
+            if occluded(index, &Ray::with_interval(origin, l, SHADOW_T_MIN, reach)) {
                 continue;
             }
         }

@@ -17,7 +17,10 @@
 //! Counters, means per ray over all rays: `bv_tests_per_ray` (the lecture's `n`),
 //! `bv_hits_per_ray` (`m`), `prim_tests_per_ray`, `nodes_visited_per_ray`; the same four
 //! with a `primary_` or `shadow_` prefix for each kind of ray alone (`null` where there are
-//! no rays of that kind). In the wide layout a node holds 4 or 8 child boxes: `n` counts the
+//! no rays of that kind). Packets (the wide layout's batch queries, counted pass only; `null`
+//! otherwise or without packets): `primary_rays_per_packet`, `primary_packet_fraction` (of
+//! the rays, those traced in packets), `primary_leaf_lanes_active` (of the lanes of the
+//! packets' leaf tests, those whose ray reached the leaf), and the same with `shadow_`. In the wide layout a node holds 4 or 8 child boxes: `n` counts the
 //! child boxes tested (occupied slots of each node tested), `m` the child boxes hit, and
 //! primitive tests the triangle lanes tested. Tree (all
 //! `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
@@ -32,6 +35,7 @@ use super::{BuilderChoice, IntersectKind, Layout};
 use crate::bvh::build::BuildParams;
 use crate::bvh::traverse::Counts;
 use crate::bvh::volume::BvKind;
+use crate::bvh::wide::PacketCounts;
 use crate::bvh::{TraversalKind, TreeStats};
 
 /// The counters of every ray of a render, by kind.
@@ -76,6 +80,9 @@ pub struct RenderStats {
     pub shadow_rays: u64,
     /// Traversal counters, when the render counted.
     pub counts: Option<RayCounts>,
+    /// What the batch queries traced as packets, primary rays then shadow rays: from the
+    /// counted pass, when the render counted and traced in batches (the wide layout).
+    pub packets: Option<[PacketCounts; 2]>,
     /// The tree's shape and SAH cost; `None` for brute force and the wide layout.
     pub tree: Option<TreeStats>,
     /// The layout that traced ([`Layout::Generic`] or [`Layout::Wide`]).
@@ -197,6 +204,21 @@ impl RenderStats {
                 j.opt_number(&format!("{prefix}{key}"), values.map(|v| v[i]));
             }
         }
+        for (i, kind) in ["primary", "shadow"].into_iter().enumerate() {
+            let p = self.packets.map(|p| p[i]).filter(|p| p.packets > 0);
+            j.opt_number(
+                &format!("{kind}_rays_per_packet"),
+                p.map(|p| p.rays_per_packet()),
+            );
+            j.opt_number(
+                &format!("{kind}_packet_fraction"),
+                p.map(|p| p.packet_fraction()),
+            );
+            j.opt_number(
+                &format!("{kind}_leaf_lanes_active"),
+                p.map(|p| p.leaf_activity()),
+            );
+        }
         let (t, w) = (self.tree, self.wide_tree);
         j.opt_number("nodes", t.map(|t| t.nodes).or(w.map(|w| w.nodes)));
         j.opt_number("leaves", t.map(|t| t.leaves));
@@ -285,6 +307,20 @@ impl RenderStats {
                         s,
                         "per ray    {label:<9} n (bv tests) {n:.2}, m (bv hits) {m:.2}, \
                          primitive tests {p:.2}, nodes visited {v:.2}"
+                    )?;
+                }
+            }
+        }
+        if let Some(p) = self.packets {
+            for (label, p) in [("primary", p[0]), ("shadow", p[1])] {
+                if p.packets > 0 {
+                    writeln!(
+                        s,
+                        "packets    {label:<9} {:.2} rays per packet, {:.1} % of rays in packets, \
+                         {:.1} % of lanes active at leaves",
+                        p.rays_per_packet(),
+                        100.0 * p.packet_fraction(),
+                        100.0 * p.leaf_activity()
                     )?;
                 }
             }

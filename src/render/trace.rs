@@ -9,11 +9,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::camera::Camera;
-use super::shade::{shade, Lighting};
+use super::shade::{shade, shade_lights, Lighting};
 use super::{Pixel, Progress};
 use crate::bvh::traverse::{Counter, Counts, NoCount, Traversal};
 use crate::bvh::volume::BoundingVolume;
-use crate::bvh::wide::WideBvh;
+use crate::bvh::wide::{PacketCounts, WideBvh};
 use crate::bvh::Bvh;
 use crate::geometry::{Hit, Primitive, Ray};
 use crate::scene::Scene;
@@ -45,6 +45,9 @@ pub(crate) struct Job<'a> {
     pub lighting: &'a Lighting,
     /// Count BV and primitive tests ([`Counts`]) or not ([`NoCount`]).
     pub count: bool,
+    /// Trace in batches (primary rays in 4×4 tiles, shadow rays per light) where the queries
+    /// trace packets ([`Queries::BATCHED`]); off, every ray is traced alone.
+    pub packets: bool,
     pub progress: &'a dyn Progress,
 }
 
@@ -54,6 +57,8 @@ pub(crate) struct Totals {
     pub primary_rays: u64,
     pub shadow_rays: u64,
     pub counts: super::RayCounts,
+    /// What the batch queries traced how: primary rays, then shadow rays.
+    pub packets: [PacketCounts; 2],
 }
 
 impl AddAssign for Totals {
@@ -62,6 +67,8 @@ impl AddAssign for Totals {
         self.shadow_rays += o.shadow_rays;
         self.counts.primary += o.counts.primary;
         self.counts.shadow += o.counts.shadow;
+        self.packets[0] += o.packets[0];
+        self.packets[1] += o.packets[1];
     }
 }
 
@@ -81,6 +88,34 @@ pub(crate) trait Queries: Sync {
     fn closest_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit>;
     /// Whether anything is hit within the ray's range.
     fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool;
+    /// Whether the batch queries trace packets, so the pixel loop should pass tiles.
+    const BATCHED: bool = false;
+    /// The closest hit of every ray (one by one unless the queries trace packets).
+    fn closest_hits<C: Counter>(
+        &self,
+        rays: &[Ray],
+        out: &mut [Option<Hit>],
+        counter: &mut C,
+        packets: &mut PacketCounts,
+    ) {
+        packets.single_rays += rays.len() as u64;
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.closest_hit(r, counter);
+        }
+    }
+    /// Whether each ray hits anything within its range.
+    fn any_hits<C: Counter>(
+        &self,
+        rays: &[Ray],
+        out: &mut [bool],
+        counter: &mut C,
+        packets: &mut PacketCounts,
+    ) {
+        packets.single_rays += rays.len() as u64;
+        for (r, o) in rays.iter().zip(out) {
+            *o = self.any_hit(r, counter);
+        }
+    }
 }
 
 /// A generic tree of volume kind `V` over primitives `P` (the scene's shapes, or their
@@ -122,7 +157,31 @@ impl Queries for WideBvh {
     fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
         WideBvh::any_hit_with(self, ray, counter)
     }
+    const BATCHED: bool = true;
+    #[inline]
+    fn closest_hits<C: Counter>(
+        &self,
+        rays: &[Ray],
+        out: &mut [Option<Hit>],
+        counter: &mut C,
+        packets: &mut PacketCounts,
+    ) {
+        WideBvh::closest_hits_with(self, rays, out, counter, packets)
+    }
+    #[inline]
+    fn any_hits<C: Counter>(
+        &self,
+        rays: &[Ray],
+        out: &mut [bool],
+        counter: &mut C,
+        packets: &mut PacketCounts,
+    ) {
+        WideBvh::any_hits_with(self, rays, out, counter, packets)
+    }
 }
+
+/// The side of the pixel tiles whose primary rays are traced in one batch: 4×4, two packets.
+const TILE: usize = 4;
 
 /// The pixel loop over one set of queries.
 struct Tracer<'a, Q> {
@@ -176,20 +235,116 @@ impl<Q: Queries> Tracer<'_, Q> {
         totals
     }
 
+    /// Traces and shades a band of up to [`TILE`] rows starting at row `y0`: the primary
+    /// rays in `TILE`×`TILE` tiles in one batch, then the shadow rays of the hits in one batch
+    /// per light, then the shading. The same pixels as [`Tracer::row`] gives, bit for bit
+    /// (the batch answers are the single-ray answers); a pixel's counters are its tile
+    /// band's primary counters shared out evenly, since a packet's tests belong to all its rays.
+    fn band<C: RayCounter>(&self, job: &Job<'_>, y0: u32, band: &mut [Pixel]) -> Totals {
+        let width = job.camera.width() as usize;
+        let rows = band.len() / width;
+        let mut rays = Vec::with_capacity(band.len());
+        let mut index = Vec::with_capacity(band.len());
+        for tx in (0..width).step_by(TILE) {
+            for y in 0..rows {
+                for x in tx..(tx + TILE).min(width) {
+                    rays.push(job.camera.ray(x as u32, y0 + y as u32));
+                    index.push(y * width + x);
+                }
+            }
+        }
+        let mut totals = Totals::default();
+        let mut primary = C::default();
+        let mut hits = vec![None; rays.len()];
+        self.queries
+            .closest_hits(&rays, &mut hits, &mut primary, &mut totals.packets[0]);
+        // Shadow rays per light, and per pixel the (light, ray) of each of shade's calls.
+        let lights = job.lighting.lights.len();
+        let mut per_light: Vec<Vec<Ray>> = vec![Vec::new(); lights];
+        let mut calls: Vec<(usize, usize)> = Vec::new();
+        let mut starts = Vec::with_capacity(rays.len() + 1);
+        for (ray, hit) in rays.iter().zip(&hits) {
+            starts.push(calls.len());
+            if let Some(hit) = hit {
+                shade_lights(job.scene, job.lighting, ray, hit, |l, r| {
+                    calls.push((l, per_light[l].len()));
+                    per_light[l].push(*r);
+                    false
+                });
+            }
+        }
+        starts.push(calls.len());
+        let mut shadow = C::default();
+        let occluded: Vec<Vec<bool>> = per_light
+            .iter()
+            .map(|r| {
+                let mut out = vec![false; r.len()];
+                self.queries
+                    .any_hits(r, &mut out, &mut shadow, &mut totals.packets[1]);
+                out
+            })
+            .collect();
+        let counts = primary.counts();
+        let n = rays.len().max(1) as u64;
+        for (i, (ray, hit)) in rays.iter().zip(&hits).enumerate() {
+            let pixel = match hit {
+                None => Pixel::miss(job.lighting.background),
+                Some(hit) => {
+                    let mut k = starts[i];
+                    let answer = |_: usize, _: &Ray| {
+                        let (l, j) = calls[k];
+                        k += 1;
+                        occluded[l][j]
+                    };
+                    Pixel {
+                        color: shade_lights(job.scene, job.lighting, ray, hit, answer),
+                        depth: hit.t,
+                        prim: hit.prim,
+                        normal: hit.normal,
+                        bv_tests: 0,
+                        prim_tests: 0,
+                    }
+                }
+            };
+            band[index[i]] = Pixel {
+                bv_tests: saturate(counts.bv_tests / n),
+                prim_tests: saturate(counts.prim_tests / n),
+                ..pixel
+            };
+        }
+        totals.primary_rays += rays.len() as u64;
+        totals.shadow_rays += calls.len() as u64;
+        totals.counts.primary += counts;
+        totals.counts.shadow += shadow.counts();
+        for _ in 0..rows {
+            job.progress.row_done();
+        }
+        totals
+    }
+
     fn frame<C: RayCounter>(&self, job: &Job<'_>) -> Traced {
         let (width, height) = (job.camera.width(), job.camera.height());
         let background = Pixel::miss(job.lighting.background);
         let mut pixels = vec![background; width as usize * height as usize];
         job.progress.start(height);
         let start = Instant::now();
-        let totals = pixels
-            .par_chunks_mut(width as usize)
-            .zip(0..height)
-            .map(|(row, y)| self.row::<C>(job, y, row))
-            .reduce(Totals::default, |mut a, b| {
-                a += b;
-                a
-            });
+        let sum = |mut a: Totals, b: Totals| {
+            a += b;
+            a
+        };
+        let totals = if Q::BATCHED && job.packets {
+            pixels
+                .par_chunks_mut(width as usize * TILE)
+                .enumerate()
+                .map(|(i, band)| self.band::<C>(job, (i * TILE) as u32, band))
+                .reduce(Totals::default, sum)
+        } else {
+            pixels
+                .par_chunks_mut(width as usize)
+                .zip(0..height)
+                .map(|(row, y)| self.row::<C>(job, y, row))
+                .reduce(Totals::default, sum)
+        };
         Traced {
             pixels,
             totals,
@@ -223,6 +378,7 @@ pub(crate) fn trace<Q: Queries>(job: &Job<'_>, queries: &Q) -> Traced {
             pixel.prim_tests = c.prim_tests;
         }
         traced.totals.counts = counted.totals.counts;
+        traced.totals.packets = counted.totals.packets;
         traced.count_seconds = Some(counted.seconds);
     }
     traced

@@ -70,12 +70,16 @@
 //! assert!(wide.any_hit(&ray));
 //! ```
 
+mod batch;
 mod binned;
 mod build;
 mod node;
+#[cfg(target_arch = "x86_64")]
+mod packet;
 mod simd;
 mod traverse;
 
+pub use batch::{PacketCounts, MIN_PACKET, PACKET};
 pub use node::{Node4, Node8, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 
 use std::fmt;

@@ -46,7 +46,7 @@ pub(crate) struct Tree<'a, const W: usize> {
 impl<const W: usize> Tree<'_, W> {
     /// The node a code names.
     #[inline(always)]
-    fn node(&self, code: u32) -> &WideNode<W> {
+    pub(crate) fn node(&self, code: u32) -> &WideNode<W> {
         debug_assert!((code as usize) < self.nodes.len());
         // SAFETY: every inner-node code in the tree indexes `nodes` (see `Tree`).
         unsafe { self.nodes.get_unchecked(code as usize) }
@@ -54,7 +54,7 @@ impl<const W: usize> Tree<'_, W> {
 
     /// The block at `index` of a leaf code's range.
     #[inline(always)]
-    fn block(&self, index: usize) -> &TriBlock {
+    pub(crate) fn block(&self, index: usize) -> &TriBlock {
         debug_assert!(index < self.blocks.len());
         // SAFETY: every leaf code's blocks lie in `blocks` (see `Tree`).
         unsafe { self.blocks.get_unchecked(index) }
@@ -290,7 +290,12 @@ pub(crate) fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], 
 /// underflows (smaller ones, and any overflow to ∞, leave the lane to the f64 test). The f64
 /// checks this saves were about 6 % of the 8-wide closest-hit traversal.
 #[inline(always)]
-fn sure_of_t<const W: usize, L: Lanes<W>>(t: L, coords: [L; 9], edges: [L; 3], inv_det: L) -> u32 {
+pub(crate) fn sure_of_t<const W: usize, L: Lanes<W>>(
+    t: L,
+    coords: [L; 9],
+    edges: [L; 3],
+    inv_det: L,
+) -> u32 {
     const C_EM: f32 = 6.0 * gamma(3) * 1.001;
     const C_M3: f32 = 3.0 * (2.0 * gamma(2) + 8.0 * gamma(5)) * 1.001;
     const SMALLEST: f32 = 1e-9;
