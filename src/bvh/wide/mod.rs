@@ -74,6 +74,7 @@ mod batch;
 mod binned;
 mod build;
 mod node;
+mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
 mod simd;

@@ -35,7 +35,7 @@
 //! with its single-ray code, say).
 
 use super::node::{leaf_blocks, TriBlock, WideNode, EMPTY_CHILD, LEAF_BIT};
-use super::simd::F8;
+use super::simd::{Lanes, F8};
 use super::traverse::{sure_of_t, t_error_bound, Tree, SLACK};
 use crate::bvh::traverse::Counter;
 use crate::geometry::{closer, watertight_shear, Hit, Ray};
@@ -43,17 +43,20 @@ use crate::geometry::{closer, watertight_shear, Hit, Ray};
 use super::batch::{PacketCounts, MIN_PACKET, PACKET};
 
 /// What every ray of a packet shares, and each lane's own ray data.
-struct Packet {
-    /// Rays in the packet (lanes from `n` on repeat lane 0 and are never active).
+struct Packet<L> {
+    /// Rays in the packet (lanes from `n` on repeat the last ray and are never active).
     n: usize,
-    origin: [F8; 3],
-    inv_dir: [F8; 3],
-    t_min: F8,
+    origin: [L; 3],
+    /// `1/d` for the entry and the exit planes, prescaled by `1 ∓ 2γ(3)` where `t_min ≥ 0`,
+    /// exactly as `traverse.rs` makes them.
+    inv_near: [L; 3],
+    inv_far: [L; 3],
+    t_min: L,
     /// The shared near plane per axis (0: min, 1: max), as `traverse.rs` picks it.
     near_plane: [usize; 3],
     /// The shared axis permutation of the watertight test and each lane's shear.
     k: [usize; 3],
-    shear: [F8; 3],
+    shear: [L; 3],
 }
 
 /// What must agree across a packet's rays: direction signs, shear permutation, `t_min ≥ 0`.
@@ -70,32 +73,48 @@ fn shape(ray: &Ray) -> Option<(u32, [usize; 3], bool)> {
     Some((signs, k, ray.t_min >= 0.0))
 }
 
-impl Packet {
-    /// The packet of `rays` (1 to [`PACKET`]), or `None` when they do not agree (see the
-    /// module documentation) and must be traced one by one.
+/// Whether `rays` (1 to [`PACKET`]) agree (see the module documentation), and whether they
+/// start at `t_min ≥ 0`.
+#[inline(always)]
+fn coherent(rays: &[Ray]) -> Option<bool> {
+    let first = shape(&rays[0])?;
+    for r in &rays[1..] {
+        if shape(r)? != first {
+            return None;
+        }
+    }
+    Some(first.2)
+}
+
+impl<L: Lanes<PACKET>> Packet<L> {
+    /// The packet of `rays` (1 to [`PACKET`], agreeing: [`coherent`]).
     ///
     /// # Safety
-    /// The CPU must have AVX2.
+    /// The CPU must run `L`.
     #[inline(always)]
-    unsafe fn new(rays: &[Ray]) -> Option<(Self, bool)> {
-        let first = shape(&rays[0])?;
-        for r in &rays[1..] {
-            if shape(r)? != first {
-                return None;
-            }
-        }
-        let (signs, k, nonneg) = first;
-        let mut lanes = [[0.0f32; PACKET]; 10];
+    unsafe fn new<const NONNEG_T_MIN: bool>(rays: &[Ray]) -> Self {
+        let (scale_near, scale_far) = if NONNEG_T_MIN {
+            (1.0 - SLACK, 1.0 + SLACK)
+        } else {
+            (1.0, 1.0)
+        };
+        let mut lanes = [[0.0f32; PACKET]; 13];
+        let mut k = [0; 3];
         for lane in 0..PACKET {
             let r = &rays[lane.min(rays.len() - 1)];
-            let (_, s) = watertight_shear(r.dir);
+            let (kk, s) = watertight_shear(r.dir);
+            k = kk;
+            let inv = r.inv_dir;
             let row = [
                 r.origin.x,
                 r.origin.y,
                 r.origin.z,
-                r.inv_dir.x,
-                r.inv_dir.y,
-                r.inv_dir.z,
+                inv.x * scale_near,
+                inv.y * scale_near,
+                inv.z * scale_near,
+                inv.x * scale_far,
+                inv.y * scale_far,
+                inv.z * scale_far,
                 r.t_min,
                 s[0],
                 s[1],
@@ -105,21 +124,28 @@ impl Packet {
                 lanes[i][lane] = x;
             }
         }
+        let inv = rays[0].inv_dir;
         // SAFETY: forwarded from the caller.
-        let l = |i: usize| unsafe { F8::load(&lanes[i]) };
-        let near = |axis: u32| ((signs >> axis) & 1) as usize;
-        Some((
+        unsafe {
             Packet {
                 n: rays.len(),
-                origin: [l(0), l(1), l(2)],
-                inv_dir: [l(3), l(4), l(5)],
-                t_min: l(6),
-                near_plane: [near(0), near(1), near(2)],
+                origin: [L::load(&lanes[0]), L::load(&lanes[1]), L::load(&lanes[2])],
+                inv_near: [L::load(&lanes[3]), L::load(&lanes[4]), L::load(&lanes[5])],
+                inv_far: [L::load(&lanes[6]), L::load(&lanes[7]), L::load(&lanes[8])],
+                t_min: L::load(&lanes[9]),
+                near_plane: [
+                    inv.x.is_sign_negative() as usize,
+                    inv.y.is_sign_negative() as usize,
+                    inv.z.is_sign_negative() as usize,
+                ],
                 k,
-                shear: [l(7), l(8), l(9)],
-            },
-            nonneg,
-        ))
+                shear: [
+                    L::load(&lanes[10]),
+                    L::load(&lanes[11]),
+                    L::load(&lanes[12]),
+                ],
+            }
+        }
     }
 
     /// The lanes that hold rays.
@@ -132,29 +158,32 @@ impl Packet {
 /// The slab test of child `k` of `node` against every lane, `traverse.rs`'s arithmetic lane
 /// for lane: the lanes hit and their widened entry distances.
 #[inline(always)]
-fn intersect_child<const W: usize, const NONNEG_T_MIN: bool>(
+fn intersect_child<const W: usize, L: Lanes<PACKET>, const NONNEG_T_MIN: bool>(
     node: &WideNode<W>,
     k: usize,
-    p: &Packet,
-    t_max: F8,
-) -> (u32, F8) {
-    // SAFETY: a `Packet` exists, so its maker promised AVX2.
-    let splat = |x: f32| unsafe { F8::splat(x) };
-    let mut near = splat(f32::NEG_INFINITY);
-    let mut far = splat(f32::INFINITY);
+    p: &Packet<L>,
+    t_max: L,
+) -> (u32, L) {
+    // SAFETY (the splats): a `Packet` exists, so its maker promised the CPU runs `L`.
+    let mut near = unsafe { L::splat(f32::NEG_INFINITY) };
+    let mut far = unsafe { L::splat(f32::INFINITY) };
     for axis in 0..3 {
         let n = p.near_plane[axis];
-        let lo = splat(node.bounds[2 * axis + n][k]);
-        let hi = splat(node.bounds[2 * axis + 1 - n][k]);
-        let t0 = lo.sub(p.origin[axis]).mul(p.inv_dir[axis]);
-        let t1 = hi.sub(p.origin[axis]).mul(p.inv_dir[axis]);
+        let (lo, hi) = unsafe {
+            (
+                L::splat(node.bounds[2 * axis + n][k]),
+                L::splat(node.bounds[2 * axis + 1 - n][k]),
+            )
+        };
+        let t0 = lo.sub(p.origin[axis]).mul(p.inv_near[axis]);
+        let t1 = hi.sub(p.origin[axis]).mul(p.inv_far[axis]);
         near = t0.max(near);
         far = t1.min(far);
     }
     let (near, far) = if NONNEG_T_MIN {
-        (near.mul(splat(1.0 - SLACK)), far.mul(splat(1.0 + SLACK)))
+        (near, far)
     } else {
-        let slack = splat(SLACK);
+        let slack = unsafe { L::splat(SLACK) };
         (
             near.sub(near.abs().mul(slack)).min(near),
             far.add(far.abs().mul(slack)).max(far),
@@ -165,8 +194,7 @@ fn intersect_child<const W: usize, const NONNEG_T_MIN: bool>(
     (near.le_mask(far), near)
 }
 
-/// One triangle (lane `j` of `block`) against every lane's ray, the single-ray SIMD test's
-/// arithmetic with the roles of the lanes swapped.
+/// One triangle against every lane's ray.
 struct TriHits {
     hit: u32,
     fallback: u32,
@@ -175,49 +203,69 @@ struct TriHits {
     v: [f32; PACKET],
 }
 
+/// Vertex `i` of triangle `j` of `block` in each lane's sheared frame.
 #[inline(always)]
-fn intersect_triangle(block: &TriBlock, j: usize, p: &Packet, t_max: F8, lanes: u32) -> TriHits {
-    // SAFETY: a `Packet` exists, so its maker promised AVX2.
-    let splat = |x: f32| unsafe { F8::splat(x) };
+fn sheared_vertex<L: Lanes<PACKET>>(block: &TriBlock, j: usize, i: usize, p: &Packet<L>) -> [L; 3] {
     let [kx, ky, kz] = p.k;
     let [sx, sy, sz] = p.shear;
-    let vertex = |i: usize| {
-        let c = |axis: usize| splat(block.v[i][axis][j]);
-        let a_x = c(kx).sub(p.origin[kx]);
-        let a_y = c(ky).sub(p.origin[ky]);
-        let a_z = c(kz).sub(p.origin[kz]);
-        [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)]
+    // SAFETY: a `Packet` exists, so the CPU runs `L`.
+    let (vx, vy, vz) = unsafe {
+        (
+            L::splat(block.v[i][kx][j]),
+            L::splat(block.v[i][ky][j]),
+            L::splat(block.v[i][kz][j]),
+        )
     };
-    let [ax, ay, az] = vertex(0);
-    let [bx, by, bz] = vertex(1);
-    let [cx, cy, cz] = vertex(2);
+    let a_x = vx.sub(p.origin[kx]);
+    let a_y = vy.sub(p.origin[ky]);
+    let a_z = vz.sub(p.origin[kz]);
+    [a_x.sub(sx.mul(a_z)), a_y.sub(sy.mul(a_z)), sz.mul(a_z)]
+}
+
+/// The watertight test of one triangle (lane `j` of `block`) against every lane's ray: the
+/// single-ray SIMD test's arithmetic with the roles of the lanes swapped. `None` when no
+/// active lane can hit.
+#[inline(always)]
+fn intersect_triangle<L: Lanes<PACKET>>(
+    block: &TriBlock,
+    j: usize,
+    p: &Packet<L>,
+    t_max: L,
+    lanes: u32,
+) -> Option<TriHits> {
+    let [ax, ay, az] = sheared_vertex(block, j, 0, p);
+    let [bx, by, bz] = sheared_vertex(block, j, 1, p);
+    let [cx, cy, cz] = sheared_vertex(block, j, 2, p);
     let u = cx.mul(by).sub(cy.mul(bx));
     let v = ax.mul(cy).sub(ay.mul(cx));
     let w = bx.mul(ay).sub(by.mul(ax));
     let det = u.add(v).add(w);
     let t_scaled = u.mul(az).add(v.mul(bz)).add(w.mul(cz));
-    let zero = splat(0.0);
+    // SAFETY (the splats): a `Packet` exists, so the CPU runs `L`.
+    let zero = unsafe { L::splat(0.0) };
     let exact_zero = u.eq_mask(zero) | v.eq_mask(zero) | w.eq_mask(zero);
     let fallback = (exact_zero | !(t_scaled.finite_mask() & det.finite_mask())) & lanes;
     let negative = u.lt_mask(zero) | v.lt_mask(zero) | w.lt_mask(zero);
     let positive = u.gt_mask(zero) | v.gt_mask(zero) | w.gt_mask(zero);
     let inside = !(negative & positive) & !det.eq_mask(zero);
-    let inv_det = splat(1.0).div(det);
+    if (inside & lanes) | fallback == 0 {
+        return None;
+    }
+    let inv_det = unsafe { L::splat(1.0) }.div(det);
     let t = t_scaled.mul(inv_det);
     let in_range = p.t_min.le_mask(t) & t.le_mask(t_max) & t.finite_mask();
     let mut hit = inside & in_range & !fallback & lanes;
     let t_arr = t.to_array();
     if hit != 0 {
-        let sure = sure_of_t::<8, F8>(t, [ax, ay, az, bx, by, bz, cx, cy, cz], [u, v, w], inv_det);
+        let sure = sure_of_t(t, [ax, ay, az, bx, by, bz, cx, cy, cz], [u, v, w], inv_det);
         let mut m = hit & !sure;
         if m != 0 {
-            let a = |x: F8| x.to_array();
             let (xs, ys, zs) = (
-                [a(ax), a(bx), a(cx)],
-                [a(ay), a(by), a(cy)],
-                [a(az), a(bz), a(cz)],
+                [ax.to_array(), bx.to_array(), cx.to_array()],
+                [ay.to_array(), by.to_array(), cy.to_array()],
+                [az.to_array(), bz.to_array(), cz.to_array()],
             );
-            let (es, dets) = ([a(u), a(v), a(w)], a(det));
+            let (es, dets) = ([u.to_array(), v.to_array(), w.to_array()], det.to_array());
             while m != 0 {
                 let lane = m.trailing_zeros() as usize;
                 m &= m - 1;
@@ -229,13 +277,13 @@ fn intersect_triangle(block: &TriBlock, j: usize, p: &Packet, t_max: F8, lanes: 
             }
         }
     }
-    TriHits {
+    Some(TriHits {
         hit,
         fallback,
         t: t_arr,
         u: v.mul(inv_det).to_array(),
         v: w.mul(inv_det).to_array(),
-    }
+    })
 }
 
 /// Each lane's closest hit so far.
@@ -248,34 +296,43 @@ struct Best {
     at: [(u32, u32); PACKET],
 }
 
-impl Best {
-    #[inline(always)]
-    fn t_max(&self) -> F8 {
-        // SAFETY: called only while a `Packet` exists (AVX2 promised).
-        unsafe { F8::load(&self.t) }
-    }
+/// The lanes of `a`.
+///
+/// # Safety
+/// The CPU must run `L`.
+#[inline(always)]
+unsafe fn load<L: Lanes<PACKET>>(a: &[f32; PACKET]) -> L {
+    // SAFETY: forwarded from the caller.
+    unsafe { L::load(a) }
 }
 
-/// The leaf `code` for the `active` lanes, closest hits.
+/// The leaf `code` for the `active` lanes, closest hits. The one place a packet tests a
+/// leaf: another block kind would be dispatched here.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn leaf_closest<const W: usize, C: Counter>(
+fn leaf_closest<const W: usize, L: Lanes<PACKET>, C: Counter>(
     tree: &Tree<'_, W>,
     code: u32,
-    p: &Packet,
+    p: &Packet<L>,
     rays: &[Ray],
     active: u32,
     best: &mut Best,
     counter: &mut C,
     stats: &mut PacketCounts,
 ) {
+    let lanes = u64::from(active.count_ones());
     for bi in leaf_blocks(code) {
         let block = tree.block(bi);
         let len = block.len();
-        counter.add_prim_tests((len as u32 * active.count_ones()) as u64);
+        counter.add_prim_tests(len as u64 * lanes);
         stats.leaf_lane_slots += (len * PACKET) as u64;
-        stats.leaf_lanes_active += u64::from(active.count_ones()) * len as u64;
+        stats.leaf_lanes_active += lanes * len as u64;
         for j in 0..len {
-            let h = intersect_triangle(block, j, p, best.t_max(), active);
+            // SAFETY: a `Packet` exists, so the CPU runs `L`.
+            let t_max = unsafe { load::<L>(&best.t) };
+            let Some(h) = intersect_triangle(block, j, p, t_max, active) else {
+                continue;
+            };
             let prim = block.prim[j];
             let mut hits = h.hit | h.fallback;
             while hits != 0 {
@@ -306,14 +363,15 @@ fn leaf_closest<const W: usize, C: Counter>(
 }
 
 /// The leaf `code` for the `alive` lanes of an occlusion packet: the lanes found occluded.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn leaf_any<const W: usize, C: Counter>(
+fn leaf_any<const W: usize, L: Lanes<PACKET>, C: Counter>(
     tree: &Tree<'_, W>,
     code: u32,
-    p: &Packet,
+    p: &Packet<L>,
     rays: &[Ray],
     mut alive: u32,
-    t_max: F8,
+    t_max: L,
     counter: &mut C,
     stats: &mut PacketCounts,
 ) -> u32 {
@@ -321,11 +379,14 @@ fn leaf_any<const W: usize, C: Counter>(
     for bi in leaf_blocks(code) {
         let block = tree.block(bi);
         let len = block.len();
-        counter.add_prim_tests((len as u32 * alive.count_ones()) as u64);
+        let lanes = u64::from(alive.count_ones());
+        counter.add_prim_tests(len as u64 * lanes);
         stats.leaf_lane_slots += (len * PACKET) as u64;
-        stats.leaf_lanes_active += u64::from(alive.count_ones()) * len as u64;
+        stats.leaf_lanes_active += lanes * len as u64;
         for j in 0..len {
-            let h = intersect_triangle(block, j, p, t_max, alive);
+            let Some(h) = intersect_triangle(block, j, p, t_max, alive) else {
+                continue;
+            };
             alive &= !h.hit;
             let mut fb = h.fallback & alive;
             while fb != 0 {
@@ -348,13 +409,10 @@ fn leaf_any<const W: usize, C: Counter>(
 }
 
 /// Closest hits of one packet into `out` (`rays.len()` entries).
-///
-/// # Safety
-/// The CPU must have AVX2 (`p` exists, so it was promised).
 #[inline(always)]
-fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
+fn closest_packet<const W: usize, L: Lanes<PACKET>, C: Counter, const NONNEG_T_MIN: bool>(
     tree: &Tree<'_, W>,
-    p: &Packet,
+    p: &Packet<L>,
     rays: &[Ray],
     out: &mut [Option<Hit>],
     stack: &mut Vec<(u32, [f32; PACKET])>,
@@ -378,8 +436,9 @@ fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
         counter.node_visit();
         if cur & LEAF_BIT == 0 {
             let node = tree.node(cur);
-            let t_max = best.t_max();
-            // Hit children as (key, code, lanes, entries), nearest key first.
+            // SAFETY (the loads): a `Packet` exists, so the CPU runs `L`.
+            let t_max = unsafe { load::<L>(&best.t) };
+            // Hit children as (key, code, entries), nearest key first.
             let mut order = [(0.0f32, 0u32, [0.0f32; PACKET]); W];
             let mut n = 0;
             let lanes = u64::from(active.count_ones());
@@ -388,7 +447,7 @@ fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
                     continue;
                 }
                 counter.add_bv_tests(lanes);
-                let (mask, near) = intersect_child::<W, NONNEG_T_MIN>(node, k, p, t_max);
+                let (mask, near) = intersect_child::<W, L, NONNEG_T_MIN>(node, k, p, t_max);
                 let mask = mask & active;
                 if mask == 0 {
                     continue;
@@ -396,12 +455,13 @@ fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
                 counter.add_bv_hits(u64::from(mask.count_ones()));
                 // Lanes that missed get +∞ entries, so they are never active in the child.
                 let mut near = near.to_array();
+                let mut key = f32::INFINITY;
                 for (lane, x) in near.iter_mut().enumerate() {
                     if mask & (1 << lane) == 0 {
                         *x = f32::INFINITY;
                     }
+                    key = key.min(*x);
                 }
-                let key = near.iter().fold(f32::INFINITY, |a, &b| a.min(b));
                 let mut j = n;
                 while j > 0 && order[j - 1].0 > key {
                     order[j] = order[j - 1];
@@ -415,19 +475,19 @@ fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
                     stack.push((code, near));
                 }
                 cur = order[0].1;
-                // SAFETY: as above.
-                active = unsafe { F8::load(&order[0].2) }.le_mask(best.t_max()) & p.lanes();
+                active = unsafe { load::<L>(&order[0].2) }.le_mask(t_max) & p.lanes();
                 continue;
             }
         } else {
             leaf_closest(tree, cur, p, rays, active, &mut best, counter, stats);
         }
+        // SAFETY: as above.
+        let t_max = unsafe { load::<L>(&best.t) };
         loop {
             let Some((code, near)) = stack.pop() else {
                 break 'outer;
             };
-            // SAFETY: as above.
-            let a = unsafe { F8::load(&near) }.le_mask(best.t_max()) & p.lanes();
+            let a = unsafe { load::<L>(&near) }.le_mask(t_max) & p.lanes();
             if a != 0 {
                 cur = code;
                 active = a;
@@ -436,25 +496,27 @@ fn closest_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
         }
     }
     for (lane, o) in out.iter_mut().enumerate() {
-        *o = (best.prim[lane] != u32::MAX).then(|| {
+        *o = if best.prim[lane] == u32::MAX {
+            None
+        } else {
             let (b, l) = best.at[lane];
             let tri = tree.blocks[b as usize].triangle(l as usize);
-            Hit {
+            Some(Hit {
                 t: best.t[lane],
                 prim: best.prim[lane],
                 u: best.u[lane],
                 v: best.v[lane],
                 normal: tri.scaled_normal().normalize_or_zero(),
-            }
-        });
+            })
+        };
     }
 }
 
 /// Occlusion of one packet into `out`.
 #[inline(always)]
-fn any_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
+fn any_packet<const W: usize, L: Lanes<PACKET>, C: Counter, const NONNEG_T_MIN: bool>(
     tree: &Tree<'_, W>,
-    p: &Packet,
+    p: &Packet<L>,
     rays: &[Ray],
     out: &mut [bool],
     stack: &mut Vec<(u32, u32)>,
@@ -469,8 +531,8 @@ fn any_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
     let mut occluded = 0u32;
     stack.clear();
     let mut cur = (0u32, alive);
-    // SAFETY: a `Packet` exists (AVX2 promised).
-    let mut t_max_v = unsafe { F8::load(&t_max) };
+    // SAFETY (the loads): a `Packet` exists, so the CPU runs `L`.
+    let mut t_max_v = unsafe { load::<L>(&t_max) };
     loop {
         let active = cur.1 & alive;
         if active != 0 {
@@ -484,7 +546,7 @@ fn any_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
                         continue;
                     }
                     counter.add_bv_tests(lanes);
-                    let (mask, _) = intersect_child::<W, NONNEG_T_MIN>(node, k, p, t_max_v);
+                    let (mask, _) = intersect_child::<W, L, NONNEG_T_MIN>(node, k, p, t_max_v);
                     let mask = mask & active;
                     if mask == 0 {
                         continue;
@@ -507,13 +569,12 @@ fn any_packet<const W: usize, C: Counter, const NONNEG_T_MIN: bool>(
                     if alive == 0 {
                         break;
                     }
-                    for lane in 0..PACKET {
+                    for (lane, t) in t_max.iter_mut().enumerate() {
                         if hit & (1 << lane) != 0 {
-                            t_max[lane] = f32::NEG_INFINITY;
+                            *t = f32::NEG_INFINITY;
                         }
                     }
-                    // SAFETY: as above.
-                    t_max_v = unsafe { F8::load(&t_max) };
+                    t_max_v = unsafe { load::<L>(&t_max) };
                 }
             }
         }
@@ -543,19 +604,25 @@ pub(crate) unsafe fn closest_hits<const W: usize, C: Counter>(
     let mut stack = Vec::with_capacity((W - 1) * tree.depth + 1);
     for (group, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
         let packet = if group.len() >= MIN_PACKET {
-            // SAFETY: forwarded from the caller.
-            unsafe { Packet::new(group) }
+            coherent(group)
         } else {
             None
         };
         match packet {
-            Some((p, nonneg)) => {
+            Some(nonneg) => {
                 stats.packets += 1;
                 stats.packet_rays += group.len() as u64;
+                // SAFETY (`Packet::new`): forwarded from the caller.
                 if nonneg {
-                    closest_packet::<W, C, true>(tree, &p, group, out, &mut stack, counter, stats);
+                    let p = unsafe { Packet::<F8>::new::<true>(group) };
+                    closest_packet::<W, F8, C, true>(
+                        tree, &p, group, out, &mut stack, counter, stats,
+                    );
                 } else {
-                    closest_packet::<W, C, false>(tree, &p, group, out, &mut stack, counter, stats);
+                    let p = unsafe { Packet::<F8>::new::<false>(group) };
+                    closest_packet::<W, F8, C, false>(
+                        tree, &p, group, out, &mut stack, counter, stats,
+                    );
                 }
             }
             None => {
@@ -584,19 +651,21 @@ pub(crate) unsafe fn any_hits<const W: usize, C: Counter>(
     let mut stack = Vec::with_capacity((W - 1) * tree.depth + 1);
     for (group, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
         let packet = if group.len() >= MIN_PACKET {
-            // SAFETY: forwarded from the caller.
-            unsafe { Packet::new(group) }
+            coherent(group)
         } else {
             None
         };
         match packet {
-            Some((p, nonneg)) => {
+            Some(nonneg) => {
                 stats.packets += 1;
                 stats.packet_rays += group.len() as u64;
+                // SAFETY (`Packet::new`): forwarded from the caller.
                 if nonneg {
-                    any_packet::<W, C, true>(tree, &p, group, out, &mut stack, counter, stats);
+                    let p = unsafe { Packet::<F8>::new::<true>(group) };
+                    any_packet::<W, F8, C, true>(tree, &p, group, out, &mut stack, counter, stats);
                 } else {
-                    any_packet::<W, C, false>(tree, &p, group, out, &mut stack, counter, stats);
+                    let p = unsafe { Packet::<F8>::new::<false>(group) };
+                    any_packet::<W, F8, C, false>(tree, &p, group, out, &mut stack, counter, stats);
                 }
             }
             None => {
