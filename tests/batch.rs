@@ -137,7 +137,7 @@ fn tiles_scanlines_and_shadow_rays_match_single_rays() {
         let c = check(&wide, &tiled, &format!("{width:?} tiles"));
         if NodeWidth::eight_available() {
             assert!(
-                c.packet_fraction() > 0.9,
+                c.packet_fraction() > 0.8, // groups where the view crosses an octant or the dominant axis go alone
                 "tiles should go in packets: {c:?}"
             );
         }
