@@ -21,6 +21,7 @@
 pub mod build;
 mod metrics;
 pub mod pca;
+pub mod query;
 pub mod traverse;
 mod tree;
 pub mod volume;

@@ -178,6 +178,28 @@ impl Primitive for Cone {
         })
     }
 
+    /// [`super::overlap::cone_box`]: the lateral surface.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        super::overlap::cone_box(
+            self.base,
+            self.base_radius,
+            self.apex,
+            self.apex_radius,
+            region,
+        )
+    }
+
+    /// [`super::distance::point_cone`]: to the lateral surface and its rims.
+    fn distance_to(&self, point: Vec3) -> f32 {
+        super::distance::point_cone(
+            self.base,
+            self.base_radius,
+            self.apex,
+            self.apex_radius,
+            point,
+        )
+    }
+
     fn normal(&self, ray: &Ray, hit: &PrimHit) -> Vec3 {
         let Some((w, h)) = self.axis() else {
             return -ray.dir.normalize_or_zero();

@@ -83,4 +83,10 @@ impl<P: FastIntersect> Primitive for Fast<P> {
     fn is_finite(&self) -> bool {
         self.0.is_finite()
     }
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        self.0.overlaps_box(region)
+    }
+    fn distance_to(&self, point: Vec3) -> f32 {
+        self.0.distance_to(point)
+    }
 }

@@ -1,9 +1,11 @@
 //! Rays, hits and the primitives a ray can hit.
 
 mod cylinder;
+pub mod distance;
 mod fast;
 pub mod float;
 mod hit;
+pub mod overlap;
 mod primitive;
 mod ray;
 pub mod reference;

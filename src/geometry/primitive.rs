@@ -51,6 +51,31 @@ pub trait Primitive: Sync {
     }
     /// The unit geometric normal at a hit this primitive reported (not flipped).
     fn normal(&self, ray: &Ray, hit: &PrimHit) -> Vec3;
+    /// True when the primitive's geometry meets the closed box `region` (touching counts), for
+    /// [`crate::bvh::Bvh::overlapping`].
+    ///
+    /// The default tests [`Primitive::bounds`] against the box
+    /// ([`crate::geometry::overlap::box_box`]): it never misses a box the primitive meets, but
+    /// it is **not exact** — a box that meets only the primitive's bounding box overlaps too.
+    /// The crate's primitives override it with exact tests (see [`crate::geometry::overlap`]);
+    /// an override must stay within that module's slack of the exact answer, so that the
+    /// volumes' tests (which are conservative up to four times that slack) never reject a box
+    /// it accepts.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::geometry::overlap::box_box(&self.bounds(), region)
+    }
+    /// The Euclidean distance from `point` to the primitive's geometry, for
+    /// [`crate::bvh::Bvh::nearest`]; `+∞` for a primitive with no points.
+    ///
+    /// The default is the distance to [`Primitive::bounds`]
+    /// ([`crate::geometry::distance::aabb_lower_bound`]): a **lower bound**, exact only for
+    /// points the box's nearest point is a point of the primitive for. The crate's primitives
+    /// override it with exact distances (see [`crate::geometry::distance`]); an override must
+    /// never fall below the distance to its bounds by more than that module's slack, so
+    /// that the volumes' lower bounds never prune it wrongly.
+    fn distance_to(&self, point: Vec3) -> f32 {
+        crate::geometry::distance::aabb_lower_bound(&self.bounds(), point)
+    }
     /// False when any defining coordinate is NaN or infinite. BVH construction rejects such
     /// primitives with [`crate::bvh::BuildError::NonFinite`].
     fn is_finite(&self) -> bool {

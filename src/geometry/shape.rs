@@ -98,6 +98,14 @@ impl Primitive for Shape {
     fn is_finite(&self) -> bool {
         dispatch!(self, p => p.is_finite())
     }
+    #[inline]
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        dispatch!(self, p => p.overlaps_box(region))
+    }
+    #[inline]
+    fn distance_to(&self, point: Vec3) -> f32 {
+        dispatch!(self, p => p.distance_to(point))
+    }
 }
 
 impl From<Triangle> for Shape {

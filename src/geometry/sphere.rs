@@ -129,6 +129,16 @@ impl Primitive for SpherePrim {
         (p, (self.center.abs() + Vec3::splat(self.radius)) * gamma(6))
     }
 
+    /// [`super::overlap::sphere_box`]: the surface, not the ball.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        super::overlap::sphere_box(self.center, self.radius, region)
+    }
+
+    /// [`super::distance::point_sphere`]: to the surface, from inside or out.
+    fn distance_to(&self, point: Vec3) -> f32 {
+        super::distance::point_sphere(self.center, self.radius, point)
+    }
+
     fn normal(&self, ray: &Ray, hit: &PrimHit) -> Vec3 {
         (ray.at(hit.t) - self.center)
             .try_normalize()

@@ -247,6 +247,16 @@ impl Primitive for Triangle {
         self.scaled_normal().normalize_or_zero()
     }
 
+    /// [`super::overlap::triangle_box`]: Akenine-Möller's separating-axis test.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        super::overlap::triangle_box(&self.v, region)
+    }
+
+    /// [`super::distance::point_triangle`]: Ericson's closest point.
+    fn distance_to(&self, point: Vec3) -> f32 {
+        super::distance::point_triangle(&self.v, point)
+    }
+
     fn is_finite(&self) -> bool {
         self.v.iter().all(|p| p.is_finite())
     }

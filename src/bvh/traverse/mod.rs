@@ -11,7 +11,7 @@ mod counter;
 mod dfs;
 mod ordered;
 mod pqueue;
-mod stack;
+pub(crate) mod stack;
 
 pub use brute::BruteForce;
 pub use counter::{Counter, Counts, NoCount};

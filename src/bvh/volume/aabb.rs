@@ -238,4 +238,12 @@ impl BoundingVolume for Aabb {
     fn aabb(&self) -> Aabb {
         *self
     }
+
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::bvh::query::bounds::box_overlaps(self, region)
+    }
+
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        crate::bvh::query::bounds::box_distance(self, p)
+    }
 }

@@ -132,4 +132,16 @@ impl<A: BoundingVolume, B: BoundingVolume> BoundingVolume for Intersection<A, B>
     fn aabb(&self) -> Aabb {
         self.a.aabb().intersection(self.b.aabb())
     }
+
+    /// Both operands must meet the box.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        self.a.overlaps_box(region) && self.b.overlaps_box(region)
+    }
+
+    /// The larger operand's bound.
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        self.a
+            .distance_lower_bound(p)
+            .max(self.b.distance_lower_bound(p))
+    }
 }

@@ -256,4 +256,12 @@ impl<const K: usize> BoundingVolume for Kdop<K> {
         // conservative.
         self.axis_box()
     }
+
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::bvh::query::bounds::kdop_overlaps(self, region)
+    }
+
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        crate::bvh::query::bounds::kdop_distance(self, p)
+    }
 }

@@ -88,6 +88,22 @@ pub trait BoundingVolume: Clone + Debug + Send + Sync + 'static {
     fn contains_point(&self, p: Vec3) -> bool;
     /// An axis-aligned box enclosing the volume.
     fn aabb(&self) -> Aabb;
+    /// False only when the volume certainly does not meet the closed box `region`: never false
+    /// for a box that meets an enclosed primitive, whatever the rounding (the box queries'
+    /// analogue of [`BoundingVolume::ray_interval`]'s guarantee; see
+    /// [`crate::geometry::overlap`] for the slack). The default tests [`BoundingVolume::aabb`]
+    /// against the box — conservative for every kind, so a user's own kind needs nothing more;
+    /// the sphere, OBB, k-DOPs and intersections override it with their own shape.
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::bvh::query::bounds::box_overlaps(&self.aabb(), region)
+    }
+    /// A lower bound on the distance from `p` to every point inside the volume: never above the
+    /// distance an enclosed primitive reports ([`Primitive::distance_to`]), whatever the
+    /// rounding; `+∞` for the empty volume. The default is the distance to
+    /// [`BoundingVolume::aabb`], overridden where a kind can do better.
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        crate::bvh::query::bounds::box_distance(&self.aabb(), p)
+    }
 }
 
 /// The bounding-volume kinds by the names `--bv` uses, for choosing one at run time (the

@@ -192,4 +192,13 @@ impl BoundingVolume for Obb {
         }
         self.polytope().map_or(EVERYTHING, |p| p.bounding_box())
     }
+
+    /// Its three slabs and its reach along the world axes (cheaper than [`Obb::aabb`]).
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::bvh::query::bounds::obb_overlaps(self, region)
+    }
+
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        crate::bvh::query::bounds::obb_distance(self, p)
+    }
 }

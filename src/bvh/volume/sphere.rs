@@ -184,4 +184,12 @@ impl BoundingVolume for Sphere {
         let hi = (self.center + r).to_array().map(|x| round_out(x, 1.0, 2.0));
         Aabb::new(Vec3::from(lo), Vec3::from(hi))
     }
+
+    fn overlaps_box(&self, region: &Aabb) -> bool {
+        crate::bvh::query::bounds::sphere_overlaps(self, region)
+    }
+
+    fn distance_lower_bound(&self, p: Vec3) -> f32 {
+        crate::bvh::query::bounds::sphere_distance(self, p)
+    }
 }
