@@ -119,3 +119,51 @@ pub fn load_scene_bytes(data: &[u8], ext: &str) {
         let _ = crate::scene::load(&path);
     }
 }
+
+/// Loads arbitrary bytes as a saved tree of several kinds, both as given and re-sealed with a
+/// correct checksum (so that mutations reach the structural checks behind it). A load may
+/// fail; a panic is the bug. A tree that loads must validate, answer queries over as many
+/// primitives as it names, and survive another round trip unchanged.
+pub fn load_bvh_bytes(data: &[u8]) {
+    let mut sealed = data.to_vec();
+    if sealed.len() >= 8 {
+        let n = sealed.len() - 8;
+        let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
+        sealed[n..].copy_from_slice(&sum.to_le_bytes());
+    }
+    for bytes in [data, &sealed[..]] {
+        load_as::<Aabb>(bytes);
+        load_as::<Sphere>(bytes);
+        load_as::<crate::bvh::volume::Obb>(bytes);
+        load_as::<crate::bvh::volume::Hull>(bytes);
+        load_as::<crate::bvh::volume::Prism>(bytes);
+        load_as::<crate::bvh::volume::Intersection<crate::bvh::volume::Kdop18, Sphere>>(bytes);
+    }
+}
+
+fn load_as<V: crate::bvh::io::StoredVolume>(data: &[u8]) {
+    let Ok((bvh, provenance)) = Bvh::<V>::read_with_provenance(data) else {
+        return;
+    };
+    let n = provenance.prim_count as usize;
+    bvh.validate(n).expect("a loaded tree is valid");
+    let prims: Vec<Triangle> = (0..n)
+        .map(|i| {
+            let p = Vec3::splat(i as f32);
+            Triangle::new(p, p + Vec3::X, p + Vec3::Y)
+        })
+        .collect();
+    let ray = Ray::new(Vec3::splat(-1.0), Vec3::ONE);
+    let _ = bvh.closest_hit(&prims, &ray);
+    let _ = bvh.all_hits(&prims, &ray);
+    let _ = bvh.overlapping(&prims, &Aabb::new(Vec3::ZERO, Vec3::splat(3.0)));
+    let _ = bvh.nearest(&prims, Vec3::splat(0.5));
+    let mut again = Vec::new();
+    bvh.write_with(&mut again, &provenance)
+        .expect("writing to memory succeeds");
+    let back = Bvh::<V>::read_from(&again[..]).expect("a written tree loads");
+    let mut twice = Vec::new();
+    back.write_with(&mut twice, &provenance)
+        .expect("writing to memory succeeds");
+    assert!(twice == again, "the round trip changed the tree");
+}

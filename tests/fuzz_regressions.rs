@@ -34,6 +34,11 @@ fn build_trace_inputs() {
     replay("build_trace", bvhrender::fuzzing::build_and_trace);
 }
 
+#[test]
+fn load_bvh_inputs() {
+    replay("load_bvh", bvhrender::fuzzing::load_bvh_bytes);
+}
+
 #[cfg(feature = "render")]
 #[test]
 fn loader_inputs() {

@@ -19,6 +19,7 @@
 //! ```
 
 pub mod build;
+pub mod io;
 mod metrics;
 pub mod pca;
 pub mod query;

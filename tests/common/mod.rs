@@ -1,6 +1,8 @@
 //! Shared helpers for the integration tests: random scenes, rays, and the brute-force oracle.
 #![allow(dead_code)]
 
+pub mod query_scenes;
+
 use std::path::PathBuf;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
