@@ -13,14 +13,14 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use bvhrender::bvh::build::{BuilderKind, Hierarchy};
+use bvhrender::bvh::build::BuilderKind;
 use bvhrender::bvh::volume::BvKind;
 use bvhrender::bvh::TraversalKind;
 use bvhrender::geometry::{Shape, Triangle};
 use bvhrender::render::{
     render, BuilderChoice, Frame, IntersectKind, Layout, RenderError, RenderSettings,
 };
-use bvhrender::scene::{load, Material, Scene};
+use bvhrender::scene::{load, Material, Scene, SceneHierarchy};
 use common::{shared_dir, Rng};
 
 fn frame(scene: &Scene, settings: &RenderSettings) -> Frame {
@@ -165,7 +165,7 @@ fn scene_graph_configurations(kinds: &[BvKind], size: (u32, u32)) -> Vec<RenderS
 fn grouped_scene() -> Scene {
     let mut rng = Rng(17);
     let mut scene = Scene::default();
-    let mut h = Hierarchy::new();
+    let mut h = SceneHierarchy::new();
     let mut push_tris = |scene: &mut Scene, n: usize| -> Vec<u32> {
         (0..n)
             .map(|_| {
@@ -266,7 +266,16 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
         count: true,
         ..default()
     };
-    assert_eq!(layout(&tetra, counted), Layout::Generic, "counting");
+    // Measuring never changes what is measured: counting traces the same layout.
+    let counted = frame(
+        &tetra,
+        &RenderSettings {
+            size: Some((8, 6)),
+            ..counted
+        },
+    );
+    assert_eq!(counted.stats.layout, Layout::Wide, "counting");
+    assert!(counted.stats.counts.is_some() && counted.stats.count_seconds.is_some());
     let dfs = RenderSettings {
         traverse: TraversalKind::Dfs,
         ..default()

@@ -21,7 +21,9 @@
 pub mod build;
 pub mod io;
 mod metrics;
+pub(crate) mod names;
 pub mod pca;
+pub mod precision;
 pub mod query;
 pub mod traverse;
 mod tree;
@@ -30,6 +32,7 @@ pub mod wide;
 
 pub use build::{BuildError, BuildParams, BuilderKind};
 pub use metrics::TreeStats;
+pub use names::UnknownName;
 pub use traverse::{Counter, Counts, NoCount, Traversal, TraversalKind};
 pub use tree::{Bvh, InvalidTree, Node};
 

@@ -15,7 +15,7 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::bvh::volume::Aabb;
+use super::Aabb;
 
 /// The relative slack (of the largest coordinate magnitude involved) that every distance lower
 /// bound subtracts: about 4500 f64 ulps, far more than the f64 rounding of the exact distances.

@@ -12,7 +12,7 @@
 use glam::{DVec3, Vec3};
 
 use super::distance::{box_magnitude, closest_on_triangle, cone_axis};
-use crate::bvh::volume::Aabb;
+use super::Aabb;
 
 /// The relative slack (of the largest coordinate magnitude involved) within which a primitive
 /// counts as touching a box: about 4500 f64 ulps, far more than the tests' f64 rounding and

@@ -2,8 +2,7 @@
 
 use glam::Vec3;
 
-use super::{PrimHit, Ray};
-use crate::bvh::volume::Aabb;
+use super::{Aabb, PrimHit, Ray};
 
 /// A geometric primitive the BVH can bound and a ray can hit.
 ///
@@ -77,7 +76,7 @@ pub trait Primitive: Sync {
         crate::geometry::distance::aabb_lower_bound(&self.bounds(), point)
     }
     /// False when any defining coordinate is NaN or infinite. BVH construction rejects such
-    /// primitives with [`crate::bvh::BuildError::NonFinite`].
+    /// primitives with `BuildError::NonFinite`.
     fn is_finite(&self) -> bool {
         self.bounds().is_finite() && self.centroid().is_finite()
     }

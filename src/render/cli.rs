@@ -4,15 +4,15 @@
 //! usage error (bad flag values, an output extension that is neither `.png` nor `.exr`) or 1
 //! for anything else (unreadable or malformed scene, unwritable output, degenerate camera).
 
-use std::ffi::{OsStr, OsString};
+mod values;
+
+use std::ffi::OsString;
 use std::fmt;
 use std::io;
-use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::str::FromStr;
 
-use clap::builder::{PossibleValue, TypedValueParser};
+use clap::builder::TypedValueParser;
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -29,6 +29,8 @@ use crate::bvh::volume::BvKind;
 use crate::bvh::wide;
 use crate::bvh::TraversalKind;
 use crate::scene;
+pub use values::OrAuto;
+use values::{builder_parser, bv_parser, intersect_parser, layout_parser, traversal_parser};
 
 /// The image written when `--out` is not given — only if no file of that name exists.
 pub const DEFAULT_OUT: &str = "bvhrender.png";
@@ -58,7 +60,7 @@ measured on the bunny, armadillo and samurai meshes: binned SAH builds in half t
 full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
 of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
 --traverse and --bv. On triangle scenes these defaults trace through the wide layout (--layout \
-auto), unless counters are wanted. --builder scene-graph takes the file's own grouping: the \
+auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
 --stats-json keys: scene, builder, traverse, bv, leaf_size, bins, arity, threads, width, \
@@ -67,7 +69,11 @@ shading, without loading, building or writing), primary_rays, shadow_rays, rays_
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
 rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
 mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
-keys are null for brute force; counters are null in the wide layout).
+keys are null for brute force). Times are always those of an uncounted trace; when counters \
+are wanted (--stats, --stats-json, .exr, --aov cost) a second, counted pass over the same \
+rays and tree gives them. In the wide layout a node holds 4 or 8 child boxes: n counts the \
+child boxes tested (occupied slots of each node tested), m the child boxes hit, prim tests \
+the triangle lanes tested.
 
 Exit status: 0 on success, 2 for a usage error, 1 for any other error.";
 
@@ -86,115 +92,6 @@ pub enum Switch {
     On,
     /// Disabled.
     Off,
-}
-
-/// A flag value parsed by the library's own `FromStr` (so every spelling it accepts — `kdop6`,
-/// `sphere,aabb` — works and its message, which lists the names, is the error), with `names`
-/// listed as the possible values in `--help`.
-#[derive(Clone)]
-struct LibraryNames<T> {
-    names: Vec<&'static str>,
-    parsed: PhantomData<fn() -> T>,
-}
-
-impl<T> LibraryNames<T> {
-    fn new(names: impl IntoIterator<Item = &'static str>) -> Self {
-        Self {
-            names: names.into_iter().collect(),
-            parsed: PhantomData,
-        }
-    }
-}
-
-impl<T> TypedValueParser for LibraryNames<T>
-where
-    T: FromStr<Err = String> + Clone + Send + Sync + 'static,
-{
-    type Value = T;
-
-    fn parse_ref(
-        &self,
-        cmd: &clap::Command,
-        arg: Option<&clap::Arg>,
-        value: &OsStr,
-    ) -> Result<T, clap::Error> {
-        let flag = arg.map(ToString::to_string).unwrap_or_default();
-        let invalid = |message: String| {
-            clap::Error::raw(
-                clap::error::ErrorKind::InvalidValue,
-                format!(
-                    "invalid value '{}' for '{flag}': {message}\n",
-                    value.to_string_lossy()
-                ),
-            )
-            .with_cmd(cmd)
-        };
-        let text = value.to_str().ok_or_else(|| invalid("not UTF-8".into()))?;
-        text.parse::<T>().map_err(invalid)
-    }
-
-    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
-        Some(Box::new(self.names.iter().map(|&n| PossibleValue::new(n))))
-    }
-}
-
-/// A flag value that is either `auto` (chosen by [`auto::choose`]) or one the library names.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum OrAuto<T> {
-    /// Let the cost model pick.
-    Auto,
-    /// This one.
-    Given(T),
-}
-
-impl<T: FromStr<Err = String>> FromStr for OrAuto<T> {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        if s == AUTO {
-            return Ok(OrAuto::Auto);
-        }
-        s.parse::<T>()
-            .map(OrAuto::Given)
-            .map_err(|e| format!("{e}, or {AUTO}"))
-    }
-}
-
-impl<T> OrAuto<T> {
-    fn given_or(self, default: T) -> T {
-        match self {
-            OrAuto::Auto => default,
-            OrAuto::Given(t) => t,
-        }
-    }
-}
-
-/// The value of `--bv` and `--builder` that leaves the choice to the cost model.
-const AUTO: &str = "auto";
-
-/// `--builder` values: the library's builders, `brute`, then `auto`.
-fn builder_parser() -> LibraryNames<OrAuto<BuilderChoice>> {
-    LibraryNames::new(BuilderChoice::all().map(BuilderChoice::name).chain([AUTO]))
-}
-
-/// `--traverse` values, from [`TraversalKind::ALL`].
-fn traversal_parser() -> LibraryNames<TraversalKind> {
-    LibraryNames::new(TraversalKind::ALL.map(TraversalKind::name))
-}
-
-/// `--bv` values, from [`BvKind::ALL`] (the parse also takes `kdop6` for `aabb` and an
-/// intersection's parts in either order), then `auto`.
-fn bv_parser() -> LibraryNames<OrAuto<BvKind>> {
-    LibraryNames::new(BvKind::ALL.map(BvKind::name).into_iter().chain([AUTO]))
-}
-
-/// `--intersect` values.
-fn intersect_parser() -> LibraryNames<IntersectKind> {
-    LibraryNames::new(IntersectKind::ALL.map(IntersectKind::name))
-}
-
-/// `--layout` values.
-fn layout_parser() -> LibraryNames<Layout> {
-    LibraryNames::new(Layout::ALL.map(Layout::name))
 }
 
 /// The flags of `bvhrender`.
@@ -270,9 +167,9 @@ pub struct Args {
 
     /// The tree's layout for tracing: `wide` compiles the box tree into 8-wide AVX2 (4-wide
     /// SSE2 without AVX2) SIMD nodes over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
-    /// --intersect watertight; its width is the CPU's, whatever --arity says; no traversal counters); `generic` is the tree
-    /// of any volume kind and traversal, with counters; `auto` takes `wide` where it applies
-    /// and no counters are wanted (--stats, --stats-json, .exr or --aov count).
+    /// --intersect watertight; its width is the CPU's, whatever --arity says); `generic` is the tree
+    /// of any volume kind and traversal; `auto` takes `wide` where it applies. Both count
+    /// (--stats, --stats-json, .exr, --aov cost) without changing the tree traced.
     #[arg(long, value_name = "NAME", value_parser = layout_parser(),
           default_value = Layout::Auto.name())]
     pub layout: Layout,
@@ -622,8 +519,7 @@ fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool 
         ..settings.clone()
     };
     let free = match settings.layout {
-        Layout::Wide => true,
-        Layout::Auto => !settings.count,
+        Layout::Auto | Layout::Wide => true,
         Layout::Generic => false,
     };
     free && Layout::wide_obstacle(scene, &boxes).is_none()
@@ -632,12 +528,6 @@ fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool 
 /// One run of `bvhrender` with parsed flags.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
-    if args.layout == Layout::Wide && outputs.need_pixel_counts() {
-        return Err(CliError::usage(
-            "--layout wide has no traversal counters, which .exr output and --aov cost need; \
-             use --layout auto or generic",
-        ));
-    }
     check_reinsertion(args)?;
     check_readable(&args.scene)?;
     let scene = scene::load(&args.scene).map_err(CliError::failure)?;

@@ -391,7 +391,7 @@ pub(crate) fn read_header<'a>(
                 .parse::<BuilderKind>()
                 .map_err(|e| LoadError::BadHeader {
                     field: "builder",
-                    reason: e,
+                    reason: e.to_string(),
                 })?,
         )
     };
