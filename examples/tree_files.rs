@@ -1,0 +1,79 @@
+//! Saved trees: build time against load time (`Bvh::write_with` / `Bvh::read_for`), and the
+//! file's size, for a few volume kinds on the meshes given (OBJ, glTF or NFF).
+//!
+//! ```text
+//! cargo run --release --example tree_files -- MESH...
+//! ```
+//!
+//! Each time is the best of several rounds. The load is from memory through
+//! `Bvh::read_for` — checksum, every range, `Bvh::validate` and the scene hash of the
+//! primitives included — so it is what `--load-bvh` pays besides reading the file.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::io::{Provenance, StoredVolume};
+use bvhrender::bvh::volume::{Aabb, Kdop18, Sphere};
+use bvhrender::bvh::Bvh;
+use bvhrender::geometry::Triangle;
+
+fn best_of<T>(rounds: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..rounds {
+        let t = Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        out = Some(r);
+    }
+    (best, out.expect("at least one round"))
+}
+
+fn row<V: StoredVolume>(tris: &[Triangle], builder: BuilderKind) {
+    let params = BuildParams::new();
+    let (build, bvh) = best_of(3, || Bvh::<V>::build(tris, builder, &params).unwrap());
+    let provenance = Provenance::new(tris).built_by(builder, &params);
+    let mut file = Vec::new();
+    let (save, ()) = best_of(3, || {
+        file.clear();
+        bvh.write_with(&mut file, &provenance).unwrap();
+    });
+    let (load, back) = best_of(5, || Bvh::<V>::read_for(&file[..], tris).unwrap());
+    assert_eq!(back.nodes().len(), bvh.nodes().len());
+    println!(
+        "| {} | {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.1} |",
+        V::NAME,
+        builder.name(),
+        build,
+        save,
+        load,
+        load / build,
+        file.len() as f64 / 1e6
+    );
+}
+
+fn main() {
+    let paths: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
+    if paths.is_empty() {
+        eprintln!("usage: tree_files MESH...");
+        std::process::exit(2);
+    }
+    for path in &paths {
+        let scene = match bvhrender::scene::load(Path::new(path)) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{e}");
+                continue;
+            }
+        };
+        let tris = scene.triangles();
+        println!("\n## {} ({} triangles)\n", path.display(), tris.len());
+        println!("| bv | builder | build s | save s | load s | load / build | file MB |");
+        println!("| --- | --- | --- | --- | --- | --- | --- |");
+        row::<Aabb>(&tris, BuilderKind::BinnedSah);
+        row::<Aabb>(&tris, BuilderKind::Sah);
+        row::<Sphere>(&tris, BuilderKind::BinnedSah);
+        row::<Kdop18>(&tris, BuilderKind::BinnedSah);
+    }
+}
