@@ -19,10 +19,12 @@
 //! ```
 
 pub mod build;
+pub mod io;
 mod metrics;
 pub(crate) mod names;
 pub mod pca;
 pub mod precision;
+pub mod query;
 pub mod traverse;
 mod tree;
 pub mod volume;
