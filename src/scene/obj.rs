@@ -190,11 +190,10 @@ impl<'p> Parser<'p> {
     /// all.
     fn directive(&mut self, raw: &str) -> Result<(), &'static str> {
         match raw.split_whitespace().next() {
-            Some("o") | Some("g") => {
-                if self.has_faces() {
-                    self.end_model()?;
-                    self.out.open_group(None);
-                }
+            // A new object or group ends the model so far, if it has faces.
+            Some("o") | Some("g") if self.has_faces() => {
+                self.end_model()?;
+                self.out.open_group(None);
             }
             Some("mtllib") => {
                 let name = raw.split_once(' ').unwrap_or_default().1.trim();
