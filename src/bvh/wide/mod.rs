@@ -15,7 +15,7 @@
 //! - **traversal** (`traverse.rs`): one loop per query, written once for both widths;
 //!   children visited nearest entry first, pending ones pruned by the closest hit so far, a
 //!   fixed stack in place (heap only for degenerate deep trees), and a
-//!   [`Counter`](crate::bvh::traverse::Counter) as a compile-time parameter
+//!   [`Counter`] as a compile-time parameter
 //!   ([`WideBvh::closest_hit_with`]) that [`NoCount`] compiles away. Its counts are the
 //!   lecture's quantities for wide nodes: `n` = child boxes tested (occupied slots of each
 //!   node tested), `m` = child boxes hit, primitive tests = triangle lanes tested.

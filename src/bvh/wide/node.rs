@@ -36,7 +36,7 @@ pub struct WideNode<const W: usize> {
     /// The visiting order per ray octant: for octant `q` (bit `a` set where the direction's
     /// axis `a` is negative), bits `q·b … q·b + b − 1` of `order[j]` (`b = log₂ W`) hold the
     /// slot of the `j`-th child from the farthest, by the children's near corners projected on
-    /// the octant's diagonal (see [`WideNode::set_order`]). Traversal pushes the hit children
+    /// the octant's diagonal (computed when the tree is compiled). Traversal pushes the hit children
     /// in that order, so the nearest is taken next without sorting by entry distance; which
     /// child is taken first never changes a hit (pending children are pruned by their entry
     /// distance, and ties go to the lower index whatever the order).
