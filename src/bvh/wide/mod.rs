@@ -284,7 +284,8 @@ impl WideBvh {
 
     /// [`WideBvh::build`] straight from a scene's shapes, all triangles (another shape fails
     /// as a non-finite triangle would): the tree is the one `build` gives on their triangles,
-    /// without a copy of them.
+    /// without a copy of them. (Only the renderer calls it.)
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     pub(crate) fn build_shapes(
         shapes: &[crate::geometry::Shape],
         params: &BuildParams,
