@@ -21,8 +21,9 @@
 //! // Along the row: one hit per ball (its entry), sorted by t.
 //! let hits = bvh.all_hits(&balls, &Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X));
 //! assert_eq!(hits.iter().map(|h| h.prim).collect::<Vec<_>>(), (0..10).collect::<Vec<_>>());
-//! // The balls whose surface meets a box between the second and the fourth.
-//! let region = Aabb::new(Vec3::new(3.5, -0.1, -0.1), Vec3::new(8.0, 0.1, 0.1));
+//! // The balls whose surface meets a thin box from inside the second to short of the fourth
+//! // (the box is closed: one reaching x = 8 would touch the fourth ball and count it).
+//! let region = Aabb::new(Vec3::new(3.5, -0.1, -0.1), Vec3::new(7.5, 0.1, 0.1));
 //! assert_eq!(bvh.overlapping(&balls, &region), vec![1, 2]);
 //! // The ball nearest a point above the sixth.
 //! assert_eq!(bvh.nearest(&balls, Vec3::new(15.0, 4.0, 0.0)), Some((5, 3.0)));
