@@ -27,5 +27,5 @@ pub use primitive::Primitive;
 pub use ray::Ray;
 pub use shape::Shape;
 pub use sphere::{ray_sphere_roots, SpherePrim};
-pub(crate) use triangle::watertight_shear;
 pub use triangle::Triangle;
+pub(crate) use triangle::{t_error_bound, watertight_shear};

@@ -185,7 +185,7 @@ pub(crate) fn watertight_shear(d: Vec3) -> ([usize; 3], [f32; 3]) {
 /// many orders of magnitude — a `t` of 2e14 for a plane the ray really crossed at `t = −1`
 /// (found by fuzzing: tests/data/fuzz/build_trace/crash-tiny-sphere) — and re-hits of the
 /// surface a secondary ray starts on. Evaluated in f64 so the bound itself cannot overflow.
-fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], det: f64) -> f64 {
+pub(crate) fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], det: f64) -> f64 {
     let g = |n: i32| f64::from(gamma(n));
     let max_abs = |v: [f64; 3]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let (max_x, max_y, max_z, max_e) = (max_abs(x), max_abs(y), max_abs(z), max_abs(e));

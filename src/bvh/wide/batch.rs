@@ -9,6 +9,11 @@
 //! traced alone. Packets need AVX2 (rays in the lanes of one register); without it every
 //! batch is a loop over single rays.
 
+#[cfg(target_arch = "x86_64")]
+use super::packet::PacketQuery;
+#[cfg(not(target_arch = "x86_64"))]
+use super::traverse::Query as PacketQuery;
+use super::traverse::{Any, Closest};
 use super::{Nodes, WideBvh};
 use crate::bvh::traverse::{Counter, NoCount};
 use crate::geometry::{Hit, Ray};
@@ -107,27 +112,7 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "closest_hits: one output per ray");
-        if self.prims == 0 || !packets_available() {
-            packets.single_rays += rays.len() as u64;
-            for (r, o) in rays.iter().zip(out) {
-                *o = self.closest_hit_with(r, counter);
-            }
-            return;
-        }
-        match &self.nodes {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: AVX2 was detected just above.
-            Nodes::Four(nodes) => unsafe {
-                super::packet::closest_hits4(&self.tree(nodes), rays, out, counter, packets)
-            },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above (8-wide nodes also exist only where AVX2 was detected).
-            Nodes::Eight(nodes) => unsafe {
-                super::packet::closest_hits8(&self.tree(nodes), rays, out, counter, packets)
-            },
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => unreachable!("packets are traced on x86_64 only"),
-        }
+        self.batch::<Closest, C>(rays, out, counter, packets, Self::closest_hit_with);
     }
 
     /// [`WideBvh::any_hits`], counting as [`WideBvh::closest_hits_with`] does.
@@ -141,10 +126,23 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "any_hits: one output per ray");
+        self.batch::<Any, C>(rays, out, counter, packets, Self::any_hit_with);
+    }
+
+    /// `Q` for every ray of a batch (as long as `out`): as packets where this CPU runs them,
+    /// else ray by ray through `alone` (the public single-ray query).
+    fn batch<Q: PacketQuery, C: Counter>(
+        &self,
+        rays: &[Ray],
+        out: &mut [Q::Answer],
+        counter: &mut C,
+        packets: &mut PacketCounts,
+        alone: impl Fn(&Self, &Ray, &mut C) -> Q::Answer,
+    ) {
         if self.prims == 0 || !packets_available() {
             packets.single_rays += rays.len() as u64;
             for (r, o) in rays.iter().zip(out) {
-                *o = self.any_hit_with(r, counter);
+                *o = alone(self, r, counter);
             }
             return;
         }
@@ -152,12 +150,12 @@ impl WideBvh {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: AVX2 was detected just above.
             Nodes::Four(nodes) => unsafe {
-                super::packet::any_hits4(&self.tree(nodes), rays, out, counter, packets)
+                super::packet::trace4::<Q, C>(&self.tree(nodes), rays, out, counter, packets)
             },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
+            // SAFETY: as above (8-wide nodes also exist only where AVX2 was detected).
             Nodes::Eight(nodes) => unsafe {
-                super::packet::any_hits8(&self.tree(nodes), rays, out, counter, packets)
+                super::packet::trace8::<Q, C>(&self.tree(nodes), rays, out, counter, packets)
             },
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!("packets are traced on x86_64 only"),
