@@ -168,30 +168,11 @@ impl<V: BoundingVolume> Bvh<V> {
             return ControlFlow::Continue(());
         }
         let cache = V::prepare_ray(ray);
-        let mut stack = SmallStack::<u32>::new();
-        stack.push(0);
-        while let Some(i) = stack.pop() {
-            counter.node_visit();
-            let node = &self.nodes[i as usize];
-            counter.bv_test();
-            if node.bv.ray_interval(ray, &cache, ray.t_max).is_none() {
-                continue;
-            }
-            counter.bv_hit();
-            if node.is_leaf {
-                for &p in &self.prim_indices[node.range()] {
-                    counter.prim_test();
-                    if let Some(h) = hit_of(prims, p, ray) {
-                        visit(h)?;
-                    }
-                }
-            } else {
-                for child in node.range().rev() {
-                    stack.push(child as u32);
-                }
-            }
-        }
-        ControlFlow::Continue(())
+        let enter = |bv: &V| bv.ray_interval(ray, &cache, ray.t_max).is_some();
+        self.depth_first(counter, enter, |p| match hit_of(prims, p, ray) {
+            Some(h) => visit(h),
+            None => ControlFlow::Continue(()),
+        })
     }
 
     /// The indices, ascending, of every primitive whose geometry (not just its bounding box)
@@ -232,22 +213,43 @@ impl<V: BoundingVolume> Bvh<V> {
         if self.nodes.is_empty() || !valid_region(region) {
             return ControlFlow::Continue(());
         }
+        self.depth_first(
+            counter,
+            |bv| bv.overlaps_box(region),
+            |p| {
+                if prims[p as usize].overlaps_box(region) {
+                    visit(p)
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        )
+    }
+
+    /// The depth-first walk of [`Bvh::for_each_hit`] and [`Bvh::for_each_overlapping`]: the
+    /// nodes whose volume passes `enter` (children in order), and `prim` for every primitive
+    /// of the leaves reached (each counted as a primitive test); stops when `prim` breaks.
+    /// The tree must not be empty.
+    fn depth_first<C: Counter, B>(
+        &self,
+        counter: &mut C,
+        enter: impl Fn(&V) -> bool,
+        mut prim: impl FnMut(u32) -> ControlFlow<B>,
+    ) -> ControlFlow<B> {
         let mut stack = SmallStack::<u32>::new();
         stack.push(0);
         while let Some(i) = stack.pop() {
             counter.node_visit();
             let node = &self.nodes[i as usize];
             counter.bv_test();
-            if !node.bv.overlaps_box(region) {
+            if !enter(&node.bv) {
                 continue;
             }
             counter.bv_hit();
             if node.is_leaf {
                 for &p in &self.prim_indices[node.range()] {
                     counter.prim_test();
-                    if prims[p as usize].overlaps_box(region) {
-                        visit(p)?;
-                    }
+                    prim(p)?;
                 }
             } else {
                 for child in node.range().rev() {
