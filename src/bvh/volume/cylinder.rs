@@ -5,11 +5,10 @@ use std::f64::consts::PI;
 use glam::{DVec3, Vec3};
 
 use super::planes::{
-    magnitudes, padded_box, sample_points, support_lower, support_range, support_upper, widen,
+    magnitudes, padded_box, sampled_frame, support_lower, support_range, support_upper, widen,
     DirRay, PlaneRay, Span, DERIVED, EVERYTHING, MARGIN,
 };
 use super::{Aabb, BoundingVolume, Interval};
-use crate::bvh::pca::principal_axes;
 use crate::geometry::float::{f64_upper, round_out};
 use crate::geometry::{PrimHit, Primitive, Ray};
 
@@ -349,8 +348,7 @@ impl BoundingVolume for Cylinder {
         if indices.is_empty() {
             return Self::EMPTY;
         }
-        let points = sample_points(prims, indices);
-        let axes = principal_axes(&points).map_or([Vec3::X, Vec3::Y, Vec3::Z], |p| p.axes);
+        let (points, axes) = sampled_frame(prims, indices);
         let (_, center, axis) = (0..3)
             .map(|i| Self::candidate(&points, axes, i))
             .min_by(|a, b| a.0.total_cmp(&b.0))

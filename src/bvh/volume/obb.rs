@@ -4,11 +4,10 @@
 use glam::{DVec3, Vec3};
 
 use super::planes::{
-    magnitudes, sample_points, support_range, DirRay, PlaneRay, Span, Vertex, EVERYTHING,
+    magnitudes, sampled_frame, support_range, DirRay, PlaneRay, Span, Vertex, EVERYTHING,
 };
 use super::polytope::{DSlab, Polytope};
 use super::{Aabb, BoundingVolume, Interval};
-use crate::bvh::pca::principal_axes;
 use crate::geometry::{Primitive, Ray};
 
 /// An oriented box: the points `x` with `lo[i] ≤ axes[i]·x ≤ hi[i]` for the three axes.
@@ -65,8 +64,7 @@ impl Obb {
 
     /// The principal axes of the primitives' sample points (the world axes when they have none).
     pub(crate) fn pca_axes<P: Primitive>(prims: &[P], indices: &[u32]) -> [Vec3; 3] {
-        principal_axes(&sample_points(prims, indices))
-            .map_or([Vec3::X, Vec3::Y, Vec3::Z], |p| p.axes)
+        sampled_frame(prims, indices).1
     }
 
     /// The side lengths along each axis (zero for the empty box).

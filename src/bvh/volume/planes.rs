@@ -36,6 +36,7 @@ use glam::{DVec3, Vec3};
 
 use super::polytope::Polytope;
 use super::{Aabb, Interval};
+use crate::bvh::pca::principal_axes;
 use crate::geometry::float::{f64_upper, gamma, pad_by_magnitude, MACHINE_EPSILON};
 use crate::geometry::{PrimHit, Primitive, Ray};
 
@@ -108,6 +109,14 @@ pub(crate) fn sample_points<P: Primitive>(prims: &[P], indices: &[u32]) -> Vec<V
         prims[i as usize].sample_points(&mut points);
     }
     points
+}
+
+/// The sample points of `prims[i]`, `i ∈ indices` ([`sample_points`]) and their principal
+/// axes (the world axes when they have none): the frame the oriented fits start from.
+pub(crate) fn sampled_frame<P: Primitive>(prims: &[P], indices: &[u32]) -> (Vec<Vec3>, [Vec3; 3]) {
+    let points = sample_points(prims, indices);
+    let axes = principal_axes(&points).map_or([Vec3::X, Vec3::Y, Vec3::Z], |p| p.axes);
+    (points, axes)
 }
 
 /// The largest f32 not above `x`.

@@ -5,11 +5,10 @@ use glam::{DVec2, DVec3, Vec3};
 
 use super::convex_hull::{edge_normals_2d, hull_2d, select_normals};
 use super::planes::{
-    clip_half_spaces, magnitudes, push_out, sample_points, HalfSpace, PlaneRay, Span, EVERYTHING,
+    clip_half_spaces, magnitudes, push_out, sampled_frame, HalfSpace, PlaneRay, Span, EVERYTHING,
 };
 use super::polytope::{measure_polytope, CutPolytope, Polytope};
 use super::{Aabb, BoundingVolume, Interval, Obb};
-use crate::bvh::pca::principal_axes;
 use crate::geometry::{Primitive, Ray};
 
 /// A prism: an oriented box whose third axis is the extrusion direction (the normal of the
@@ -112,8 +111,7 @@ impl BoundingVolume for Prism {
         if indices.is_empty() {
             return Self::EMPTY;
         }
-        let points = sample_points(prims, indices);
-        let axes = principal_axes(&points).map_or([Vec3::X, Vec3::Y, Vec3::Z], |p| p.axes);
+        let (points, axes) = sampled_frame(prims, indices);
         let normals = Self::side_normals(&points, axes[0], axes[1]);
         Self {
             frame: Obb::fit_with_axes(prims, indices, axes),
