@@ -4,29 +4,10 @@
 mod common;
 
 use bvhrender::bvh::build::BuildParams;
-use bvhrender::bvh::volume::Aabb;
-use bvhrender::geometry::{Cone, Primitive, Shape, SpherePrim, Triangle};
-use common::{assert_agreement, rays_at, rays_into, Rng};
+use bvhrender::geometry::{SpherePrim, Triangle};
+use common::{assert_agreement, bounds_of, mixed_shapes, rays_at, rays_into, triangle_soup, Rng};
 use glam::Vec3;
 use proptest::prelude::*;
-
-fn triangle_soup(n: usize, rng: &mut Rng) -> Vec<Triangle> {
-    (0..n)
-        .map(|_| {
-            let c = rng.vec3(-10.0, 10.0);
-            let size = rng.range(0.05, 2.0);
-            Triangle::new(
-                c + rng.unit() * size,
-                c + rng.unit() * size,
-                c + rng.unit() * size,
-            )
-        })
-        .collect()
-}
-
-fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
-    prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
-}
 
 #[test]
 fn triangle_soups_agree_with_brute_force() {
@@ -42,23 +23,7 @@ fn triangle_soups_agree_with_brute_force() {
 #[test]
 fn mixed_shapes_agree_with_brute_force() {
     let mut rng = Rng(2);
-    let mut shapes = Vec::new();
-    for _ in 0..300 {
-        let c = rng.vec3(-10.0, 10.0);
-        shapes.push(Shape::Sphere(SpherePrim::new(c, rng.range(0.0, 1.0))));
-        let d = rng.unit() * rng.range(0.1, 3.0);
-        shapes.push(Shape::Cone(Cone::new(
-            c,
-            rng.range(0.0, 0.7),
-            c + d,
-            rng.range(0.0, 0.7),
-        )));
-        shapes.push(Shape::Triangle(Triangle::new(
-            c,
-            c + rng.unit(),
-            c + rng.unit(),
-        )));
-    }
+    let shapes = mixed_shapes(300, &mut rng);
     let rays = rays_into(bounds_of(&shapes), 500, &mut rng);
     assert_agreement(&shapes, &rays, &BuildParams::new(), "mixed shapes");
 }

@@ -331,13 +331,8 @@ fn scanned_meshes_match_single_rays() {
             eprintln!("batch: skipped {}, not readable", path.display());
             continue;
         };
-        let tris = read_obj(&text);
-        let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| {
-            b.union(Aabb::new(
-                t.v[0].min(t.v[1]).min(t.v[2]),
-                t.v[0].max(t.v[1]).max(t.v[2]),
-            ))
-        });
+        let tris = common::read_obj(&text, name);
+        let bounds = common::bounds_of(&tris);
         let c = bounds.center();
         let r = bounds.extent().length();
         for (width, wide) in builds(&tris) {
@@ -348,42 +343,4 @@ fn scanned_meshes_match_single_rays() {
             check(&wide, &shadows, &format!("{name} {width:?} shadows"));
         }
     }
-}
-
-/// Vertex and face lines of an OBJ file (fans for polygons).
-fn read_obj(text: &str) -> Vec<Triangle> {
-    let mut v = Vec::new();
-    let mut tris = Vec::new();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f32> = it.take(3).filter_map(|x| x.parse().ok()).collect();
-                if c.len() == 3 {
-                    v.push(Vec3::new(c[0], c[1], c[2]));
-                }
-            }
-            Some("f") => {
-                let idx: Vec<usize> = it
-                    .filter_map(|w| w.split('/').next()?.parse::<i64>().ok())
-                    .map(|i| {
-                        if i < 0 {
-                            (v.len() as i64 + i) as usize
-                        } else {
-                            i as usize - 1
-                        }
-                    })
-                    .collect();
-                for k in 1..idx.len().saturating_sub(1) {
-                    if let (Some(a), Some(b), Some(c)) =
-                        (v.get(idx[0]), v.get(idx[k]), v.get(idx[k + 1]))
-                    {
-                        tris.push(Triangle::new(*a, *b, *c));
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-    tris
 }

@@ -10,18 +10,14 @@ use bvhrender::bvh::build::{
 use bvhrender::bvh::traverse::NoCount;
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, Kdop18, Obb, Sphere};
 use bvhrender::bvh::{Bvh, Node};
-use bvhrender::geometry::{Cone, Primitive, Shape, SpherePrim, Triangle};
+use bvhrender::geometry::{Cone, Shape, SpherePrim, Triangle};
 use common::{
-    assert_agreement_for, assert_agreement_with_params, assert_structure, rays_at, rays_into,
-    triangle_soup, Rng,
+    assert_agreement_for, assert_agreement_with_params, assert_structure, bounds_of, rays_at,
+    rays_into, triangle_soup, Rng,
 };
 use glam::Vec3;
 
 const ARITIES: [usize; 3] = [2, 4, 8];
-
-fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
-    prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
-}
 
 fn unit_tri(z: f32) -> Triangle {
     Triangle::new(

@@ -6,34 +6,11 @@ mod common;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{scene_hash, LoadError, Provenance, StoredVolume, VERSION};
-use bvhrender::bvh::volume::{
-    Aabb, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism, Shell, Sphere,
-};
+use bvhrender::bvh::volume::{Aabb, Hull, Sphere};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Ray, Shape};
-use common::{scaled_scene, scene_rays, Rng};
+use common::{each_kind, scaled_scene, scene_rays, ForEachKind, Rng};
 use glam::Vec3;
-
-trait ForEachKind {
-    fn visit<V: StoredVolume + PartialEq>(&mut self);
-}
-
-fn each_kind(f: &mut impl ForEachKind) {
-    f.visit::<Aabb>();
-    f.visit::<Sphere>();
-    f.visit::<Obb>();
-    f.visit::<Kdop14>();
-    f.visit::<Kdop18>();
-    f.visit::<Kdop26>();
-    f.visit::<Cylinder>();
-    f.visit::<Hull>();
-    f.visit::<Prism>();
-    f.visit::<Shell>();
-    f.visit::<Intersection<Aabb, Sphere>>();
-    f.visit::<Intersection<Aabb, Obb>>();
-    f.visit::<Intersection<Sphere, Obb>>();
-    f.visit::<Intersection<Kdop18, Sphere>>();
-}
 
 fn scene(n: usize) -> Vec<Shape> {
     scaled_scene(&mut Rng(31), 5.0, Vec3::new(1.0, -2.0, 3.0), n)

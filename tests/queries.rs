@@ -10,37 +10,12 @@ use std::ops::ControlFlow;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::query::brute;
 use bvhrender::bvh::traverse::Counts;
-use bvhrender::bvh::volume::{
-    Aabb, BoundingVolume, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism, Shell,
-    Sphere,
-};
+use bvhrender::bvh::volume::{Aabb, BoundingVolume};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Fast, Primitive, Ray, Shape, Triangle};
 use common::query_scenes::{cones, points, rays, regions, shapes, spheres, triangles};
-use common::Rng;
+use common::{each_kind, ForEachKind, Rng};
 use glam::Vec3;
-
-/// Something to do for every volume kind.
-trait ForEachKind {
-    fn visit<V: BoundingVolume>(&mut self);
-}
-
-fn each_kind(f: &mut impl ForEachKind) {
-    f.visit::<Aabb>();
-    f.visit::<Sphere>();
-    f.visit::<Obb>();
-    f.visit::<Kdop14>();
-    f.visit::<Kdop18>();
-    f.visit::<Kdop26>();
-    f.visit::<Cylinder>();
-    f.visit::<Hull>();
-    f.visit::<Prism>();
-    f.visit::<Shell>();
-    f.visit::<Intersection<Aabb, Sphere>>();
-    f.visit::<Intersection<Aabb, Obb>>();
-    f.visit::<Intersection<Sphere, Obb>>();
-    f.visit::<Intersection<Kdop18, Sphere>>();
-}
 
 struct Agree<'a, P> {
     prims: &'a [P],

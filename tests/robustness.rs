@@ -9,7 +9,8 @@ use bvhrender::bvh::volume::{Aabb, Sphere};
 use bvhrender::bvh::{Bvh, Node};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
 use common::{
-    assert_agreement, assert_enclosing_and_conservative_for, key, scaled_scene, scene_rays, Rng,
+    assert_agreement, assert_enclosing_and_conservative_for, key, scaled_case, scaled_scene,
+    scene_rays, Rng,
 };
 use glam::Vec3;
 use proptest::prelude::*;
@@ -19,11 +20,8 @@ proptest! {
     /// Magnitudes from 1e-30 to 1e30, at the origin and far from it.
     #[test]
     fn volumes_enclose_and_never_reject_a_hit(exp in -30i32..=30, far in any::<bool>(), seed in any::<u64>()) {
-        let scale = 10f32.powi(exp);
-        let offset = if far { Vec3::new(3.0, -2.0, 1.5) * scale * 1.0e3 } else { Vec3::ZERO };
         let mut rng = Rng(seed);
-        let prims = scaled_scene(&mut rng, scale, offset, 60);
-        let rays = scene_rays(&mut rng, scale, offset, 60);
+        let (prims, rays) = scaled_case(exp, far, &mut rng, 60, 60);
         assert_enclosing_and_conservative_for::<Aabb, _>(&prims, &rays, 2, |p, out| p.sample_points(out));
         assert_enclosing_and_conservative_for::<Sphere, _>(&prims, &rays, 2, |p, out| p.sample_points(out));
     }

@@ -5,76 +5,19 @@
 mod common;
 
 use bvhrender::bvh::build::BuildParams;
-use bvhrender::bvh::volume::{
-    Aabb, BoundingVolume, Cylinder, Hull, Intersection, Kdop14, Kdop18, Kdop26, Obb, Prism, Shell,
-    Sphere,
-};
+use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Hull, Intersection, Kdop26, Sphere};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
 use common::{
-    assert_agreement_for, assert_enclosing_and_conservative_for, rays_at, rays_into, scaled_scene,
-    scene_rays, Rng,
+    assert_agreement_for, assert_enclosing_and_conservative_for, bounds_of, each_kind_except,
+    mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup, ForEachKind, Rng,
 };
 use glam::Vec3;
 use proptest::prelude::*;
 
-/// Something to do for every volume kind of the catalogue.
-trait ForEachKind {
-    fn visit<V: BoundingVolume>(&mut self);
-}
-
-/// Runs `f` for every kind this file covers.
+/// Runs `f` for every kind of the catalogue beyond the axis-aligned box and the sphere (which
+/// the agreement and robustness tests cover).
 fn each_kind(f: &mut impl ForEachKind) {
-    f.visit::<Obb>();
-    f.visit::<Kdop14>();
-    f.visit::<Kdop18>();
-    f.visit::<Kdop26>();
-    f.visit::<Cylinder>();
-    f.visit::<Hull>();
-    f.visit::<Prism>();
-    f.visit::<Shell>();
-    f.visit::<Intersection<Aabb, Sphere>>();
-    f.visit::<Intersection<Aabb, Obb>>();
-    f.visit::<Intersection<Sphere, Obb>>();
-    f.visit::<Intersection<Kdop18, Sphere>>();
-}
-
-fn triangle_soup(n: usize, rng: &mut Rng) -> Vec<Triangle> {
-    (0..n)
-        .map(|_| {
-            let c = rng.vec3(-10.0, 10.0);
-            let size = rng.range(0.05, 2.0);
-            Triangle::new(
-                c + rng.unit() * size,
-                c + rng.unit() * size,
-                c + rng.unit() * size,
-            )
-        })
-        .collect()
-}
-
-fn mixed_shapes(n: usize, rng: &mut Rng) -> Vec<Shape> {
-    let mut shapes = Vec::new();
-    for _ in 0..n {
-        let c = rng.vec3(-10.0, 10.0);
-        shapes.push(Shape::Sphere(SpherePrim::new(c, rng.range(0.0, 1.0))));
-        let d = rng.unit() * rng.range(0.1, 3.0);
-        shapes.push(Shape::Cone(Cone::new(
-            c,
-            rng.range(0.0, 0.7),
-            c + d,
-            rng.range(0.0, 0.7),
-        )));
-        shapes.push(Shape::Triangle(Triangle::new(
-            c,
-            c + rng.unit(),
-            c + rng.unit(),
-        )));
-    }
-    shapes
-}
-
-fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
-    prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
+    each_kind_except(&[BvKind::Aabb, BvKind::Sphere], f);
 }
 
 /// Points on the analytic surface of spheres and cones (the sample points only show a shape's
@@ -165,11 +108,8 @@ proptest! {
     /// `robustness.rs`'s check, with points on spheres' and cones' analytic surfaces.)
     #[test]
     fn every_kind_encloses_and_never_rejects_a_hit(exp in -20i32..=20, far in any::<bool>(), seed in any::<u64>()) {
-        let scale = 10f32.powi(exp);
-        let offset = if far { Vec3::new(3.0, -2.0, 1.5) * scale * 1.0e3 } else { Vec3::ZERO };
         let mut rng = Rng(seed);
-        let prims = scaled_scene(&mut rng, scale, offset, 45);
-        let mut rays = scene_rays(&mut rng, scale, offset, 60);
+        let (prims, mut rays) = scaled_case(exp, far, &mut rng, 45, 60);
         // And rays aimed at the primitives from at least 1e-3 away: for tiny scenes, from up to
         // 1e17 scene sizes away, where a primitive's reported hit can lie off the exact line by
         // ulps of the origin's magnitude.
@@ -364,43 +304,6 @@ fn every_kind_has_a_name_that_parses_back() {
     assert!(err.contains("kdop12") && err.contains("hull") && err.contains("sphere,obb"));
 }
 
-/// A minimal OBJ reader: `v x y z` and `f a b c …` (fan-triangulated; `a/b/c` and negative
-/// indices allowed). Enough for the test meshes; the real loader lives in `scene`.
-fn read_obj(text: &str) -> Vec<Triangle> {
-    let mut verts: Vec<Vec3> = Vec::new();
-    let mut tris = Vec::new();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f32> = it.take(3).map(|x| x.parse().unwrap()).collect();
-                verts.push(Vec3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let idx: Vec<usize> = it
-                    .map(|w| {
-                        let i: i64 = w.split('/').next().unwrap().parse().unwrap();
-                        if i < 0 {
-                            (verts.len() as i64 + i) as usize
-                        } else {
-                            i as usize - 1
-                        }
-                    })
-                    .collect();
-                for k in 1..idx.len().saturating_sub(1) {
-                    tris.push(Triangle::new(
-                        verts[idx[0]],
-                        verts[idx[k]],
-                        verts[idx[k + 1]],
-                    ));
-                }
-            }
-            _ => {}
-        }
-    }
-    tris
-}
-
 /// A torus of `n × m` quads (two triangles each), radii 1 and 0.3.
 fn torus(n: usize, m: usize) -> Vec<Triangle> {
     let at = |i: usize, j: usize| {
@@ -427,7 +330,7 @@ fn test_mesh() -> (&'static str, Vec<Triangle>) {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/npm-bunny.obj");
     match std::fs::read_to_string(&path) {
-        Ok(text) => ("npm-bunny", read_obj(&text)),
+        Ok(text) => ("npm-bunny", read_obj(&text, "npm-bunny.obj")),
         Err(_) => {
             eprintln!("{} is absent: using a generated torus", path.display());
             ("torus", torus(64, 32))

@@ -3,6 +3,8 @@
 //! soups, rays along the axes and through shared edges, degenerate trees and the real meshes,
 //! in both layouts (4-wide SSE2 and, where the CPU has AVX2, 8-wide).
 
+mod common;
+
 /// Both layouts, the 8-wide one only where it runs (else it would repeat the 4-wide one).
 fn layouts() -> Vec<NodeWidth> {
     if NodeWidth::eight_available() {
@@ -13,40 +15,14 @@ fn layouts() -> Vec<NodeWidth> {
     }
 }
 
-use std::path::{Path, PathBuf};
-
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
+use common::Rng;
 use glam::Vec3;
-
-/// SplitMix64, so the test needs no RNG crate.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.f32()
-    }
-    fn vec3(&mut self, lo: f32, hi: f32) -> Vec3 {
-        Vec3::new(self.range(lo, hi), self.range(lo, hi), self.range(lo, hi))
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
 
 fn soup(n: usize, size: f32, rng: &mut Rng) -> Vec<Triangle> {
     (0..n)
@@ -61,15 +37,11 @@ fn soup(n: usize, size: f32, rng: &mut Rng) -> Vec<Triangle> {
         .collect()
 }
 
-fn bounds(tris: &[Triangle]) -> Aabb {
-    tris.iter().fold(Aabb::EMPTY, |b, t| b.union(t.bounds()))
-}
-
 /// Rays of every awkward kind: aimed at vertices and edge midpoints (shared edges of meshes),
 /// at random points, along the axes (zero direction components, ±0), from inside the scene,
 /// with finite ranges, ranges from behind the origin (`t_min < 0`), and a few invalid ones.
 fn rays(tris: &[Triangle], n: usize, rng: &mut Rng) -> Vec<Ray> {
-    let b = bounds(tris);
+    let b = common::bounds_of(tris);
     let (c, r) = (b.center(), b.extent().length().max(1.0));
     let mut out = Vec::with_capacity(n + 8);
     for i in 0..n {
@@ -378,61 +350,21 @@ fn deep_trees_use_a_heap_stack() {
     }
 }
 
-/// Vertex and face lines of an OBJ file (fans for polygons): enough for the shared meshes,
-/// without the `render` feature's loader.
-fn read_obj(path: &Path) -> Vec<Triangle> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut v = Vec::new();
-    let mut tris = Vec::new();
-    for line in text.lines() {
-        let mut it = line.split_whitespace();
-        match it.next() {
-            Some("v") => {
-                let c: Vec<f32> = it.take(3).map(|x| x.parse().unwrap()).collect();
-                v.push(Vec3::new(c[0], c[1], c[2]));
-            }
-            Some("f") => {
-                let idx: Vec<usize> = it
-                    .map(|w| {
-                        let i: i64 = w.split('/').next().unwrap().parse().unwrap();
-                        if i < 0 {
-                            (v.len() as i64 + i) as usize
-                        } else {
-                            i as usize - 1
-                        }
-                    })
-                    .collect();
-                for k in 1..idx.len().saturating_sub(1) {
-                    tris.push(Triangle::new(v[idx[0]], v[idx[k]], v[idx[k + 1]]));
-                }
-            }
-            _ => {}
-        }
-    }
-    tris
-}
-
-fn meshes() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("wide: mesh tests skipped, {} is absent", dir.display());
-        None
-    }
-}
-
 /// The real meshes: camera-like rays from outside and shadow-like rays from hit points
 /// towards a light; the fast path against the generic ordered traversal (same tree builder).
 #[test]
 fn real_meshes_agree_with_the_generic_traversal() {
-    let Some(dir) = meshes() else { return };
+    let Some(dir) = common::shared_dir("wide real meshes") else {
+        return;
+    };
     for name in [
         "cgal-bunny00.obj",
         "cgal-armadillo.obj",
         "samurai_monastry.obj",
     ] {
-        let tris = read_obj(&dir.join(name));
+        let path = dir.join("meshes").join(name);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let tris = common::read_obj(&text, name);
         assert!(tris.len() > 10_000, "{name}");
         let params = BuildParams::new();
         let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &params).unwrap();
@@ -448,7 +380,7 @@ fn real_meshes_agree_with_the_generic_traversal() {
 }
 
 fn mesh_agrees(name: &str, tris: &[Triangle], generic: &Bvh<Aabb>, wide: &WideBvh) {
-    let b = bounds(tris);
+    let b = common::bounds_of(tris);
     let eye = b.center() + Vec3::new(0.3, 0.2, 1.0) * b.extent().length();
     let light = b.center() + Vec3::new(-1.0, 2.0, 1.5) * b.extent().length();
     let (mut hits, mut shadowed) = (0, 0);

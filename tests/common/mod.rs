@@ -6,8 +6,9 @@ pub mod query_scenes;
 use std::path::PathBuf;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::io::StoredVolume;
 use bvhrender::bvh::traverse::{BruteForce, Dfs, NoCount, Ordered, PriorityQueue, Traversal};
-use bvhrender::bvh::volume::{Aabb, BoundingVolume, Sphere};
+use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Sphere};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Cone, Hit, Primitive, Ray, Shape, SpherePrim, Triangle};
 use glam::Vec3;
@@ -32,6 +33,10 @@ impl Rng {
     }
     pub fn vec3(&mut self, lo: f32, hi: f32) -> Vec3 {
         Vec3::new(self.range(lo, hi), self.range(lo, hi), self.range(lo, hi))
+    }
+    /// Uniform in `0..n`.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
     }
     pub fn unit(&mut self) -> Vec3 {
         loop {
@@ -97,6 +102,23 @@ pub fn key(h: Option<Hit>) -> Option<(u32, u32)> {
     h.map(|h| (h.t.to_bits(), h.prim))
 }
 
+/// The oracle's answers for `rays`: each closest hit's [`key`], and whether each ray is
+/// occluded.
+pub fn brute_force<P: Primitive>(
+    prims: &[P],
+    rays: &[Ray],
+) -> (Vec<Option<(u32, u32)>>, Vec<bool>) {
+    let expected = rays
+        .iter()
+        .map(|r| key(BruteForce::closest(prims, r, &mut NoCount)))
+        .collect();
+    let occluded = rays
+        .iter()
+        .map(|r| BruteForce::occluded(prims, r, &mut NoCount))
+        .collect();
+    (expected, occluded)
+}
+
 /// Asserts every builder × traversal agrees with brute force for one volume kind.
 pub fn assert_agreement_for<V: BoundingVolume, P: Primitive>(
     prims: &[P],
@@ -104,14 +126,7 @@ pub fn assert_agreement_for<V: BoundingVolume, P: Primitive>(
     params: &BuildParams,
     what: &str,
 ) {
-    let expected: Vec<_> = rays
-        .iter()
-        .map(|r| key(BruteForce::closest(prims, r, &mut NoCount)))
-        .collect();
-    let occluded: Vec<_> = rays
-        .iter()
-        .map(|r| BruteForce::occluded(prims, r, &mut NoCount))
-        .collect();
+    let (expected, occluded) = brute_force(prims, rays);
     // An agreement test on rays that all miss would prove nothing.
     assert!(
         expected.iter().any(Option::is_some),
@@ -316,14 +331,7 @@ fn assert_wide_agreement_for<V: BoundingVolume, P: Primitive>(
     params: &BuildParams,
     what: &str,
 ) {
-    let expected: Vec<_> = rays
-        .iter()
-        .map(|r| key(BruteForce::closest(prims, r, &mut NoCount)))
-        .collect();
-    let occluded: Vec<_> = rays
-        .iter()
-        .map(|r| BruteForce::occluded(prims, r, &mut NoCount))
-        .collect();
+    let (expected, occluded) = brute_force(prims, rays);
     let what = format!("{what} (arity {})", params.arity);
     for builder in BuilderKind::ALL {
         let bvh = Bvh::<V>::build(prims, builder, params).expect("build");
@@ -332,6 +340,27 @@ fn assert_wide_agreement_for<V: BoundingVolume, P: Primitive>(
         check::<Ordered, V, P>(&bvh, prims, rays, &expected, &occluded, &what, builder);
         check::<PriorityQueue, V, P>(&bvh, prims, rays, &expected, &occluded, &what, builder);
     }
+}
+
+/// The magnitude tests' case: `prims` primitives of size `10^exp` ([`scaled_scene`]) around
+/// the origin, or `10³` sizes away from it when `far`, and `rays` rays through them
+/// ([`scene_rays`]).
+pub fn scaled_case(
+    exp: i32,
+    far: bool,
+    rng: &mut Rng,
+    prims: usize,
+    rays: usize,
+) -> (Vec<Shape>, Vec<Ray>) {
+    let scale = 10f32.powi(exp);
+    let offset = if far {
+        Vec3::new(3.0, -2.0, 1.5) * scale * 1.0e3
+    } else {
+        Vec3::ZERO
+    };
+    let scene = scaled_scene(rng, scale, offset, prims);
+    let rays = scene_rays(rng, scale, offset, rays);
+    (scene, rays)
 }
 
 /// `n` primitives (triangles, spheres and cones in turn) of size about `scale` around `offset`:
@@ -367,4 +396,102 @@ pub fn scene_rays(rng: &mut Rng, scale: f32, offset: Vec3, n: usize) -> Vec<Ray>
             Ray::new(o, target - o)
         })
         .collect()
+}
+
+/// The box around `prims`.
+pub fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
+    prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
+}
+
+/// `n` clusters of a sphere, a cone and a triangle at random centres in a 20³ box.
+pub fn mixed_shapes(n: usize, rng: &mut Rng) -> Vec<Shape> {
+    let mut shapes = Vec::new();
+    for _ in 0..n {
+        let c = rng.vec3(-10.0, 10.0);
+        shapes.push(Shape::Sphere(SpherePrim::new(c, rng.range(0.0, 1.0))));
+        let d = rng.unit() * rng.range(0.1, 3.0);
+        shapes.push(Shape::Cone(Cone::new(
+            c,
+            rng.range(0.0, 0.7),
+            c + d,
+            rng.range(0.0, 0.7),
+        )));
+        shapes.push(Shape::Triangle(Triangle::new(
+            c,
+            c + rng.unit(),
+            c + rng.unit(),
+        )));
+    }
+    shapes
+}
+
+/// Something to do for every volume kind ([`each_kind`]).
+pub trait ForEachKind {
+    fn visit<V: StoredVolume + PartialEq>(&mut self);
+}
+
+/// Runs `f` for every kind of the library's table ([`BvKind::ALL`]), so a kind added there
+/// is tested here.
+pub fn each_kind(f: &mut impl ForEachKind) {
+    each_kind_except(&[], f);
+}
+
+/// [`each_kind`] but the kinds in `skip`.
+pub fn each_kind_except(skip: &[BvKind], f: &mut impl ForEachKind) {
+    for kind in BvKind::ALL {
+        if skip.contains(&kind) {
+            continue;
+        }
+        macro_rules! visit {
+            ($ty:ty) => {
+                f.visit::<$ty>()
+            };
+        }
+        bvhrender::with_bv_kind!(kind, visit);
+    }
+}
+
+/// The triangles of an OBJ file's text: `v x y z` and `f a b c …` lines (polygons as fans;
+/// `a/b/c` and negative indices allowed), everything else ignored. Enough for the test
+/// meshes, without the `render` feature's loader; a line it cannot read panics, naming it.
+pub fn read_obj(text: &str, what: &str) -> Vec<Triangle> {
+    let mut v: Vec<Vec3> = Vec::new();
+    let mut tris = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let bad = |why: &str| -> ! { panic!("{what}:{}: {why}: {line:?}", n + 1) };
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let c: Vec<f32> = it
+                    .take(3)
+                    .map(|x| x.parse().unwrap_or_else(|_| bad("bad coordinate")))
+                    .collect();
+                if c.len() != 3 {
+                    bad("a vertex needs three coordinates");
+                }
+                v.push(Vec3::new(c[0], c[1], c[2]));
+            }
+            Some("f") => {
+                let idx: Vec<usize> = it
+                    .map(|w| {
+                        let i: i64 = w
+                            .split('/')
+                            .next()
+                            .and_then(|i| i.parse().ok())
+                            .unwrap_or_else(|| bad("bad index"));
+                        let i = if i < 0 { v.len() as i64 + i } else { i - 1 };
+                        if !(0..v.len() as i64).contains(&i) {
+                            bad("index out of range");
+                        }
+                        i as usize
+                    })
+                    .collect();
+                for k in 1..idx.len().saturating_sub(1) {
+                    tris.push(Triangle::new(v[idx[0]], v[idx[k]], v[idx[k + 1]]));
+                }
+            }
+            _ => {}
+        }
+    }
+    tris
 }
