@@ -17,7 +17,7 @@ use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
 use crate::bvh::build::{build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind};
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
-use crate::bvh::wide::{WideBuilder, WideBvh};
+use crate::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{Fast, Shape};
 use crate::scene::Scene;
@@ -108,8 +108,8 @@ fn trace_tree<V: BoundingVolume, T: Traversal>(
     }
 }
 
-/// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it)
-/// and traces through it. The binned and full-sweep SAH builders are the wide layout's own
+/// Builds the wide layout and traces through it: over the triangles alone when the scene is
+/// all triangles, else over its shapes ([`WideBvh::from_shapes`], mixed leaves). The binned and full-sweep SAH builders are the wide layout's own
 /// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
 /// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
 /// box tree is compiled into it. The build time
@@ -121,17 +121,22 @@ fn with_wide(
 ) -> Result<Run, RenderError> {
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
-    let tris = job.scene.triangles();
     let reinserting = params.reinsertion_rounds > 0;
-    let wide = match builder {
-        BuilderKind::BinnedSah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Binned)?
+    let shapes = &job.scene.shapes;
+    let wide = if !shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {
+        let (width, wb) = (
+            NodeWidth::Widest,
+            WideBuilder::from_kind(builder, reinserting),
+        );
+        match wb {
+            Some(wb) => WideBvh::from_shapes_as(shapes, &params, wb, width)?,
+            None => {
+                let bvh = build_tree(job.scene, shapes, builder, &params)?;
+                WideBvh::from_shape_bvh_as(bvh, shapes, width)
+            }
         }
-        BuilderKind::Sah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
-        }
-        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
-        _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
+    } else {
+        wide_over_triangles(job, builder, reinserting, &params)?
     };
     let build_seconds = start.elapsed().as_secs_f64();
     let traced = trace(job, &wide);
@@ -146,6 +151,27 @@ fn with_wide(
         }),
         hierarchy_groups: hierarchy_groups(job.scene, builder),
         ..Run::new(traced, build_seconds)
+    })
+}
+
+/// The wide layout over a scene of triangles only (copied out of its shapes).
+fn wide_over_triangles(
+    job: &Job<'_>,
+    builder: BuilderKind,
+    reinserting: bool,
+    params: &BuildParams,
+) -> Result<WideBvh, RenderError> {
+    let params = *params;
+    let tris = job.scene.triangles();
+    Ok(match builder {
+        BuilderKind::BinnedSah if !reinserting => {
+            WideBvh::build_with(&tris, &params, WideBuilder::Binned)?
+        }
+        BuilderKind::Sah if !reinserting => {
+            WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
+        }
+        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
+        _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
     })
 }
 

@@ -179,7 +179,7 @@ impl Layout {
 
     /// Why the wide layout cannot trace `scene` with `settings`, or `None` if it can.
     pub fn wide_obstacle(scene: &Scene, settings: &RenderSettings) -> Option<&'static str> {
-        use crate::geometry::Shape;
+        let _ = scene;
         if settings.builder == BuilderChoice::BruteForce {
             Some("--builder brute uses no tree")
         } else if settings.bv != BvKind::Aabb {
@@ -188,8 +188,6 @@ impl Layout {
             Some("its traversal is ordered (--traverse ordered)")
         } else if settings.intersect != IntersectKind::Watertight {
             Some("its triangle test is the watertight one (--intersect watertight)")
-        } else if !scene.shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {
-            Some("it holds triangles only, and the scene has other shapes")
         } else {
             None
         }

@@ -20,7 +20,7 @@ use glam::Vec3A;
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::volume::Aabb;
 use crate::bvh::{Bvh, Node};
-use crate::geometry::{Primitive, Triangle};
+use crate::geometry::Primitive;
 
 /// Nodes at least this large are split into parallel tasks (with `parallel`).
 #[cfg(feature = "parallel")]
@@ -100,7 +100,10 @@ struct Subtree {
 }
 
 /// Builds a binary tree over `tris` (checked as [`crate::bvh::Bvh::build`] checks them).
-pub(crate) fn build(tris: &[Triangle], params: &BuildParams) -> Result<Bvh<Aabb>, BuildError> {
+pub(crate) fn build<P: Primitive + Sync>(
+    tris: &[P],
+    params: &BuildParams,
+) -> Result<Bvh<Aabb>, BuildError> {
     if tris.len() >= u32::MAX as usize {
         return Err(BuildError::TooManyPrimitives(tris.len()));
     }

@@ -5,28 +5,32 @@ use std::ops::Range;
 
 use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
-use crate::geometry::{Primitive, Triangle};
 
-use super::node::{leaf_code, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+use super::node::{TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+use super::shapes::{LeafPrim, Shapes};
 
 /// The compiled arrays and the deepest node level (root = 1), for sizing traversal stacks.
 pub(crate) struct Compiled<const W: usize> {
     pub nodes: Vec<WideNode<W>>,
     pub blocks: Vec<TriBlock>,
+    /// Sphere and cone blocks and the mixed leaves (empty over triangles).
+    pub shapes: Shapes,
     pub depth: usize,
 }
 
-/// Compiles any tree over `tris` (binary or wider) into nodes of `W` (4 or 8) children:
+/// Compiles any tree over `tris` (triangles, or [`crate::geometry::Shape`]s; binary or wider) into nodes of `W` (4 or 8) children:
 /// inner nodes are collapsed to at most `W`
 /// children by the greedy of [`crate::bvh::build::collapse`] — open the child of largest
 /// surface area first, the child whose own box test the SAH prices highest — and every leaf
-/// becomes `⌈n/4⌉` blocks of four triangles. A node's inner children are placed side by side right after it is
+/// becomes `⌈n/4⌉` blocks of four triangles (a leaf holding spheres or cones: blocks of four
+/// of each kind, see `shapes.rs`). A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile<const W: usize>(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Compiled<W> {
+pub(crate) fn compile<const W: usize, P: LeafPrim>(bvh: Bvh<Aabb>, tris: &[P]) -> Compiled<W> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
+        shapes: Shapes::default(),
         depth: 0,
     };
     if bvh.nodes().is_empty() {
@@ -71,13 +75,13 @@ impl Slot {
     }
 }
 
-struct Compiler<'a, const W: usize> {
+struct Compiler<'a, const W: usize, P> {
     src: &'a Bvh<Aabb>,
-    tris: &'a [Triangle],
+    tris: &'a [P],
     out: &'a mut Compiled<W>,
 }
 
-impl<const W: usize> Compiler<'_, W> {
+impl<const W: usize, P: LeafPrim> Compiler<'_, W, P> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -178,11 +182,8 @@ impl<const W: usize> Compiler<'_, W> {
         }
         let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
-            let first = self.out.blocks.len();
-            for chunk in all[prims].chunks(WIDTH) {
-                self.out.blocks.push(TriBlock::new(self.tris, chunk));
-            }
-            return leaf_code(first, blocks);
+            let out = &mut *self.out;
+            return P::emit(self.tris, &all[prims], &mut out.blocks, &mut out.shapes);
         }
         self.out.depth = self.out.depth.max(depth);
         let index = self.out.nodes.len();
@@ -202,15 +203,15 @@ impl<const W: usize> Compiler<'_, W> {
 
 /// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).
 #[inline(always)]
-fn prefetch(t: &Triangle) {
+fn prefetch<T>(t: &T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let p = (t as *const Triangle).cast::<i8>();
+        let p = (t as *const T).cast::<i8>();
         // SAFETY: prefetching has no effect on memory; both addresses are within `*t`.
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<Triangle>() - 1));
+            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<T>().max(1) - 1));
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

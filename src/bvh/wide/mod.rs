@@ -73,10 +73,12 @@
 mod binned;
 mod build;
 mod node;
+mod shapes;
 mod simd;
 mod traverse;
 
 pub use node::{Node4, Node8, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+pub use shapes::{ConeBlock, SphereBlock};
 
 use std::fmt;
 use std::str::FromStr;
@@ -85,7 +87,7 @@ use super::build::{BuildError, BuildParams, BuilderKind, DEFAULT_REINSERTION_ROU
 use super::traverse::{Counter, NoCount};
 use super::volume::Aabb;
 use super::Bvh;
-use crate::geometry::{Hit, Ray, Triangle};
+use crate::geometry::{Hit, Ray, Shape, Triangle};
 use traverse::Tree;
 
 /// The parameters the fast path is meant to be built with: leaves of up to 16 triangles (four
@@ -138,6 +140,21 @@ impl WideBuilder {
             WideBuilder::Binned => "binned",
             WideBuilder::Sweep => "sweep",
             WideBuilder::Quality => "quality",
+        }
+    }
+}
+
+impl WideBuilder {
+    /// The wide layout's own builder for a generic [`BuilderKind`]: the binned SAH without
+    /// reinsertion is [`WideBuilder::Binned`], the full sweep [`WideBuilder::Sweep`] (with
+    /// reinsertion rounds [`WideBuilder::Quality`]); `None` for any other builder, whose box
+    /// tree is compiled instead.
+    pub fn from_kind(kind: BuilderKind, reinserting: bool) -> Option<Self> {
+        match kind {
+            BuilderKind::BinnedSah if !reinserting => Some(WideBuilder::Binned),
+            BuilderKind::Sah if !reinserting => Some(WideBuilder::Sweep),
+            BuilderKind::Sah => Some(WideBuilder::Quality),
+            _ => None,
         }
     }
 }
@@ -217,6 +234,8 @@ enum Nodes {
 pub struct WideBvh {
     nodes: Nodes,
     blocks: Vec<TriBlock>,
+    /// Sphere and cone blocks and the mixed leaves (empty for a tree of triangles).
+    shapes: shapes::Shapes,
     /// Deepest node level (root = 1), for sizing the traversal stack.
     depth: usize,
     prims: usize,
@@ -263,6 +282,62 @@ impl WideBvh {
         Ok(Self::from_bvh_as(bvh, tris, width))
     }
 
+    /// Builds over a mix of triangles, spheres and cones ([`Shape`]s) with the fast default
+    /// builder into the widest layout this CPU runs: the same tree shape a
+    /// [`WideBvh::build`] over their boxes gives, each leaf holding blocks of four of each
+    /// kind it contains (see `shapes.rs`). Queries return what [`Bvh::closest_hit`] and
+    /// [`Bvh::any_hit`] return over `shapes`, bit for bit; the prim index is the position
+    /// in `shapes`. Fails as [`Bvh::build`] fails (a non-finite shape, too many of them).
+    pub fn from_shapes(shapes: &[Shape], params: &BuildParams) -> Result<WideBvh, BuildError> {
+        Self::from_shapes_as(shapes, params, WideBuilder::Binned, NodeWidth::Widest)
+    }
+
+    /// [`WideBvh::from_shapes`] with a chosen builder and node width.
+    pub fn from_shapes_as(
+        shapes: &[Shape],
+        params: &BuildParams,
+        builder: WideBuilder,
+        width: NodeWidth,
+    ) -> Result<WideBvh, BuildError> {
+        let bvh: Bvh<Aabb> = match builder {
+            WideBuilder::Binned => binned::build(shapes, params)?,
+            WideBuilder::Sweep => BuilderKind::Sah.build(shapes, &params.with_arity(2))?,
+            WideBuilder::Quality => {
+                let rounds = match params.reinsertion_rounds {
+                    0 => DEFAULT_REINSERTION_ROUNDS,
+                    n => n,
+                };
+                let params = params.with_arity(2).with_reinsertion_rounds(rounds);
+                BuilderKind::Sah.build(shapes, &params)?
+            }
+        };
+        Ok(Self::from_shape_bvh_as(bvh, shapes, width))
+    }
+
+    /// Compiles an existing box tree over `shapes` (of any arity) into a chosen node width.
+    /// Panics if the tree names a primitive outside `shapes`.
+    pub fn from_shape_bvh_as(bvh: Bvh<Aabb>, shapes: &[Shape], width: NodeWidth) -> Self {
+        Self::compile_as(bvh, shapes, width)
+    }
+
+    fn compile_as<P: shapes::LeafPrim>(bvh: Bvh<Aabb>, prims: &[P], width: NodeWidth) -> Self {
+        let prims_len = bvh.prim_indices().len();
+        let (nodes, blocks, shapes, depth) = if width.width() == WIDTH8 {
+            let c = build::compile::<WIDTH8, P>(bvh, prims);
+            (Nodes::Eight(c.nodes), c.blocks, c.shapes, c.depth)
+        } else {
+            let c = build::compile::<WIDTH, P>(bvh, prims);
+            (Nodes::Four(c.nodes), c.blocks, c.shapes, c.depth)
+        };
+        Self {
+            nodes,
+            blocks,
+            shapes,
+            depth,
+            prims: prims_len,
+        }
+    }
+
     /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
     /// are split, narrower ones collapsed) into the widest layout this CPU runs. Panics if
     /// the tree names a primitive outside `tris`.
@@ -272,20 +347,7 @@ impl WideBvh {
 
     /// Compiles an existing box tree into a chosen node width (see [`NodeWidth`]).
     pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], width: NodeWidth) -> Self {
-        let prims = bvh.prim_indices().len();
-        let (nodes, blocks, depth) = if width.width() == WIDTH8 {
-            let c = build::compile::<WIDTH8>(bvh, tris);
-            (Nodes::Eight(c.nodes), c.blocks, c.depth)
-        } else {
-            let c = build::compile::<WIDTH>(bvh, tris);
-            (Nodes::Four(c.nodes), c.blocks, c.depth)
-        };
-        Self {
-            nodes,
-            blocks,
-            depth,
-            prims,
-        }
+        Self::compile_as(bvh, tris, width)
     }
 
     /// Children per node of this tree's layout: 4 or 8.
@@ -351,6 +413,7 @@ impl WideBvh {
         Tree {
             nodes,
             blocks: &self.blocks,
+            shapes: &self.shapes,
             depth: self.depth,
         }
     }
@@ -377,9 +440,19 @@ impl WideBvh {
         self.nodes().len() + self.nodes8().len()
     }
 
-    /// The leaf blocks.
+    /// The triangle blocks.
     pub fn blocks(&self) -> &[TriBlock] {
         &self.blocks
+    }
+
+    /// The sphere blocks (empty for a tree of triangles).
+    pub fn sphere_blocks(&self) -> &[SphereBlock] {
+        &self.shapes.spheres
+    }
+
+    /// The cone blocks (empty for a tree without cones).
+    pub fn cone_blocks(&self) -> &[ConeBlock] {
+        &self.shapes.cones
     }
 
     /// Triangles in the tree.
@@ -404,9 +477,13 @@ impl WideBvh {
         std::mem::size_of_val(self.nodes()) + std::mem::size_of_val(self.nodes8())
     }
 
-    /// Bytes of the leaf blocks: the copied triangles, padding lanes included.
+    /// Bytes of the leaf blocks: the copied triangles (and spheres, cones and the mixed
+    /// leaves' block ranges), padding lanes included.
     pub fn triangle_bytes(&self) -> usize {
-        self.blocks.len() * std::mem::size_of::<TriBlock>()
+        std::mem::size_of_val(&self.blocks[..])
+            + std::mem::size_of_val(&self.shapes.spheres[..])
+            + std::mem::size_of_val(&self.shapes.cones[..])
+            + std::mem::size_of_val(&self.shapes.leaves[..])
     }
 
     /// The SAH cost of the compiled tree, as [`crate::bvh::TreeStats::sah_cost`] defines it
@@ -440,7 +517,11 @@ impl WideBvh {
             for (b, code) in n.iter().filter(|(b, _)| !b.is_empty()) {
                 count += 1;
                 if code & node::LEAF_BIT != 0 {
-                    let prims: usize = node::leaf_blocks(*code).map(|b| self.blocks[b].len()).sum();
+                    let prims: usize = if code & node::MIXED_BIT != 0 {
+                        self.shapes.leaf_len(*code, &self.blocks)
+                    } else {
+                        node::leaf_blocks(*code).map(|b| self.blocks[b].len()).sum()
+                    };
                     cost += rel(b.surface_area()) * params.intersection_cost as f64 * prims as f64;
                 }
             }

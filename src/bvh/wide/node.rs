@@ -10,8 +10,13 @@ pub const WIDTH: usize = 4;
 /// Set in a child code when it names leaf blocks rather than a node.
 pub(crate) const LEAF_BIT: u32 = 1 << 31;
 /// Bits of a leaf code holding the first block's index.
-pub(crate) const BLOCK_INDEX_BITS: u32 = 27;
-/// Most blocks one leaf can hold (the 4 bits above the block index store `count − 1`).
+pub(crate) const BLOCK_INDEX_BITS: u32 = 26;
+/// Set (with [`LEAF_BIT`]) in the code of a leaf holding spheres or cones: the bits below
+/// it index the tree's mixed leaves (`shapes.rs`), which name blocks of every kind. Bit 26,
+/// between the block index and the block count, so a triangle leaf's code reads as before.
+pub(crate) const MIXED_BIT: u32 = 1 << BLOCK_INDEX_BITS;
+/// Most blocks one leaf can hold (the 4 bits above the block index and the mixed-leaf bit
+/// store `count − 1`).
 pub const MAX_BLOCKS_PER_LEAF: usize = 16;
 /// The code of an empty child slot: node 0, the root, which is nobody's child (and the slot's
 /// box is empty, so no ray ever reads the code).
@@ -29,8 +34,9 @@ pub(crate) const EMPTY_CHILD: u32 = 0;
 pub struct WideNode<const W: usize> {
     /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the `W` children.
     pub bounds: [[f32; W]; 6],
-    /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block`, or 0 (the
-    /// root, never a child) for an empty slot.
+    /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block` (a leaf of
+    /// triangle blocks), or `LEAF_BIT | MIXED_BIT | mixed_leaf` (a leaf holding spheres or
+    /// cones too), or 0 (the root, never a child) for an empty slot.
     pub child: [u32; W],
 }
 
@@ -89,14 +95,14 @@ impl<const W: usize> WideNode<W> {
 pub(crate) fn leaf_code(first: usize, count: usize) -> u32 {
     debug_assert!((1..=MAX_BLOCKS_PER_LEAF).contains(&count));
     debug_assert!(first < 1 << BLOCK_INDEX_BITS);
-    LEAF_BIT | ((count as u32 - 1) << BLOCK_INDEX_BITS) | first as u32
+    LEAF_BIT | ((count as u32 - 1) << (BLOCK_INDEX_BITS + 1)) | first as u32
 }
 
 /// The blocks a leaf code names.
 #[inline(always)]
 pub(crate) fn leaf_blocks(code: u32) -> std::ops::Range<usize> {
     let first = (code & ((1 << BLOCK_INDEX_BITS) - 1)) as usize;
-    let count = (((code & !LEAF_BIT) >> BLOCK_INDEX_BITS) + 1) as usize;
+    let count = (((code & !LEAF_BIT) >> (BLOCK_INDEX_BITS + 1)) + 1) as usize;
     first..first + count
 }
 
@@ -179,9 +185,10 @@ mod tests {
 
     #[test]
     fn leaf_codes_round_trip() {
-        for (first, count) in [(0, 1), (5, 16), ((1 << 27) - 1, 3)] {
+        for (first, count) in [(0, 1), (5, 16), ((1 << 26) - 1, 3)] {
             let code = leaf_code(first, count);
             assert!(code & LEAF_BIT != 0);
+            assert!(code & MIXED_BIT == 0);
             assert_eq!(leaf_blocks(code), first..first + count);
         }
     }

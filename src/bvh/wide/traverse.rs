@@ -17,7 +17,8 @@
 
 use std::mem::MaybeUninit;
 
-use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT};
+use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
+use super::shapes::{self, At, Best, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
@@ -39,6 +40,8 @@ const INLINE_STACK: usize = 256;
 pub(crate) struct Tree<'a, const W: usize> {
     pub nodes: &'a [WideNode<W>],
     pub blocks: &'a [TriBlock],
+    /// Sphere and cone blocks and the mixed leaves naming them (empty over triangles).
+    pub shapes: &'a Shapes,
     /// Deepest node level (root = 1), for sizing the stack.
     pub depth: usize,
 }
@@ -307,14 +310,13 @@ fn sure_of_t<const W: usize, L: Lanes<W>>(t: L, coords: [L; 9], edges: [L; 3], i
     bound.lt_mask(t) & normal.lt_mask(m) & normal.lt_mask(e)
 }
 
-/// A leaf's blocks, `L::BLOCKS` per test: the two blocks of each test, the lanes that count
-/// and the index of the first block.
+/// A leaf's triangle blocks, `L::BLOCKS` per test: the two blocks of each test, the lanes
+/// that count and the index of the first block.
 #[inline(always)]
 fn block_tests<'a, const W: usize, L: Lanes<W>>(
     tree: &'a Tree<'_, W>,
-    code: u32,
+    range: std::ops::Range<usize>,
 ) -> impl Iterator<Item = (&'a TriBlock, &'a TriBlock, u32, usize)> + 'a {
-    let range = leaf_blocks(code);
     let end = range.end;
     range.step_by(L::BLOCKS).map(move |bi| {
         let pair = L::BLOCKS == 2 && bi + 1 < end;
@@ -332,16 +334,6 @@ fn block_tests<'a, const W: usize, L: Lanes<W>>(
 fn lanes_tested(b0: &TriBlock, b1: &TriBlock, lanes: u32) -> u64 {
     // A lone block 8 wide masks lanes 4–7 off (and names itself twice).
     (b0.len() + if lanes > 0x0f { b1.len() } else { 0 }) as u64
-}
-
-/// The best hit so far, by `(t, primitive index)` as [`closer`] orders them.
-struct Best {
-    t: f32,
-    prim: u32,
-    u: f32,
-    v: f32,
-    /// Block and lane of the hit, for its normal.
-    at: (u32, u32),
 }
 
 /// A traversal stack of `(child code, entry distance)`.
@@ -448,7 +440,7 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
         prim: u32::MAX,
         u: 0.0,
         v: 0.0,
-        at: (0, 0),
+        at: At::Tri(0, 0),
     };
     let mut cur = 0u32;
     'outer: loop {
@@ -465,9 +457,18 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
                 continue;
             }
         } else {
+            // A leaf of triangle blocks, or a mixed one: its spheres and cones, then its
+            // triangle blocks.
+            let tri_blocks = if cur & MIXED_BIT == 0 {
+                leaf_blocks(cur)
+            } else {
+                let leaf = tree.shapes.leaf(cur);
+                shapes::closest_in_leaf(tree.shapes, leaf, ray, &mut best, counter);
+                leaf.tri_blocks()
+            };
             // SAFETY: forwarded from the caller.
             let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
-            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, cur) {
+            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
                 counter.add_prim_tests(lanes_tested(b0, b1, lanes));
                 let h = intersect_blocks(b0, b1, lanes, &r, s, best.t);
                 let mut hits = h.hit | h.fallback;
@@ -475,7 +476,7 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
                     let lane = hits.trailing_zeros() as usize;
                     hits &= hits - 1;
                     let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                    let at = ((bi + lane / 4) as u32, l as u32);
+                    let at = At::Tri((bi + lane / 4) as u32, l as u32);
                     let prim = block.prim[l];
                     let (t, u, v) = if h.fallback & (1 << lane) != 0 {
                         let clipped = Ray {
@@ -509,13 +510,13 @@ unsafe fn closest_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MI
     if best.prim == u32::MAX {
         return None;
     }
-    let tri = tree.blocks[best.at.0 as usize].triangle(best.at.1 as usize);
+    let (u, v, normal) = shapes::finish(tree.shapes, tree.blocks, ray, &best);
     Some(Hit {
         t: best.t,
         prim: best.prim,
-        u: best.u,
-        v: best.v,
-        normal: tri.scaled_normal().normalize_or_zero(),
+        u,
+        v,
+        normal,
     })
 }
 
@@ -558,9 +559,18 @@ unsafe fn any_hit<const W: usize, L: Lanes<W>, C: Counter, const NONNEG_T_MIN: b
                 continue;
             }
         } else {
+            let tri_blocks = if cur & MIXED_BIT == 0 {
+                leaf_blocks(cur)
+            } else {
+                let leaf = tree.shapes.leaf(cur);
+                if shapes::any_in_leaf(tree.shapes, leaf, ray, counter) {
+                    return true;
+                }
+                leaf.tri_blocks()
+            };
             // SAFETY: forwarded from the caller.
             let s = shear.get_or_insert_with(|| unsafe { Shear::new::<W>(ray) });
-            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, cur) {
+            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
                 counter.add_prim_tests(lanes_tested(b0, b1, lanes));
                 let h = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max);
                 if h.hit != 0 {
