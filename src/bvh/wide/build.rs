@@ -51,6 +51,9 @@ pub(crate) fn compile<const W: usize, P: LeafPrim>(bvh: Bvh<Aabb>, tris: &[P]) -
     } else {
         c.inner(0);
     }
+    for node in &mut out.nodes {
+        node.set_order();
+    }
     out
 }
 

@@ -47,8 +47,10 @@
 //!
 //! # Limits
 //!
-//! Triangles only. A leaf holds at most [`MAX_BLOCKS_PER_LEAF`] blocks (larger leaves of a
-//! given tree are split under an extra node) and there are at most 2²⁷ blocks (5.3 × 10⁸
+//! Triangles, and with [`WideBvh::from_shapes`] any mix of triangles, spheres and cones
+//! (leaves holding spheres or cones are *mixed* leaves: see [`SphereBlock`], [`ConeBlock`]).
+//! A leaf holds at most [`MAX_BLOCKS_PER_LEAF`] triangle blocks (larger leaves of a given
+//! tree are split under an extra node) and there are at most 2²⁶ triangle blocks (2.7 × 10⁸
 //! triangles). The triangles are copied into the blocks, so queries need no slice.
 //!
 //! ```
@@ -73,6 +75,7 @@
 mod binned;
 mod build;
 mod node;
+mod order;
 mod shapes;
 mod simd;
 mod traverse;
