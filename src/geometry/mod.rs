@@ -6,9 +6,11 @@
 
 mod aabb;
 mod cone;
+pub mod distance;
 mod fast;
 pub mod float;
 mod hit;
+pub mod overlap;
 mod primitive;
 mod ray;
 pub mod reference;

@@ -59,7 +59,7 @@ Defaults: --builder binned --traverse ordered --bv aabb, the fastest AABB config
 measured on the bunny, armadillo and samurai meshes: binned SAH builds in half the time of the \
 full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
 of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
---traverse and --bv. On triangle scenes these defaults trace through the wide layout (--layout \
+--traverse and --bv. On any scene these defaults trace through the wide layout (--layout \
 auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
@@ -67,7 +67,9 @@ glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned
 height, primitives, shadows, layout, intersect, hierarchy_groups, auto_seconds, build_seconds, trace_seconds (primary + shadow ray casting and \
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
 bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per_ray (over all \
-rays; the same with primary_ and shadow_ prefixes for each kind), nodes, leaves, max_depth, \
+rays; the same with primary_ and shadow_ prefixes for each kind), primary_rays_per_packet, \
+primary_packet_fraction, primary_leaf_lanes_active (the same with shadow_; wide layout with \
+--packets on), nodes, leaves, max_depth, \
 mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
 keys are null for brute force). Times are always those of an uncounted trace; when counters \
 are wanted (--stats, --stats-json, .exr, --aov cost) a second, counted pass over the same \
@@ -166,7 +168,7 @@ pub struct Args {
     pub intersect: IntersectKind,
 
     /// The tree's layout for tracing: `wide` compiles the box tree into 8-wide AVX2 (4-wide
-    /// SSE2 without AVX2) SIMD nodes over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
+    /// SSE2 without AVX2) SIMD nodes over blocks of four triangles, spheres or cones (any scene; --bv aabb, --traverse ordered,
     /// --intersect watertight; its width is the CPU's, whatever --arity says); `generic` is the tree
     /// of any volume kind and traversal; `auto` takes `wide` where it applies. Both count
     /// (--stats, --stats-json, .exr, --aov cost) without changing the tree traced.
@@ -185,6 +187,11 @@ pub struct Args {
     /// Whether shadow rays are cast.
     #[arg(long, value_name = "SWITCH", value_enum, default_value_t = Switch::On)]
     pub shadows: Switch,
+
+    /// Whether the wide layout traces primary rays in 4×4 tiles and shadow rays per light as
+    /// packets (coherent rays together; the same image either way).
+    #[arg(long, value_name = "SWITCH", value_enum, default_value_t = Switch::On)]
+    pub packets: Switch,
 
     /// Image size, e.g. 640x480 [default: the scene's, else 512x512].
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
@@ -363,18 +370,32 @@ struct Bar(ProgressBar);
 
 impl Bar {
     fn new() -> Self {
-        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-        if let Ok(style) = ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, {eta} left",
-        ) {
-            bar.set_style(style.progress_chars("=> "));
-        }
-        Self(bar)
+        Self(ProgressBar::with_draw_target(
+            None,
+            ProgressDrawTarget::stderr(),
+        ))
     }
 }
 
 impl Progress for Bar {
+    /// A spinner with the stage's name and the time since the run began (loading and
+    /// building a large mesh take seconds before the first row).
+    fn stage(&self, name: &str) {
+        if let Ok(style) = ProgressStyle::with_template("{elapsed_precise} {spinner} {msg}") {
+            self.0.set_style(style);
+        }
+        self.0.set_message(name.to_string());
+        self.0
+            .enable_steady_tick(std::time::Duration::from_millis(100));
+    }
     fn start(&self, rows: u32) {
+        self.0.disable_steady_tick();
+        if let Ok(style) = ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, {eta} left",
+        ) {
+            self.0.set_style(style.progress_chars("=> "));
+        }
+        self.0.set_message("");
         self.0.set_length(rows.into());
         self.0.reset();
     }
@@ -430,6 +451,7 @@ fn settings_of(args: &Args, count: bool) -> RenderSettings {
         size: args.size,
         camera: args.camera.unwrap_or_default(),
         count,
+        packets: args.packets == Switch::On,
     }
 }
 
@@ -530,7 +552,11 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
     check_reinsertion(args)?;
     check_readable(&args.scene)?;
-    let scene = scene::load(&args.scene).map_err(CliError::failure)?;
+    let bar = Bar::new();
+    bar.stage(&format!("loading {}", args.scene.display()));
+    let scene = scene::load(&args.scene);
+    bar.0.finish_and_clear();
+    let scene = scene.map_err(CliError::failure)?;
     let mut settings = settings_of(args, outputs.need_counts(args));
     let auto = choose_auto(args, &scene, &mut settings)?;
     let bar = Bar::new();

@@ -110,12 +110,11 @@ fn trace_tree<V: BoundingVolume, T: Traversal>(
     }
 }
 
-/// Builds the wide layout and traces through it: over the triangles alone when the scene is
-/// all triangles, else over its shapes ([`WideBvh::from_shapes`], mixed leaves). The binned and full-sweep SAH builders are the wide layout's own
-/// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
-/// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
-/// box tree is compiled into it. The build time
-/// includes copying the triangles out of the scene's shapes.
+/// Builds the wide layout over the scene's shapes, any mix of kinds
+/// ([`WideBvh::from_shapes_as`], mixed leaves), and traces through it. The binned and
+/// full-sweep SAH builders are the wide layout's own ([`WideBuilder`]; with reinsertion
+/// rounds the full sweep is [`WideBuilder::Quality`], and the binned SAH goes the generic
+/// way, whose builder reinserts); any other builder's binary box tree is compiled into it.
 fn with_wide(
     job: &Job<'_>,
     settings: &RenderSettings,
@@ -124,21 +123,19 @@ fn with_wide(
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
     let reinserting = params.reinsertion_rounds > 0;
+    // Built from the scene's shapes themselves, whatever their kinds: a leaf of triangles
+    // only is laid out as over a slice of triangles (so a mesh gets the same tree as from its
+    // triangles), and no copy of the triangles is made (`docs/benchmarks.md`, "Large
+    // meshes"). The binary tree of a compiled builder is consumed by the compile: it is not
+    // kept through the trace.
     let shapes = &job.scene.shapes;
-    let wide = if !shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {
-        let (width, wb) = (
-            NodeWidth::Widest,
-            WideBuilder::from_kind(builder, reinserting),
-        );
-        match wb {
-            Some(wb) => WideBvh::from_shapes_as(shapes, &params, wb, width)?,
-            None => {
-                let bvh = build_tree(job.scene, shapes, builder, &params)?;
-                WideBvh::from_shape_bvh_as(bvh, shapes, width)
-            }
+    let width = NodeWidth::Widest;
+    let wide = match WideBuilder::from_kind(builder, reinserting) {
+        Some(wb) => WideBvh::from_shapes_as(shapes, &params, wb, width)?,
+        None => {
+            let bvh = build_tree(job.scene, shapes, builder, &params)?;
+            WideBvh::from_shape_bvh_as(bvh, shapes, width)?
         }
-    } else {
-        wide_over_triangles(job, builder, reinserting, &params)?
     };
     let build_seconds = start.elapsed().as_secs_f64();
     let traced = trace(job, &wide);
@@ -153,27 +150,6 @@ fn with_wide(
         }),
         hierarchy_groups: hierarchy_groups(job.scene, builder),
         ..Run::new(traced, build_seconds)
-    })
-}
-
-/// The wide layout over a scene of triangles only (copied out of its shapes).
-fn wide_over_triangles(
-    job: &Job<'_>,
-    builder: BuilderKind,
-    reinserting: bool,
-    params: &BuildParams,
-) -> Result<WideBvh, RenderError> {
-    let params = *params;
-    let tris = job.scene.triangles();
-    Ok(match builder {
-        BuilderKind::BinnedSah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Binned)?
-        }
-        BuilderKind::Sah if !reinserting => {
-            WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
-        }
-        BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
-        _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
     })
 }
 

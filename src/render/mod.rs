@@ -128,8 +128,8 @@ named_choice! {
         /// by the chosen strategy.
         Generic = "generic";
         /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
-        /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
-        /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic
+        /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles,
+        /// spheres and cones pre-arranged in blocks of four per kind, traced nearest child first. Same hits as the generic
         /// path; its counters count child boxes and triangle lanes ([`crate::bvh::wide`]).
         Wide = "wide";
     }
@@ -187,6 +187,10 @@ pub struct RenderSettings {
     /// the counters (its time is [`RenderStats::count_seconds`]). It never changes the layout
     /// or tree that is traced.
     pub count: bool,
+    /// Whether the wide layout traces in batches — primary rays in 4×4 tiles, shadow rays
+    /// per light — as packets where the rays are coherent (on by default; the same image
+    /// either way). Other layouts always trace ray by ray.
+    pub packets: bool,
 }
 
 impl RenderSettings {
@@ -220,6 +224,7 @@ impl Default for RenderSettings {
             size: None,
             camera: CameraOverride::default(),
             count: false,
+            packets: true,
         }
     }
 }
@@ -330,8 +335,14 @@ impl From<BuildError> for RenderError {
     }
 }
 
-/// Told how far tracing has got, from any thread (a progress bar, say).
+/// Told how far a render has got, from any thread (a progress bar, say): the stage it is in
+/// (loading, building), then each traced row.
 pub trait Progress: Sync {
+    /// A stage of unknown length starts, named for a person to read (`"building"`); it lasts
+    /// until the next stage or [`Progress::start`].
+    fn stage(&self, name: &str) {
+        let _ = name;
+    }
     /// Tracing starts: `rows` rows will be reported.
     fn start(&self, rows: u32) {
         let _ = rows;
@@ -375,8 +386,10 @@ pub fn render_with_progress(
         camera: &camera,
         lighting: &lighting,
         count,
+        packets: settings.packets,
         progress,
     };
+    progress.stage("building the tree");
     let run = pool.install(|| dispatch::run(&job, settings, layout))?;
     let stats = RenderStats {
         builder: settings.builder,
@@ -400,6 +413,8 @@ pub fn render_with_progress(
         primary_rays: run.traced.totals.primary_rays,
         shadow_rays: run.traced.totals.shadow_rays,
         counts: count.then_some(run.traced.totals.counts),
+        packets: (count && run.traced.totals.packets.iter().any(|p| p.packets > 0))
+            .then_some(run.traced.totals.packets),
         tree: run.tree,
         wide_tree: run.wide_tree,
         auto_seconds: None,

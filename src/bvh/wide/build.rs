@@ -5,9 +5,12 @@ use std::ops::Range;
 
 use crate::bvh::volume::Aabb;
 use crate::bvh::Bvh;
+use glam::Vec3;
 
-use super::node::{TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
-use super::shapes::{LeafPrim, Shapes};
+use crate::geometry::{Primitive, Shape, Triangle};
+
+use super::node::{leaf_code, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+use super::shapes::Shapes;
 
 /// The compiled arrays and the deepest node level (root = 1), for sizing traversal stacks.
 pub(crate) struct Compiled<const W: usize> {
@@ -26,7 +29,10 @@ pub(crate) struct Compiled<const W: usize> {
 /// of each kind, see `shapes.rs`). A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile<const W: usize, P: LeafPrim>(bvh: Bvh<Aabb>, tris: &[P]) -> Compiled<W> {
+pub(crate) fn compile<const W: usize, S: LeafPrims + ?Sized>(
+    bvh: Bvh<Aabb>,
+    tris: &S,
+) -> Compiled<W> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
@@ -78,13 +84,13 @@ impl Slot {
     }
 }
 
-struct Compiler<'a, const W: usize, P> {
+struct Compiler<'a, const W: usize, S: ?Sized> {
     src: &'a Bvh<Aabb>,
-    tris: &'a [P],
+    tris: &'a S,
     out: &'a mut Compiled<W>,
 }
 
-impl<const W: usize, P: LeafPrim> Compiler<'_, W, P> {
+impl<const W: usize, S: LeafPrims + ?Sized> Compiler<'_, W, S> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -181,12 +187,14 @@ impl<const W: usize, P: LeafPrim> Compiler<'_, W, P> {
         // gather are scattered in memory: fetching the next leaf's while this one is copied
         // hid most of the misses (armadillo build 12.8 → 11.7 ms, best of 50).
         for &i in all.iter().skip(prims.end).take(MAX_BLOCKS_PER_LEAF * WIDTH) {
-            prefetch(&self.tris[i as usize]);
+            self.tris.prefetch(i as usize);
         }
         let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
             let out = &mut *self.out;
-            return P::emit(self.tris, &all[prims], &mut out.blocks, &mut out.shapes);
+            return self
+                .tris
+                .emit(&all[prims], &mut out.blocks, &mut out.shapes);
         }
         self.out.depth = self.out.depth.max(depth);
         let index = self.out.nodes.len();
@@ -196,12 +204,109 @@ impl<const W: usize, P: LeafPrim> Compiler<'_, W, P> {
             let chunk = start..(start + part).min(prims.end);
             let bv = all[chunk.clone()]
                 .iter()
-                .fold(Aabb::EMPTY, |b, &i| b.union(self.tris[i as usize].bounds()));
+                .fold(Aabb::EMPTY, |b, &i| b.union(self.tris.bounds(i as usize)));
             let code = self.leaf(chunk, depth + 1);
             self.out.nodes[index].set(k, &bv, code);
         }
         index as u32
     }
+}
+
+/// Where the compile and the binned build read primitives from: a slice of triangles, or a
+/// scene's shapes (any mix of triangles, spheres and cones), so that the renderer needs no
+/// copy of them.
+pub(crate) trait LeafPrims: Sync {
+    /// How many.
+    fn count(&self) -> usize;
+    /// Whether primitive `i` is finite (the build rejects the first that is not).
+    fn is_finite(&self, i: usize) -> bool;
+    /// Primitive `i`'s box.
+    fn bounds(&self, i: usize) -> Aabb;
+    /// Asks for primitive `i`'s cache lines ahead of their use.
+    fn prefetch(&self, i: usize);
+    /// Appends the blocks of the leaf over the primitives `indices` and returns its code.
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32;
+}
+
+impl LeafPrims for [Triangle] {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline(always)]
+    fn is_finite(&self, i: usize) -> bool {
+        self[i].is_finite()
+    }
+    #[inline(always)]
+    fn bounds(&self, i: usize) -> Aabb {
+        self[i].bounds()
+    }
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        prefetch(&self[i]);
+    }
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, _: &mut Shapes) -> u32 {
+        triangle_leaf(indices, blocks, |i| self[i])
+    }
+}
+
+impl LeafPrims for [Shape] {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline(always)]
+    fn is_finite(&self, i: usize) -> bool {
+        self[i].is_finite()
+    }
+    #[inline(always)]
+    fn bounds(&self, i: usize) -> Aabb {
+        self[i].bounds()
+    }
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        prefetch(&self[i]);
+    }
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32 {
+        // A leaf of triangles only (every leaf of a mesh) is laid out as over a slice of
+        // triangles, without the grouping's lists.
+        if indices
+            .iter()
+            .all(|&i| self[i as usize].as_triangle().is_some())
+        {
+            let tri = |i: usize| {
+                self[i]
+                    .as_triangle()
+                    .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
+            };
+            return triangle_leaf(indices, blocks, tri);
+        }
+        super::shapes::emit_leaf(self, indices, blocks, shapes)
+    }
+}
+
+/// Appends the blocks of a leaf of triangles (`indices`, read through `tri`) and returns
+/// its code.
+#[inline(always)]
+fn triangle_leaf(
+    indices: &[u32],
+    blocks: &mut Vec<TriBlock>,
+    tri: impl Fn(usize) -> Triangle,
+) -> u32 {
+    let first = blocks.len();
+    for chunk in indices.chunks(WIDTH) {
+        let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
+        for (slot, &i) in local.iter_mut().zip(chunk) {
+            *slot = tri(i as usize);
+        }
+        let lanes: [u32; WIDTH] = [0, 1, 2, 3];
+        let mut b = TriBlock::new(&local, &lanes[..chunk.len()]);
+        for (lane, p) in b.prim.iter_mut().enumerate() {
+            *p = *chunk.get(lane).unwrap_or(&chunk[0]);
+        }
+        blocks.push(b);
+    }
+    leaf_code(first, blocks.len() - first)
 }
 
 /// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).

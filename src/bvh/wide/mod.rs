@@ -15,7 +15,7 @@
 //! - **traversal** (`traverse.rs`): one loop per query, written once for both widths;
 //!   children visited nearest entry first, pending ones pruned by the closest hit so far, a
 //!   fixed stack in place (heap only for degenerate deep trees), and a
-//!   [`Counter`](crate::bvh::traverse::Counter) as a compile-time parameter
+//!   [`Counter`] as a compile-time parameter
 //!   ([`WideBvh::closest_hit_with`]) that [`NoCount`] compiles away. Its counts are the
 //!   lecture's quantities for wide nodes: `n` = child boxes tested (occupied slots of each
 //!   node tested), `m` = child boxes hit, primitive tests = triangle lanes tested.
@@ -72,14 +72,18 @@
 //! assert!(wide.any_hit(&ray));
 //! ```
 
+mod batch;
 mod binned;
 mod build;
 mod node;
 mod order;
+#[cfg(target_arch = "x86_64")]
+mod packet;
 mod shapes;
 mod simd;
 mod traverse;
 
+pub use batch::{PacketCounts, MIN_PACKET, PACKET};
 pub use node::{Node4, Node8, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
 pub use shapes::{ConeBlock, SphereBlock};
 
@@ -203,7 +207,9 @@ impl NodeWidth {
     pub fn eight_available() -> bool {
         #[cfg(target_arch = "x86_64")]
         {
-            std::is_x86_feature_detected!("avx2")
+            // POPCNT for the child counts of the 8-wide descent (without it `count_ones` is
+            // a multiply-and-shift sequence on the hot path); every AVX2 CPU has it.
+            std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt")
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
@@ -244,6 +250,30 @@ pub struct WideBvh {
     prims: usize,
 }
 
+/// The binary box tree `builder` makes over `prims`, for compiling into the wide layout.
+fn binary_tree<P>(
+    prims: &[P],
+    params: &BuildParams,
+    builder: WideBuilder,
+) -> Result<Bvh<Aabb>, BuildError>
+where
+    P: crate::geometry::Primitive + Sync,
+    [P]: build::LeafPrims,
+{
+    match builder {
+        WideBuilder::Binned => binned::build(prims, params),
+        WideBuilder::Sweep => BuilderKind::Sah.build(prims, &params.with_arity(2)),
+        WideBuilder::Quality => {
+            let rounds = match params.reinsertion_rounds {
+                0 => DEFAULT_REINSERTION_ROUNDS,
+                n => n,
+            };
+            let params = params.with_arity(2).with_reinsertion_rounds(rounds);
+            BuilderKind::Sah.build(prims, &params)
+        }
+    }
+}
+
 impl WideBvh {
     /// Builds with the fast default builder ([`WideBuilder::Binned`]) into the widest layout
     /// this CPU runs ([`NodeWidth::Widest`]). `params.arity` is ignored (the layout decides);
@@ -270,19 +300,8 @@ impl WideBvh {
         builder: WideBuilder,
         width: NodeWidth,
     ) -> Result<Self, BuildError> {
-        let bvh: Bvh<Aabb> = match builder {
-            WideBuilder::Binned => binned::build(tris, params)?,
-            WideBuilder::Sweep => BuilderKind::Sah.build(tris, &params.with_arity(2))?,
-            WideBuilder::Quality => {
-                let rounds = match params.reinsertion_rounds {
-                    0 => DEFAULT_REINSERTION_ROUNDS,
-                    n => n,
-                };
-                let params = params.with_arity(2).with_reinsertion_rounds(rounds);
-                BuilderKind::Sah.build(tris, &params)?
-            }
-        };
-        Ok(Self::from_bvh_as(bvh, tris, width))
+        let bvh = binary_tree(tris, params, builder)?;
+        Self::compile_as(bvh, tris, width)
     }
 
     /// Builds over a mix of triangles, spheres and cones ([`Shape`]s) with the fast default
@@ -302,28 +321,28 @@ impl WideBvh {
         builder: WideBuilder,
         width: NodeWidth,
     ) -> Result<WideBvh, BuildError> {
-        let bvh: Bvh<Aabb> = match builder {
-            WideBuilder::Binned => binned::build(shapes, params)?,
-            WideBuilder::Sweep => BuilderKind::Sah.build(shapes, &params.with_arity(2))?,
-            WideBuilder::Quality => {
-                let rounds = match params.reinsertion_rounds {
-                    0 => DEFAULT_REINSERTION_ROUNDS,
-                    n => n,
-                };
-                let params = params.with_arity(2).with_reinsertion_rounds(rounds);
-                BuilderKind::Sah.build(shapes, &params)?
-            }
-        };
-        Ok(Self::from_shape_bvh_as(bvh, shapes, width))
-    }
-
-    /// Compiles an existing box tree over `shapes` (of any arity) into a chosen node width.
-    /// Panics if the tree names a primitive outside `shapes`.
-    pub fn from_shape_bvh_as(bvh: Bvh<Aabb>, shapes: &[Shape], width: NodeWidth) -> Self {
+        let bvh = binary_tree(shapes, params, builder)?;
         Self::compile_as(bvh, shapes, width)
     }
 
-    fn compile_as<P: shapes::LeafPrim>(bvh: Bvh<Aabb>, prims: &[P], width: NodeWidth) -> Self {
+    /// Compiles an existing box tree over `shapes` (of any arity) into a chosen node width.
+    /// Fails with [`BuildError::WideLayoutFull`] if the tree needs more blocks or mixed
+    /// leaves than a leaf code can name. Panics if the tree names a primitive outside
+    /// `shapes`.
+    pub fn from_shape_bvh_as(
+        bvh: Bvh<Aabb>,
+        shapes: &[Shape],
+        width: NodeWidth,
+    ) -> Result<Self, BuildError> {
+        Self::compile_as(bvh, shapes, width)
+    }
+
+    /// Compiles `bvh` over `prims`; fails if a leaf code cannot name what the tree needs.
+    fn compile_as<P: build::LeafPrims + ?Sized>(
+        bvh: Bvh<Aabb>,
+        prims: &P,
+        width: NodeWidth,
+    ) -> Result<Self, BuildError> {
         let prims_len = bvh.prim_indices().len();
         let (nodes, blocks, shapes, depth) = if width.width() == WIDTH8 {
             let c = build::compile::<WIDTH8, P>(bvh, prims);
@@ -332,13 +351,29 @@ impl WideBvh {
             let c = build::compile::<WIDTH, P>(bvh, prims);
             (Nodes::Four(c.nodes), c.blocks, c.shapes, c.depth)
         };
-        Self {
+        // Every block index a leaf code holds is below the block count, every mixed-leaf
+        // index below the mixed-leaf count: checking the counts checks every code.
+        if blocks.len() > node::MAX_BLOCKS {
+            return Err(BuildError::WideLayoutFull {
+                what: "triangle blocks",
+                count: blocks.len(),
+                max: node::MAX_BLOCKS,
+            });
+        }
+        if shapes.leaves.len() > node::MAX_MIXED_LEAVES {
+            return Err(BuildError::WideLayoutFull {
+                what: "leaves holding spheres or cones",
+                count: shapes.leaves.len(),
+                max: node::MAX_MIXED_LEAVES,
+            });
+        }
+        Ok(Self {
             nodes,
             blocks,
             shapes,
             depth,
             prims: prims_len,
-        }
+        })
     }
 
     /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
@@ -349,8 +384,12 @@ impl WideBvh {
     }
 
     /// Compiles an existing box tree into a chosen node width (see [`NodeWidth`]).
+    ///
+    /// Panics if the tree needs more blocks than a leaf code can name
+    /// ([`BuildError::WideLayoutFull`]: over 2²⁶ blocks of four, some 2.7 × 10⁸ triangles);
+    /// [`WideBvh::build_as`] returns that as an error instead.
     pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], width: NodeWidth) -> Self {
-        Self::compile_as(bvh, tris, width)
+        Self::compile_as(bvh, tris, width).unwrap_or_else(|e| panic!("WideBvh::from_bvh_as: {e}"))
     }
 
     /// Children per node of this tree's layout: 4 or 8.

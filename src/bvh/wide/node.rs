@@ -15,6 +15,12 @@ pub(crate) const BLOCK_INDEX_BITS: u32 = 26;
 /// it index the tree's mixed leaves (`shapes.rs`), which name blocks of every kind. Bit 26,
 /// between the block index and the block count, so a triangle leaf's code reads as before.
 pub(crate) const MIXED_BIT: u32 = 1 << BLOCK_INDEX_BITS;
+/// Most triangle blocks a tree can hold: a leaf code names its first block in
+/// [`BLOCK_INDEX_BITS`] bits.
+pub(crate) const MAX_BLOCKS: usize = 1 << BLOCK_INDEX_BITS;
+/// Most mixed leaves a tree can hold: a mixed leaf's code names it in the bits below
+/// [`MIXED_BIT`].
+pub(crate) const MAX_MIXED_LEAVES: usize = MIXED_BIT as usize;
 /// Most blocks one leaf can hold (the 4 bits above the block index and the mixed-leaf bit
 /// store `count − 1`).
 pub const MAX_BLOCKS_PER_LEAF: usize = 16;
@@ -42,7 +48,7 @@ pub struct WideNode<const W: usize> {
     /// The visiting order per ray octant: for octant `q` (bit `a` set where the direction's
     /// axis `a` is negative), bits `q·b … q·b + b − 1` of `order[j]` (`b = log₂ W`) hold the
     /// slot of the `j`-th child from the farthest, by the children's near corners projected on
-    /// the octant's diagonal (see [`WideNode::set_order`]). Traversal pushes the hit children
+    /// the octant's diagonal (computed when the tree is compiled). Traversal pushes the hit children
     /// in that order, so the nearest is taken next without sorting by entry distance; which
     /// child is taken first never changes a hit (pending children are pruned by their entry
     /// distance, and ties go to the lower index whatever the order).
@@ -131,8 +137,11 @@ impl<const W: usize> WideNode<W> {
 #[inline]
 pub(crate) fn leaf_code(first: usize, count: usize) -> u32 {
     debug_assert!((1..=MAX_BLOCKS_PER_LEAF).contains(&count));
-    debug_assert!(first < 1 << BLOCK_INDEX_BITS);
-    LEAF_BIT | ((count as u32 - 1) << (BLOCK_INDEX_BITS + 1)) | first as u32
+    // A `first` past the index bits is masked rather than spilled into the flag bits:
+    // `WideBvh::compile_as` refuses a tree with that many blocks before any code is read.
+    LEAF_BIT
+        | ((count as u32 - 1) << (BLOCK_INDEX_BITS + 1))
+        | (first as u32 & (MAX_BLOCKS as u32 - 1))
 }
 
 /// The blocks a leaf code names.

@@ -191,77 +191,56 @@ impl Shapes {
     }
 }
 
-/// Which primitive kinds a leaf compiler sees: triangles only, or [`Shape`]s.
-pub(crate) trait LeafPrim: Primitive + Sync + Sized {
-    /// Appends the blocks of the primitives `indices` and returns the leaf's code.
-    fn emit(
-        prims: &[Self],
-        indices: &[u32],
-        blocks: &mut Vec<TriBlock>,
-        shapes: &mut Shapes,
-    ) -> u32;
-}
-
-impl LeafPrim for Triangle {
-    fn emit(tris: &[Self], indices: &[u32], blocks: &mut Vec<TriBlock>, _: &mut Shapes) -> u32 {
-        let first = blocks.len();
-        for chunk in indices.chunks(WIDTH) {
-            blocks.push(TriBlock::new(tris, chunk));
-        }
-        super::node::leaf_code(first, blocks.len() - first)
-    }
-}
-
-impl LeafPrim for Shape {
-    /// Groups the leaf by kind: its triangles into triangle blocks, spheres and cones into
-    /// their own, each kind in the leaf's order. A leaf of triangles only gets a direct code.
-    fn emit(
-        prims: &[Self],
-        indices: &[u32],
-        blocks: &mut Vec<TriBlock>,
-        shapes: &mut Shapes,
-    ) -> u32 {
-        let mut tris: Vec<Triangle> = Vec::new();
-        let mut tri_ix: Vec<u32> = Vec::new();
-        let mut spheres: Vec<(SpherePrim, u32)> = Vec::new();
-        let mut cones: Vec<(Cone, u32)> = Vec::new();
-        for &i in indices {
-            match prims[i as usize] {
-                Shape::Triangle(t) => {
-                    tris.push(t);
-                    tri_ix.push(i);
-                }
-                Shape::Sphere(s) => spheres.push((s, i)),
-                Shape::Cone(c) => cones.push((c, i)),
+/// The leaf over the shapes `indices` of `prims` grouped by kind: its triangles into
+/// triangle blocks, spheres and cones into their own, each kind in the leaf's order. A leaf of
+/// triangles only gets a direct code. Returns the leaf's code.
+pub(crate) fn emit_leaf(
+    prims: &[Shape],
+    indices: &[u32],
+    blocks: &mut Vec<TriBlock>,
+    shapes: &mut Shapes,
+) -> u32 {
+    let mut tris: Vec<Triangle> = Vec::new();
+    let mut tri_ix: Vec<u32> = Vec::new();
+    let mut spheres: Vec<(SpherePrim, u32)> = Vec::new();
+    let mut cones: Vec<(Cone, u32)> = Vec::new();
+    for &i in indices {
+        match prims[i as usize] {
+            Shape::Triangle(t) => {
+                tris.push(t);
+                tri_ix.push(i);
             }
+            Shape::Sphere(s) => spheres.push((s, i)),
+            Shape::Cone(c) => cones.push((c, i)),
         }
-        let local: Vec<u32> = (0..tris.len() as u32).collect();
-        let first = blocks.len();
-        for chunk in local.chunks(WIDTH) {
-            let mut b = TriBlock::new(&tris, chunk);
-            // Back from the leaf's own list to the caller's indices.
-            b.prim = b.prim.map(|k| tri_ix[k as usize]);
-            blocks.push(b);
-        }
-        if spheres.is_empty() && cones.is_empty() {
-            return super::node::leaf_code(first, blocks.len() - first);
-        }
-        let s0 = shapes.spheres.len();
-        shapes
-            .spheres
-            .extend(spheres.chunks(WIDTH).map(SphereBlock::new));
-        let c0 = shapes.cones.len();
-        shapes.cones.extend(cones.chunks(WIDTH).map(ConeBlock::new));
-        let leaf = MixedLeaf {
-            tris: [first as u32, blocks.len() as u32],
-            spheres: [s0 as u32, shapes.spheres.len() as u32],
-            cones: [c0 as u32, shapes.cones.len() as u32],
-        };
-        let index = shapes.leaves.len();
-        assert!(index < MIXED_BIT as usize, "too many mixed leaves");
-        shapes.leaves.push(leaf);
-        super::node::LEAF_BIT | MIXED_BIT | index as u32
     }
+    let local: Vec<u32> = (0..tris.len() as u32).collect();
+    let first = blocks.len();
+    for chunk in local.chunks(WIDTH) {
+        let mut b = TriBlock::new(&tris, chunk);
+        // Back from the leaf's own list to the caller's indices.
+        b.prim = b.prim.map(|k| tri_ix[k as usize]);
+        blocks.push(b);
+    }
+    if spheres.is_empty() && cones.is_empty() {
+        return super::node::leaf_code(first, blocks.len() - first);
+    }
+    let s0 = shapes.spheres.len();
+    shapes
+        .spheres
+        .extend(spheres.chunks(WIDTH).map(SphereBlock::new));
+    let c0 = shapes.cones.len();
+    shapes.cones.extend(cones.chunks(WIDTH).map(ConeBlock::new));
+    let leaf = MixedLeaf {
+        tris: [first as u32, blocks.len() as u32],
+        spheres: [s0 as u32, shapes.spheres.len() as u32],
+        cones: [c0 as u32, shapes.cones.len() as u32],
+    };
+    let index = shapes.leaves.len();
+    // An index past `MIXED_BIT` would spill into the flag bits: `WideBvh::compile_as`
+    // refuses a tree with that many mixed leaves before any code is read.
+    shapes.leaves.push(leaf);
+    super::node::LEAF_BIT | MIXED_BIT | (index as u32 & (MIXED_BIT - 1))
 }
 
 /// What the sphere test reuses of a ray: its origin and direction in f64 and `d·d`.
@@ -362,7 +341,9 @@ pub(crate) fn closest_in_leaf<C: Counter>(
     if !spheres.is_empty() {
         let r = SphereRay::new(ray);
         for (k, b) in spheres.iter().enumerate() {
-            counter.add_prim_tests(b.len() as u64);
+            if C::ENABLED {
+                counter.add_prim_tests(b.len() as u64);
+            }
             let (mut hit, t) = sphere_block(b, &r, ray.t_min, best.t);
             while hit != 0 {
                 let l = hit.trailing_zeros() as usize;
@@ -381,7 +362,9 @@ pub(crate) fn closest_in_leaf<C: Counter>(
         }
     }
     for (k, b) in shapes.cone_blocks(leaf).iter().enumerate() {
-        counter.add_prim_tests(b.len() as u64);
+        if C::ENABLED {
+            counter.add_prim_tests(b.len() as u64);
+        }
         let clipped = Ray {
             t_max: best.t,
             ..*ray
@@ -416,14 +399,18 @@ pub(crate) fn any_in_leaf<C: Counter>(
     if !spheres.is_empty() {
         let r = SphereRay::new(ray);
         for b in spheres {
-            counter.add_prim_tests(b.len() as u64);
+            if C::ENABLED {
+                counter.add_prim_tests(b.len() as u64);
+            }
             if sphere_block(b, &r, ray.t_min, ray.t_max).0 != 0 {
                 return true;
             }
         }
     }
     for b in shapes.cone_blocks(leaf) {
-        counter.add_prim_tests(b.len() as u64);
+        if C::ENABLED {
+            counter.add_prim_tests(b.len() as u64);
+        }
         for l in 0..b.len() {
             if b.cones[l].occludes(ray) {
                 return true;

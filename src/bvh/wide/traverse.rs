@@ -50,7 +50,7 @@ pub(crate) struct Tree<'a, const W: usize> {
 impl<const W: usize> Tree<'_, W> {
     /// The node a code names.
     #[inline(always)]
-    fn node(&self, code: u32) -> &WideNode<W> {
+    pub(crate) fn node(&self, code: u32) -> &WideNode<W> {
         debug_assert!((code as usize) < self.nodes.len());
         // SAFETY: every inner-node code in the tree indexes `nodes` (see `Tree`).
         unsafe { self.nodes.get_unchecked(code as usize) }
@@ -58,7 +58,7 @@ impl<const W: usize> Tree<'_, W> {
 
     /// The block at `index` of a leaf code's range.
     #[inline(always)]
-    fn block(&self, index: usize) -> &TriBlock {
+    pub(crate) fn block(&self, index: usize) -> &TriBlock {
         debug_assert!(index < self.blocks.len());
         // SAFETY: every leaf code's blocks lie in `blocks` (see `Tree`).
         unsafe { self.blocks.get_unchecked(index) }
@@ -350,7 +350,12 @@ pub(crate) fn t_error_bound(x: [f64; 3], y: [f64; 3], z: [f64; 3], e: [f64; 3], 
 /// underflows (smaller ones, and any overflow to ∞, leave the lane to the f64 test). The f64
 /// checks this saves were about 6 % of the 8-wide closest-hit traversal.
 #[inline(always)]
-fn sure_of_t<const W: usize, L: Lanes<W>>(t: L, coords: [L; 9], edges: [L; 3], inv_det: L) -> u32 {
+pub(crate) fn sure_of_t<const W: usize, L: Lanes<W>>(
+    t: L,
+    coords: [L; 9],
+    edges: [L; 3],
+    inv_det: L,
+) -> u32 {
     const C_EM: f32 = 6.0 * gamma(3) * 1.001;
     const C_M3: f32 = 3.0 * (2.0 * gamma(2) + 8.0 * gamma(5)) * 1.001;
     const SMALLEST: f32 = 1e-9;
@@ -405,7 +410,6 @@ fn lanes_tested(b0: &TriBlock, b1: &TriBlock, lanes: u32) -> u64 {
     (b0.len() + if lanes > 0x0f { b1.len() } else { 0 }) as u64
 }
 
-
 /// The closest hit of a valid ray.
 ///
 /// # Safety
@@ -436,8 +440,10 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             // SAFETY: forwarded from the caller.
             let t_max = unsafe { L::splat(best.t) };
             let (mask, near) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
-            counter.add_bv_tests(u64::from(node.children()));
-            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if C::ENABLED {
+                counter.add_bv_tests(u64::from(node.children()));
+                counter.add_bv_hits(u64::from(mask.count_ones()));
+            }
             if mask != 0 {
                 cur = if mask & (mask - 1) == 0 {
                     node.child[mask.trailing_zeros() as usize]
@@ -464,7 +470,9 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
                 unreachable!("made just above")
             };
             for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                if C::ENABLED {
+                    counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                }
                 let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, best.t) else {
                     continue;
                 };
@@ -540,8 +548,10 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
         if cur & LEAF_BIT == 0 {
             let node = tree.node(cur);
             let (mask, _) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
-            counter.add_bv_tests(u64::from(node.children()));
-            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if C::ENABLED {
+                counter.add_bv_tests(u64::from(node.children()));
+                counter.add_bv_hits(u64::from(mask.count_ones()));
+            }
             if mask != 0 {
                 // Any hit will do: no order, children in slot order (the sort was a fifth of
                 // the shadow rays' time).
@@ -571,7 +581,9 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
                 unreachable!("made just above")
             };
             for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                if C::ENABLED {
+                    counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                }
                 let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max) else {
                     continue;
                 };
@@ -623,9 +635,9 @@ pub(crate) fn any_hit4<C: Counter>(tree: &Tree<'_, 4>, ray: &Ray, c: &mut C) -> 
 /// The closest hit through an 8-wide tree, compiled with AVX2.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_hit8<C: Counter>(
     tree: &Tree<'_, 8>,
     ray: &Ray,
@@ -644,9 +656,9 @@ pub(crate) unsafe fn closest_hit8<C: Counter>(
 /// Any hit through an 8-wide tree, compiled with AVX2.
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn any_hit8<C: Counter>(tree: &Tree<'_, 8>, ray: &Ray, c: &mut C) -> bool {
     // SAFETY: forwarded from the caller.
     unsafe {
