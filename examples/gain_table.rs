@@ -13,7 +13,7 @@ mod support;
 use std::path::PathBuf;
 
 use bvhrender::bvh::build::BuilderKind;
-use bvhrender::render::{render, BuilderChoice, RenderSettings};
+use bvhrender::render::{render, BuilderChoice, Layout, RenderSettings};
 use bvhrender::scene::load;
 
 /// The lecture's figures (Athlon XP 1900+, seconds).
@@ -22,16 +22,28 @@ const LECTURE_GS: [f64; 5] = [2.3, 2.8, 4.1, 5.5, 7.4];
 const FULL: u32 = 512;
 const BRUTE_BUDGET: f64 = 3e8;
 
-/// Seconds to build and trace `scene` at `size`², single-threaded.
-fn seconds(scene: &bvhrender::scene::Scene, builder: BuilderChoice, size: u32) -> f64 {
+/// Seconds to build and trace `scene` at `size`², single-threaded, in `layout` (`auto`: the
+/// renderer's default, the wide layout for every builder).
+fn seconds_in(
+    scene: &bvhrender::scene::Scene,
+    builder: BuilderChoice,
+    size: u32,
+    layout: Layout,
+) -> f64 {
     let settings = RenderSettings {
         builder,
         threads: Some(1),
         size: Some((size, size)),
+        layout,
         ..RenderSettings::default()
     };
     let frame = render(scene, &settings).expect("the sphereflakes render");
     frame.stats.build_seconds + frame.stats.trace_seconds
+}
+
+/// [`seconds_in`] the renderer's default layout.
+fn seconds(scene: &bvhrender::scene::Scene, builder: BuilderChoice, size: u32) -> f64 {
+    seconds_in(scene, builder, size, Layout::Auto)
 }
 
 fn main() {
@@ -59,6 +71,7 @@ fn main() {
         join(&LECTURE_BRUTE)
     );
     println!("| lecture: Goldsmith/Salmon BVH | {} |", join(&LECTURE_GS));
+    let mut brute_seconds = Vec::new();
     let brute: Vec<String> = scenes
         .iter()
         .map(|s| {
@@ -66,6 +79,7 @@ fn main() {
             let side = ((BRUTE_BUDGET / tests_per_pixel).sqrt() as u32).clamp(16, FULL);
             let t =
                 seconds(s, BuilderChoice::BruteForce, side) * (FULL as f64 / side as f64).powi(2);
+            brute_seconds.push(t);
             if side < FULL {
                 format!("{t:.1} (at {side}², scaled)")
             } else {
@@ -74,14 +88,41 @@ fn main() {
         })
         .collect();
     println!("| brute force | {} |", brute.join(" | "));
+    let mut best = vec![f64::INFINITY; scenes.len()];
     for builder in BuilderKind::ALL {
         let times: Vec<f64> = scenes
             .iter()
             .map(|s| seconds(s, BuilderChoice::Bvh(builder), FULL))
             .collect();
-        println!("| BVH, {builder} (AABB, ordered) | {} |", join(&times));
+        for (b, t) in best.iter_mut().zip(&times) {
+            *b = b.min(*t);
+        }
+        println!("| BVH, {builder} (wide layout) | {} |", join(&times));
     }
-    println!("\nColumns are sphere counts; every scene also has a ground polygon (two triangles).");
+    let generic: Vec<f64> = scenes
+        .iter()
+        .map(|s| {
+            let binned = BuilderChoice::Bvh(BuilderKind::BinnedSah);
+            seconds_in(s, binned, FULL, Layout::Generic)
+        })
+        .collect();
+    println!(
+        "| BVH, binned (generic tree, AABB, ordered) | {} |",
+        join(&generic)
+    );
+    let gain: Vec<String> = brute_seconds
+        .iter()
+        .zip(&best)
+        .map(|(b, t)| format!("{:.0}×", b / t))
+        .collect();
+    let lecture: Vec<String> = LECTURE_BRUTE
+        .iter()
+        .zip(&LECTURE_GS)
+        .map(|(b, t)| format!("{:.0}×", b / t))
+        .collect();
+    println!("| gain: brute force ÷ fastest BVH | {} |", gain.join(" | "));
+    println!("| lecture's gain | {} |", lecture.join(" | "));
+    println!("\nColumns are sphere counts; every scene also has a ground polygon (two triangles). The BVH rows trace the renderer's default layout, the wide one (spheres in SIMD blocks of four beside the polygon's triangles, `WideBvh::from_shapes`); the generic row is the tree every builder traced before the wide layout took spheres.");
 }
 
 fn join(xs: &[f64]) -> String {

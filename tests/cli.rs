@@ -579,8 +579,10 @@ fn bad_flag_values_are_usage_errors() {
 fn the_wide_layout_names_what_it_cannot_trace() {
     let dir = TempDir::new("wide");
     dir.write("s.nff", SMALL_NFF);
+    // Spheres and cones go in the wide layout's mixed leaves: nothing to refuse.
     let o = bvhrender(&dir, &["s.nff", "--out", "o.png", "--layout", "wide"]);
-    assert_error(&o, 1, &["s.nff", "--layout wide", "triangles only"]);
+    assert_ok(&o);
+    std::fs::remove_file(dir.0.join("o.png")).unwrap();
     let o = bvhrender(
         &dir,
         &["s.nff", "--out", "o.png", "--layout", "wide", "--bv", "obb"],
@@ -699,15 +701,33 @@ fn auto_picks_a_volume_and_builder_and_says_what_it_cost() {
     assert_error(&o, 2, &["--bv auto", "brute"]);
     let o = bvhrender(&dir, &["s.nff", "--out", "b.png", "--bv", "tight"]);
     assert_error(&o, 2, &["'tight'", "auto"]);
-    // Where the wide layout will trace (triangles, no counters), boxes need no weighing.
-    dir.write("t.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n");
-    let o = bvhrender(&dir, &["t.obj", "--out", "t.png", "--bv", "auto"]);
-    assert_ok(&o);
-    assert!(
-        stderr(&o).contains("aabb, for the wide SIMD layout"),
-        "{}",
-        stderr(&o)
+    // Where the wide layout would trace boxes, its tree is a measured candidate of its own,
+    // and the layout traced is the pick's: wide if the wide row won, else the generic tree.
+    let o = bvhrender(
+        &dir,
+        &[
+            "s.nff",
+            "--out",
+            "w.png",
+            "--bv",
+            "auto",
+            "--stats",
+            "--stats-json",
+            "w.json",
+        ],
     );
+    assert_ok(&o);
+    let out = stdout(&o);
+    let wide_row = out
+        .lines()
+        .find(|l| l.contains("aabb (wide)"))
+        .unwrap_or_else(|| panic!("no wide row: {out}"));
+    let json = fs::read_to_string(dir.path("w.json")).unwrap();
+    if wide_row.starts_with('*') {
+        assert!(json.contains("\"layout\": \"wide\""), "{json}");
+    } else {
+        assert!(json.contains("\"layout\": \"generic\""), "{json}");
+    }
 }
 
 #[test]

@@ -237,6 +237,8 @@ fn without_a_hierarchy_the_scene_graph_builder_is_the_binned_sah() {
         let s = RenderSettings {
             builder: BuilderChoice::Bvh(builder),
             size: Some((16, 12)),
+            // The generic tree, whose statistics compare node for node.
+            layout: Layout::Generic,
             ..RenderSettings::default()
         };
         let stats = frame(&scene, &s).stats;
@@ -261,7 +263,11 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
     };
     let default = RenderSettings::default;
     assert_eq!(layout(&tetra, default()), Layout::Wide);
-    assert_eq!(layout(&balls, default()), Layout::Generic, "spheres");
+    assert_eq!(
+        layout(&balls, default()),
+        Layout::Wide,
+        "spheres go in the wide layout's mixed leaves"
+    );
     let counted = RenderSettings {
         count: true,
         ..default()
@@ -298,15 +304,21 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
         "spheres as volumes"
     );
 
-    // Asked for explicitly, the wide layout says why it cannot trace the scene; with
-    // counting asked for too it traces and counts its child boxes and triangle lanes.
+    // Asked for explicitly, the wide layout traces spheres too (mixed leaves), and says why it
+    // cannot trace another volume kind; with counting asked for too it traces and counts its
+    // child boxes and primitive lanes.
     let forced = RenderSettings {
         layout: Layout::Wide,
         size: Some((8, 6)),
         ..default()
     };
-    match render(&balls, &forced) {
-        Err(e @ RenderError::WideLayout(_)) => assert!(e.to_string().contains("triangles")),
+    assert_eq!(frame(&balls, &forced).stats.layout, Layout::Wide);
+    let obb = RenderSettings {
+        bv: BvKind::Obb,
+        ..forced.clone()
+    };
+    match render(&balls, &obb) {
+        Err(e @ RenderError::WideLayout(_)) => assert!(e.to_string().contains("aabb")),
         other => panic!("expected a wide-layout error, got {other:?}"),
     }
     let f = frame(
@@ -317,4 +329,44 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
         },
     );
     assert!(f.has_counts() && f.stats.wide_tree.is_some() && f.stats.tree.is_none());
+}
+
+/// Tracing in packets (primary rays in 4×4 tiles, shadow rays in one batch per light, each hit
+/// shaded once) gives the single-ray loop's image bit for bit — colour, depth, id, normal —
+/// with shadows from several lights, with shadows off, and on a mixed scene (whose batches go
+/// ray by ray).
+#[test]
+fn packets_on_and_off_render_the_same_image() {
+    let Some(gears) = shared_file("packets_on_and_off", "spd/gears.nff") else {
+        return;
+    };
+    let mixed = load(&bundled("balls2.nff")).unwrap();
+    let bits = |f: &Frame| -> Vec<[u32; 8]> {
+        f.pixels
+            .iter()
+            .map(|p| {
+                let [r, g, b] = p.color.to_array().map(f32::to_bits);
+                let [x, y, z] = p.normal.to_array().map(f32::to_bits);
+                [r, g, b, p.depth.to_bits(), p.prim, x, y, z]
+            })
+            .collect()
+    };
+    for (name, scene) in [("gears", &gears), ("balls2", &mixed)] {
+        for shadows in [true, false] {
+            let with = |packets: bool| RenderSettings {
+                size: Some((37, 29)),
+                shadows,
+                packets,
+                ..RenderSettings::default()
+            };
+            let on = frame(scene, &with(true));
+            let off = frame(scene, &with(false));
+            assert_eq!(on.stats.layout, Layout::Wide, "{name}");
+            assert_eq!(on.stats.shadow_rays, off.stats.shadow_rays, "{name}");
+            assert!(
+                bits(&on) == bits(&off),
+                "{name}, shadows {shadows}: images differ"
+            );
+        }
+    }
 }

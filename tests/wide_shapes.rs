@@ -292,7 +292,14 @@ fn degenerate_spheres_and_cones_agree_with_brute_force() {
     let huge: Vec<Shape> = (0..9)
         .map(|i| Shape::Sphere(SpherePrim::new(Vec3::splat(i as f32), 1e30)))
         .collect();
-    let rays = soup_rays(&huge, 50, &mut rng);
+    // (`rays_at` frames the scene by its extent, whose f32 length overflows here: the rays are
+    // made by hand.) From near the centres, inside every sphere, and from 3e30 away, outside.
+    let mut rays = Vec::new();
+    for _ in 0..60 {
+        let d = rng.unit();
+        rays.push(Ray::new(rng.vec3(-2.0, 10.0), d));
+        rays.push(Ray::new(-d * 3e30, d + rng.unit() * 0.1));
+    }
     assert_same(&huge, &rays, "radius 1e30");
 }
 

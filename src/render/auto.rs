@@ -42,11 +42,19 @@
 //! 3. **Two stages**: with both axes free, all BV kinds are tried with the binned SAH, then
 //!    all builders with the best kind (25 candidates rather than 154).
 //!
+//! Where the render would trace boxes through the wide layout ([`AutoAxes::wide`]), the box
+//! candidates above describe a tree it would not trace: the wide tree is then a candidate of
+//! its own (`wide.rs`), built over the whole scene and timed and counted over the whole
+//! scene's sample, and it is weighed against the generic pick. A box tree is traced in the
+//! wide layout if that row wins, else (rarely) in the generic one.
+//!
 //! `docs/trade-report.md` compares the pick with the best of a measured sweep, scene by
 //! scene, and says what auto cost.
 //!//!
 //! The measuring (the ray sample, the timing loops, the CPU-time clock) is
 //! [`crate::render::measure`]'s; its names are re-exported here, where they were first found.
+
+mod wide;
 
 use super::camera::Camera;
 use super::measure::{measure_aabb, nlogn, time_trace};
@@ -90,6 +98,11 @@ pub struct AutoAxes {
     /// Scenes with more primitives are evaluated on this many of them, evenly picked (at
     /// least [`PROBE_PRIMS`]).
     pub max_prims: usize,
+    /// `Some(the wide layout's build parameters)` where the render would trace a box tree
+    /// through the wide layout ([`crate::bvh::wide::WideBvh`]): the wide tree is then a
+    /// candidate of its own, built and timed over the whole scene, and a box tree is picked
+    /// only in that form or (if the wide tree lost) in the generic layout.
+    pub wide: Option<BuildParams>,
 }
 
 impl AutoAxes {
@@ -102,6 +115,7 @@ impl AutoAxes {
             shadows: true,
             sample_rays: 512,
             max_prims: 16384,
+            wide: None,
         }
     }
 
@@ -123,7 +137,8 @@ impl AutoAxes {
 
     /// The axes a render's settings leave open: `bv_auto` and `builder_auto` say which of
     /// `settings.bv` and `settings.builder` the user wrote as `auto` (brute force counts as the
-    /// default builder). Traversal and shadows follow the settings.
+    /// default builder). Traversal and shadows follow the settings; [`AutoAxes::wide`] is
+    /// `None` (the caller, who knows the scene, sets it where the wide layout applies).
     pub fn for_settings(settings: &RenderSettings, bv_auto: bool, builder_auto: bool) -> Self {
         let builder = match settings.builder {
             super::BuilderChoice::Bvh(b) => b,
@@ -179,6 +194,9 @@ pub struct Candidate {
     pub bv: BvKind,
     /// Its builder.
     pub builder: BuilderKind,
+    /// Whether it is the wide layout's tree (boxes in [`crate::bvh::wide::WideBvh`],
+    /// measured rather than modelled: its `b_ns` and `l_ns` are NaN) rather than a generic one.
+    pub wide: bool,
     /// The prediction; `Err` with the reason when it was not evaluated (pruned by the bound).
     pub estimate: Result<Estimate, String>,
 }
@@ -190,6 +208,9 @@ pub struct AutoChoice {
     pub bv: BvKind,
     /// The chosen builder.
     pub builder: BuilderKind,
+    /// Whether the chosen tree is the wide layout's (see [`AutoAxes::wide`]); `false` with
+    /// [`BvKind::Aabb`] where the wide layout applied means the generic box tree won.
+    pub wide: bool,
     /// Every candidate considered, in the order tried (the chosen one among them).
     pub candidates: Vec<Candidate>,
     /// Primary rays sampled.
@@ -207,8 +228,13 @@ impl AutoChoice {
     pub fn estimate(&self) -> Option<Estimate> {
         self.candidates
             .iter()
-            .find(|c| c.bv == self.bv && c.builder == self.builder)
+            .find(|c| self.is(c))
             .and_then(|c| c.estimate.clone().ok())
+    }
+
+    /// Whether `c` is the chosen candidate.
+    fn is(&self, c: &Candidate) -> bool {
+        (c.bv, c.builder, c.wide) == (self.bv, self.builder, self.wide)
     }
 
     /// A table of the candidates for `--stats`, best first, one line each.
@@ -234,27 +260,36 @@ impl AutoChoice {
             "bv", "builder", "total", "build", "trace", "n", "p", "B ns", "l ns"
         ));
         for c in rows {
-            let chosen = if c.bv == self.bv && c.builder == self.builder {
-                "*"
+            let chosen = if self.is(c) { "*" } else { " " };
+            let bv = if c.wide {
+                format!("{} (wide)", c.bv.name())
             } else {
-                " "
+                c.bv.name().to_owned()
+            };
+            // The wide row is measured, not modelled: no B and l of its own.
+            let ns = |x: f64| {
+                if x.is_finite() {
+                    format!("{x:>6.1}")
+                } else {
+                    format!("{:>6}", "-")
+                }
             };
             match &c.estimate {
                 Ok(e) => out.push_str(&format!(
-                    "{chosen} {:<16} {:<18} {:>8.4} {:>8.4} {:>8.4} {:>7.1} {:>7.1} {:>6.1} {:>6.1}\n",
-                    c.bv.name(),
+                    "{chosen} {:<16} {:<18} {:>8.4} {:>8.4} {:>8.4} {:>7.1} {:>7.1} {} {}\n",
+                    bv,
                     c.builder.name(),
                     e.total_seconds(),
                     e.build_seconds,
                     e.trace_seconds,
                     e.n,
                     e.p,
-                    e.b_ns,
-                    e.l_ns
+                    ns(e.b_ns),
+                    ns(e.l_ns)
                 )),
                 Err(why) => out.push_str(&format!(
                     "{chosen} {:<16} {:<18} skipped: {why}\n",
-                    c.bv.name(),
+                    bv,
                     c.builder.name()
                 )),
             }
@@ -399,10 +434,11 @@ fn choose_here(
                         best
                     ))
                 };
-                candidates.retain(|c| (c.bv, c.builder) != (bv, builder));
+                candidates.retain(|c| (c.bv, c.builder, c.wide) != (bv, builder, false));
                 candidates.push(Candidate {
                     bv,
                     builder,
+                    wide: false,
                     estimate,
                 });
             }
@@ -433,10 +469,43 @@ fn choose_here(
             .collect();
         evaluate(&all, &mut candidates)?
     };
+    // Where boxes would be traced in the wide layout, its tree is measured over the whole
+    // scene and weighed against the generic pick.
+    let mut wide_won = false;
+    let (bv, builder) = match &which.wide {
+        Some(wide_params) if bvs.contains(&BvKind::Aabb) => {
+            let wide_builder = if builders.len() == 1 || bv == BvKind::Aabb {
+                builder
+            } else if builders.contains(&BuilderKind::BinnedSah) {
+                BuilderKind::BinnedSah
+            } else {
+                builders[0]
+            };
+            let c = wide::candidate(scene, &full_sample, wide_params, wide_builder, pixels)?;
+            let total = |c: &Candidate| {
+                c.estimate
+                    .as_ref()
+                    .map_or(f64::INFINITY, |e| e.total_seconds())
+            };
+            let generic = candidates
+                .iter()
+                .find(|g| (g.bv, g.builder, g.wide) == (bv, builder, false))
+                .map_or(f64::INFINITY, total);
+            wide_won = total(&c) <= generic;
+            candidates.push(c);
+            if wide_won {
+                (BvKind::Aabb, wide_builder)
+            } else {
+                (bv, builder)
+            }
+        }
+        _ => (bv, builder),
+    };
     let last = levels.last().expect("at least one level");
     Ok(AutoChoice {
         bv,
         builder,
+        wide: wide_won,
         candidates,
         sample_primary: last.sample.primary.len(),
         sample_shadow: last.sample.shadow.len(),

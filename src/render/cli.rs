@@ -507,19 +507,11 @@ fn choose_auto(
     scene: &scene::Scene,
     settings: &mut RenderSettings,
 ) -> Result<Option<AutoChoice>, CliError> {
-    let (mut bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
+    let (bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
     if bv_auto && settings.builder == BuilderChoice::BruteForce {
         return Err(CliError::usage(
             "--bv auto chooses a tree's volume kind, and --builder brute builds no tree",
         ));
-    }
-    if bv_auto && wide_layout_applies(scene, settings) {
-        // The cost model prices generic trees; the wide layout, which only boxes get, traced
-        // 2.4–3.6× faster than any of them on the meshes measured (docs/intersect.md,
-        // docs/trade-report.md), so there is no kind to weigh against it.
-        settings.bv = BvKind::Aabb;
-        bv_auto = false;
-        eprintln!("bvhrender: --bv auto: aabb, for the wide SIMD layout (--layout generic weighs every kind)");
     }
     if !bv_auto && !builder_auto {
         return Ok(None);
@@ -527,10 +519,17 @@ fn choose_auto(
     let failed = |e: RenderError| CliError::failure(format!("{}: {e}", args.scene.display()));
     let camera = camera::resolve(scene, &settings.camera, settings.size)
         .map_err(|(origin, error)| failed(RenderError::Camera { origin, error }))?;
-    let axes = AutoAxes::for_settings(settings, bv_auto, builder_auto);
+    let mut axes = AutoAxes::for_settings(settings, bv_auto, builder_auto);
+    // Boxes would be traced in the wide layout: auto measures that tree as a candidate.
+    let wide = wide_layout_applies(scene, settings);
+    axes.wide = wide.then_some(settings.wide_params);
     let choice = auto::choose(scene, &camera, &settings.params, &axes).map_err(failed)?;
     settings.bv = choice.bv;
     settings.builder = BuilderChoice::Bvh(choice.builder);
+    if wide && choice.bv == BvKind::Aabb && !choice.wide {
+        // The generic box tree beat the wide one on the sample: trace what was picked.
+        settings.layout = Layout::Generic;
+    }
     Ok(Some(choice))
 }
 

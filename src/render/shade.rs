@@ -118,9 +118,8 @@ pub fn shade(
 }
 
 /// [`shade`], telling `occluded` which light (its index in [`Lighting::lights`]) each shadow
-/// ray goes to. The calls depend only on the hit, never on the answers, so a caller may first
-/// collect the shadow rays (answering "not occluded"), trace them in batches per light, then
-/// shade again answering each call, in the same order, from the batch.
+/// ray goes to. The calls depend only on the hit, never on the answers: a caller that traces
+/// shadow rays in batches uses [`light_terms`] instead, which gives the same colour.
 pub fn shade_lights(
     scene: &Scene,
     lighting: &Lighting,
@@ -128,11 +127,51 @@ pub fn shade_lights(
     hit: &Hit,
     mut occluded: impl FnMut(usize, &Ray) -> bool,
 ) -> Vec3 {
+    let mut colour = ambient_term(scene, hit);
+    light_terms(scene, lighting, ray, hit, |term| {
+        let lit = match &term.shadow_ray {
+            Some(r) => !occluded(term.light, r),
+            None => true,
+        };
+        if lit {
+            colour += term.colour;
+        }
+    });
+    colour
+}
+
+/// The ambient part of a hit's colour: where [`shade_lights`]' sum starts.
+#[inline]
+pub fn ambient_term(scene: &Scene, hit: &Hit) -> Vec3 {
+    material_of(scene, hit.prim).diffuse * AMBIENT
+}
+
+/// What one light adds to a hit's colour unless its shadow ray is occluded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightTerm {
+    /// The light's index in [`Lighting::lights`].
+    pub light: usize,
+    /// The light's term: diffuse × light colour × cosine.
+    pub colour: Vec3,
+    /// The shadow ray towards it (`None` with shadows off: the term always counts).
+    pub shadow_ray: Option<Ray>,
+}
+
+/// Calls `each` with the term of every light that faces the primary `ray`'s closest `hit`,
+/// in light order. The hit's colour is [`ambient_term`] plus, one by one in that order, the
+/// terms whose shadow ray is not occluded — exactly [`shade_lights`]' sum. A caller may keep
+/// the terms, trace their shadow rays in batches, and sum afterwards.
+pub fn light_terms(
+    scene: &Scene,
+    lighting: &Lighting,
+    ray: &Ray,
+    hit: &Hit,
+    mut each: impl FnMut(LightTerm),
+) {
     let diffuse = material_of(scene, hit.prim).diffuse;
     let (p, p_error) = scene.shapes[hit.prim as usize].hit_point(ray, &hit.prim_hit());
     let geometric = hit.facing(ray.dir);
     let shading = interpolated_normal(scene, hit, geometric).unwrap_or(geometric);
-    let mut colour = diffuse * AMBIENT;
     for (index, light) in lighting.lights.iter().enumerate() {
         let Some((l, reach)) = towards(light, p) else {
             continue;
@@ -142,17 +181,18 @@ pub fn shade_lights(
         if geometric.dot(l) <= 0.0 || cosine <= 0.0 {
             continue;
         }
-        if lighting.shadows {
-            // The offset uses the geometric normal: the shading normal can point into the
-            // surface near silhouettes and would start the ray on the wrong side.
+        // The offset uses the geometric normal: the shading normal can point into the surface
+        // near silhouettes and would start the ray on the wrong side.
+        let shadow_ray = lighting.shadows.then(|| {
             let origin = offset_ray_origin(p, p_error, geometric);
-            if occluded(index, &Ray::with_interval(origin, l, SHADOW_T_MIN, reach)) {
-                continue;
-            }
-        }
-        colour += diffuse * light.color * cosine;
+            Ray::with_interval(origin, l, SHADOW_T_MIN, reach)
+        });
+        each(LightTerm {
+            light: index,
+            colour: diffuse * light.color * cosine,
+            shadow_ray,
+        });
     }
-    colour
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::camera::Camera;
-use super::shade::{shade, shade_lights, Lighting};
+use super::shade::{ambient_term, light_terms, shade, Lighting};
 use super::{Pixel, Progress};
 use crate::bvh::traverse::{Counter, Counts, NoCount, Traversal};
 use crate::bvh::volume::BoundingVolume;
@@ -17,6 +17,7 @@ use crate::bvh::wide::{PacketCounts, WideBvh};
 use crate::bvh::Bvh;
 use crate::geometry::{Hit, Primitive, Ray};
 use crate::scene::Scene;
+use glam::Vec3;
 
 /// A counter the pixel loop can start afresh per ray and read back.
 pub(crate) trait RayCounter: Counter + Default {
@@ -183,6 +184,9 @@ impl Queries for WideBvh {
 /// The side of the pixel tiles whose primary rays are traced in one batch: 4×4, two packets.
 const TILE: usize = 4;
 
+/// The shadow-ray slot of a light term cast without shadows: the term always counts.
+const UNSHADOWED: usize = usize::MAX;
+
 /// The pixel loop over one set of queries.
 struct Tracer<'a, Q> {
     queries: &'a Q,
@@ -258,22 +262,32 @@ impl<Q: Queries> Tracer<'_, Q> {
         let mut hits = vec![None; rays.len()];
         self.queries
             .closest_hits(&rays, &mut hits, &mut primary, &mut totals.packets[0]);
-        // Shadow rays per light, and per pixel the (light, ray) of each of shade's calls.
+        // Each hit is shaded once: its ambient term, and per light that faces it the term and
+        // the shadow ray (kept per light, to be traced in one batch per light). The colour is
+        // then summed in `shade_lights`' order, so the pixels are the single-ray loop's.
         let lights = job.lighting.lights.len();
         let mut per_light: Vec<Vec<Ray>> = vec![Vec::new(); lights];
-        let mut calls: Vec<(usize, usize)> = Vec::new();
+        // (light, index of its shadow ray in `per_light[light]` or `UNSHADOWED`, term).
+        let mut terms: Vec<(usize, usize, Vec3)> = Vec::new();
         let mut starts = Vec::with_capacity(rays.len() + 1);
-        for (ray, hit) in rays.iter().zip(&hits) {
-            starts.push(calls.len());
+        let mut ambient = vec![Vec3::ZERO; rays.len()];
+        for (i, (ray, hit)) in rays.iter().zip(&hits).enumerate() {
+            starts.push(terms.len());
             if let Some(hit) = hit {
-                shade_lights(job.scene, job.lighting, ray, hit, |l, r| {
-                    calls.push((l, per_light[l].len()));
-                    per_light[l].push(*r);
-                    false
+                ambient[i] = ambient_term(job.scene, hit);
+                light_terms(job.scene, job.lighting, ray, hit, |t| {
+                    let slot = match t.shadow_ray {
+                        Some(r) => {
+                            per_light[t.light].push(r);
+                            per_light[t.light].len() - 1
+                        }
+                        None => UNSHADOWED,
+                    };
+                    terms.push((t.light, slot, t.colour));
                 });
             }
         }
-        starts.push(calls.len());
+        starts.push(terms.len());
         let mut shadow = C::default();
         let occluded: Vec<Vec<bool>> = per_light
             .iter()
@@ -284,20 +298,21 @@ impl<Q: Queries> Tracer<'_, Q> {
                 out
             })
             .collect();
+        let shadow_rays: usize = per_light.iter().map(Vec::len).sum();
         let counts = primary.counts();
         let n = rays.len().max(1) as u64;
-        for (i, (ray, hit)) in rays.iter().zip(&hits).enumerate() {
+        for (i, hit) in hits.iter().enumerate() {
             let pixel = match hit {
                 None => Pixel::miss(job.lighting.background),
                 Some(hit) => {
-                    let mut k = starts[i];
-                    let answer = |_: usize, _: &Ray| {
-                        let (l, j) = calls[k];
-                        k += 1;
-                        occluded[l][j]
-                    };
+                    let mut color = ambient[i];
+                    for &(l, slot, term) in &terms[starts[i]..starts[i + 1]] {
+                        if slot == UNSHADOWED || !occluded[l][slot] {
+                            color += term;
+                        }
+                    }
                     Pixel {
-                        color: shade_lights(job.scene, job.lighting, ray, hit, answer),
+                        color,
                         depth: hit.t,
                         prim: hit.prim,
                         normal: hit.normal,
@@ -313,7 +328,7 @@ impl<Q: Queries> Tracer<'_, Q> {
             };
         }
         totals.primary_rays += rays.len() as u64;
-        totals.shadow_rays += calls.len() as u64;
+        totals.shadow_rays += shadow_rays as u64;
         totals.counts.primary += counts;
         totals.counts.shadow += shadow.counts();
         for _ in 0..rows {
