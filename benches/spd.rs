@@ -85,10 +85,13 @@ fn rays(scene: &Scene, reference: &Bvh<Aabb>) -> (Vec<Ray>, Vec<Ray>) {
     (primary, shadow)
 }
 
+/// A closest-hit query: `(t, shape index)`.
+type Closest<'a> = Box<dyn Fn(&Ray) -> Option<(f32, u32)> + 'a>;
+
 /// One contender: its closest-hit and any-hit queries over a scene.
 struct Contender<'a> {
     name: &'static str,
-    closest: Box<dyn Fn(&Ray) -> Option<(f32, u32)> + 'a>,
+    closest: Closest<'a>,
     any: Box<dyn Fn(&Ray) -> bool + 'a>,
     /// Whether its answers must equal the generic tree's exactly.
     exact: bool,
