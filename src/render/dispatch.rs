@@ -19,7 +19,7 @@ use crate::bvh::build::{
 };
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
-use crate::bvh::wide::{WideBuilder, WideBvh};
+use crate::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{Fast, Shape};
 use crate::scene::Scene;
@@ -110,12 +110,11 @@ fn trace_tree<V: BoundingVolume, T: Traversal>(
     }
 }
 
-/// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it)
-/// and traces through it. The binned and full-sweep SAH builders are the wide layout's own
-/// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
-/// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
-/// box tree is compiled into it. The build time
-/// includes copying the triangles out of the scene's shapes.
+/// Builds the wide layout over the scene's shapes, any mix of kinds
+/// ([`WideBvh::from_shapes_as`], mixed leaves), and traces through it. The binned and
+/// full-sweep SAH builders are the wide layout's own ([`WideBuilder`]; with reinsertion
+/// rounds the full sweep is [`WideBuilder::Quality`], and the binned SAH goes the generic
+/// way, whose builder reinserts); any other builder's binary box tree is compiled into it.
 fn with_wide(
     job: &Job<'_>,
     settings: &RenderSettings,
@@ -124,23 +123,18 @@ fn with_wide(
     let params = settings.wide_params.with_arity(2);
     let start = Instant::now();
     let reinserting = params.reinsertion_rounds > 0;
-    let wide = match builder {
-        // The default: built from the shapes themselves (the same tree as from their
-        // triangles), so no copy of them is made (`docs/benchmarks.md`, "Large meshes").
-        BuilderKind::BinnedSah if !reinserting => {
-            WideBvh::build_shapes(&job.scene.shapes, &params)?
-        }
-        _ => {
-            let tris = job.scene.triangles();
-            match builder {
-                BuilderKind::Sah if !reinserting => {
-                    WideBvh::build_with(&tris, &params, WideBuilder::Sweep)?
-                }
-                BuilderKind::Sah => WideBvh::build_with(&tris, &params, WideBuilder::Quality)?,
-                _ => WideBvh::from_bvh(build_tree(job.scene, &tris, builder, &params)?, &tris),
-            }
-            // The wide tree holds its own copies of the triangles, and the binary tree was
-            // consumed by the compile: neither is kept through the trace.
+    // Built from the scene's shapes themselves, whatever their kinds: a leaf of triangles
+    // only is laid out as over a slice of triangles (so a mesh gets the same tree as from its
+    // triangles), and no copy of the triangles is made (`docs/benchmarks.md`, "Large
+    // meshes"). The binary tree of a compiled builder is consumed by the compile: it is not
+    // kept through the trace.
+    let shapes = &job.scene.shapes;
+    let width = NodeWidth::Widest;
+    let wide = match WideBuilder::from_kind(builder, reinserting) {
+        Some(wb) => WideBvh::from_shapes_as(shapes, &params, wb, width)?,
+        None => {
+            let bvh = build_tree(job.scene, shapes, builder, &params)?;
+            WideBvh::from_shape_bvh_as(bvh, shapes, width)?
         }
     };
     let build_seconds = start.elapsed().as_secs_f64();

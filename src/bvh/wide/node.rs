@@ -10,8 +10,19 @@ pub const WIDTH: usize = 4;
 /// Set in a child code when it names leaf blocks rather than a node.
 pub(crate) const LEAF_BIT: u32 = 1 << 31;
 /// Bits of a leaf code holding the first block's index.
-pub(crate) const BLOCK_INDEX_BITS: u32 = 27;
-/// Most blocks one leaf can hold (the 4 bits above the block index store `count − 1`).
+pub(crate) const BLOCK_INDEX_BITS: u32 = 26;
+/// Set (with [`LEAF_BIT`]) in the code of a leaf holding spheres or cones: the bits below
+/// it index the tree's mixed leaves (`shapes.rs`), which name blocks of every kind. Bit 26,
+/// between the block index and the block count, so a triangle leaf's code reads as before.
+pub(crate) const MIXED_BIT: u32 = 1 << BLOCK_INDEX_BITS;
+/// Most triangle blocks a tree can hold: a leaf code names its first block in
+/// [`BLOCK_INDEX_BITS`] bits.
+pub(crate) const MAX_BLOCKS: usize = 1 << BLOCK_INDEX_BITS;
+/// Most mixed leaves a tree can hold: a mixed leaf's code names it in the bits below
+/// [`MIXED_BIT`].
+pub(crate) const MAX_MIXED_LEAVES: usize = MIXED_BIT as usize;
+/// Most blocks one leaf can hold (the 4 bits above the block index and the mixed-leaf bit
+/// store `count − 1`).
 pub const MAX_BLOCKS_PER_LEAF: usize = 16;
 /// The code of an empty child slot: node 0, the root, which is nobody's child (and the slot's
 /// box is empty, so no ray ever reads the code).
@@ -30,8 +41,9 @@ pub(crate) const EMPTY_CHILD: u32 = 0;
 pub struct WideNode<const W: usize> {
     /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each over the `W` children.
     pub bounds: [[f32; W]; 6],
-    /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block`, or 0 (the
-    /// root, never a child) for an empty slot.
+    /// Per child: a node index, or `LEAF_BIT | (blocks − 1) << 27 | first_block` (a leaf of
+    /// triangle blocks), or `LEAF_BIT | MIXED_BIT | mixed_leaf` (a leaf holding spheres or
+    /// cones too), or 0 (the root, never a child) for an empty slot.
     pub child: [u32; W],
     /// The visiting order per ray octant: for octant `q` (bit `a` set where the direction's
     /// axis `a` is negative), bits `q·b … q·b + b − 1` of `order[j]` (`b = log₂ W`) hold the
@@ -125,15 +137,18 @@ impl<const W: usize> WideNode<W> {
 #[inline]
 pub(crate) fn leaf_code(first: usize, count: usize) -> u32 {
     debug_assert!((1..=MAX_BLOCKS_PER_LEAF).contains(&count));
-    debug_assert!(first < 1 << BLOCK_INDEX_BITS);
-    LEAF_BIT | ((count as u32 - 1) << BLOCK_INDEX_BITS) | first as u32
+    // A `first` past the index bits is masked rather than spilled into the flag bits:
+    // `WideBvh::compile_as` refuses a tree with that many blocks before any code is read.
+    LEAF_BIT
+        | ((count as u32 - 1) << (BLOCK_INDEX_BITS + 1))
+        | (first as u32 & (MAX_BLOCKS as u32 - 1))
 }
 
 /// The blocks a leaf code names.
 #[inline(always)]
 pub(crate) fn leaf_blocks(code: u32) -> std::ops::Range<usize> {
     let first = (code & ((1 << BLOCK_INDEX_BITS) - 1)) as usize;
-    let count = (((code & !LEAF_BIT) >> BLOCK_INDEX_BITS) + 1) as usize;
+    let count = (((code & !LEAF_BIT) >> (BLOCK_INDEX_BITS + 1)) + 1) as usize;
     first..first + count
 }
 
@@ -216,9 +231,10 @@ mod tests {
 
     #[test]
     fn leaf_codes_round_trip() {
-        for (first, count) in [(0, 1), (5, 16), ((1 << 27) - 1, 3)] {
+        for (first, count) in [(0, 1), (5, 16), ((1 << 26) - 1, 3)] {
             let code = leaf_code(first, count);
             assert!(code & LEAF_BIT != 0);
+            assert!(code & MIXED_BIT == 0);
             assert_eq!(leaf_blocks(code), first..first + count);
         }
     }
