@@ -24,7 +24,7 @@
 use super::kernel::{slab_test, watertight, BlockPair, LaneHits, Shear, SlabRay};
 use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
 use super::order::{Order, StackSpace};
-use super::shapes::{self, At, Best, Shapes};
+use super::shapes::{self, At, Best, MixedLeaf, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
@@ -150,6 +150,21 @@ fn lanes_tested(b0: &TriBlock, b1: &TriBlock, lanes: u32) -> u64 {
     (b0.len() + if lanes > 0x0f { b1.len() } else { 0 }) as u64
 }
 
+/// A leaf code's triangle blocks, and its mixed leaf (spheres and cones, and the range of
+/// its triangle blocks) when it is one.
+#[inline(always)]
+fn leaf_parts<'a, const W: usize>(
+    tree: &'a Tree<'_, W>,
+    code: u32,
+) -> (std::ops::Range<usize>, Option<&'a MixedLeaf>) {
+    if code & MIXED_BIT == 0 {
+        (leaf_blocks(code), None)
+    } else {
+        let leaf = tree.shapes.leaf(code);
+        (leaf.tri_blocks(), Some(leaf))
+    }
+}
+
 /// The ray's watertight frame, made the first time it reaches a leaf (most rays of a framed
 /// view miss the scene's boxes altogether).
 ///
@@ -209,15 +224,11 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
                 continue;
             }
         } else {
-            // A leaf of triangle blocks, or a mixed one: its spheres and cones, then its
-            // triangle blocks.
-            let tri_blocks = if cur & MIXED_BIT == 0 {
-                leaf_blocks(cur)
-            } else {
-                let leaf = tree.shapes.leaf(cur);
+            // A mixed leaf's spheres and cones first, then the triangle blocks.
+            let (tri_blocks, mixed) = leaf_parts(tree, cur);
+            if let Some(leaf) = mixed {
                 shapes::closest_in_leaf(tree.shapes, leaf, ray, &mut best, counter);
-                leaf.tri_blocks()
-            };
+            }
             // SAFETY: forwarded from the caller.
             let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
             for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
@@ -308,15 +319,12 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
                 continue;
             }
         } else {
-            let tri_blocks = if cur & MIXED_BIT == 0 {
-                leaf_blocks(cur)
-            } else {
-                let leaf = tree.shapes.leaf(cur);
+            let (tri_blocks, mixed) = leaf_parts(tree, cur);
+            if let Some(leaf) = mixed {
                 if shapes::any_in_leaf(tree.shapes, leaf, ray, counter) {
                     return true;
                 }
-                leaf.tri_blocks()
-            };
+            }
             // SAFETY: forwarded from the caller.
             let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
             for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
