@@ -167,3 +167,64 @@ fn load_as<V: crate::bvh::io::StoredVolume>(data: &[u8]) {
         .expect("writing to memory succeeds");
     assert!(twice == again, "the round trip changed the tree");
 }
+
+/// Loads arbitrary bytes as a saved [`WideBvh`](crate::bvh::wide::WideBvh), as given and
+/// re-sealed with a correct checksum. A load may fail; a panic is the bug. A tree that loads
+/// must answer closest-hit and any-hit queries exactly as brute force over the triangles its
+/// own blocks hold (loading proves every box contains what is below it), and survive another
+/// round trip unchanged.
+pub fn load_wide_bytes(data: &[u8]) {
+    let mut sealed = data.to_vec();
+    if sealed.len() >= 8 {
+        let n = sealed.len() - 8;
+        let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
+        sealed[n..].copy_from_slice(&sum.to_le_bytes());
+    }
+    for bytes in [data, &sealed[..]] {
+        let Ok((wide, provenance)) = crate::bvh::wide::WideBvh::read_with_provenance(bytes) else {
+            continue;
+        };
+        check_wide_against_brute(&wide);
+        let mut again = Vec::new();
+        wide.write_with(&mut again, &provenance)
+            .expect("writing to memory succeeds");
+        let back = crate::bvh::wide::WideBvh::read_from(&again[..]).expect("a written tree loads");
+        assert!(back == wide, "the round trip changed the tree");
+    }
+}
+
+/// The triangles a wide tree's blocks hold, by primitive index (every index is in exactly one
+/// block lane of a tree that loaded).
+pub fn wide_triangles(wide: &crate::bvh::wide::WideBvh) -> Vec<Triangle> {
+    let mut tris = vec![Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO); wide.len()];
+    for b in wide.blocks() {
+        for lane in 0..b.prim.len() {
+            tris[b.prim[lane] as usize] = b.triangle(lane);
+        }
+    }
+    tris
+}
+
+/// Rays at every triangle's centroid and vertices from two origins, plus two stray rays,
+/// each checked against brute force over the tree's own triangles.
+pub fn check_wide_against_brute(wide: &crate::bvh::wide::WideBvh) {
+    let tris = wide_triangles(wide);
+    let key = |h: Option<crate::geometry::Hit>| h.map(|h| (h.t.to_bits(), h.prim));
+    let mut rays = vec![
+        Ray::new(Vec3::splat(-1.0), Vec3::ONE),
+        Ray::new(Vec3::new(0.5, 0.25, 10.0), -Vec3::Z),
+    ];
+    for t in tris.iter().take(64) {
+        let c = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+        for o in [Vec3::new(-3.0, 7.0, 11.0), Vec3::new(5.0, -2.0, -9.0)] {
+            rays.push(Ray::new(o, c - o));
+            rays.push(Ray::new(o, t.v[0] - o));
+        }
+    }
+    for ray in &rays {
+        let want = key(BruteForce::closest(&tris, ray, &mut NoCount));
+        assert_eq!(key(wide.closest_hit(ray)), want, "closest hit: {ray:?}");
+        let occluded = BruteForce::occluded(&tris, ray, &mut NoCount);
+        assert_eq!(wide.any_hit(ray), occluded, "any hit: {ray:?}");
+    }
+}

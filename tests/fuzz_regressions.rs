@@ -39,6 +39,11 @@ fn load_bvh_inputs() {
     replay("load_bvh", bvhrender::fuzzing::load_bvh_bytes);
 }
 
+#[test]
+fn load_wide_inputs() {
+    replay("load_wide", bvhrender::fuzzing::load_wide_bytes);
+}
+
 #[cfg(feature = "render")]
 #[test]
 fn loader_inputs() {

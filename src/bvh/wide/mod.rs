@@ -73,6 +73,7 @@
 mod batch;
 mod binned;
 mod build;
+mod io;
 mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]

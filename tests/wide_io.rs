@@ -1,0 +1,441 @@
+//! Saved wide trees (issue #16): the round trip for every width and builder, checked against
+//! the built tree and brute force, and hostile files — truncated at every length, every bit
+//! flipped (as damaged, and re-sealed so the structural checks are reached), wrong version,
+//! layout, width, scene and counts, and broken structure — each rejected with its own error,
+//! never a panic.
+
+mod common;
+
+use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::io::{checksum_for_fuzzing, LoadError, Provenance, VERSION};
+use bvhrender::bvh::volume::Aabb;
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::Bvh;
+use bvhrender::fuzzing::{check_wide_against_brute, load_wide_bytes};
+use bvhrender::geometry::{Ray, Triangle};
+use common::{key, rays_at, triangle_soup, Rng};
+use glam::Vec3;
+
+fn soup(n: usize) -> Vec<Triangle> {
+    triangle_soup(n, &mut Rng(77))
+}
+
+fn save(wide: &WideBvh, tris: &[Triangle]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let p = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+    wide.write_with(&mut out, &p).unwrap();
+    out
+}
+
+/// Re-seals `file` with a correct checksum after a deliberate change.
+fn reseal(mut file: Vec<u8>) -> Vec<u8> {
+    let n = file.len() - 8;
+    let sum = checksum_for_fuzzing(&file[..n]);
+    file[n..].copy_from_slice(&sum.to_le_bytes());
+    file
+}
+
+fn assert_same_answers(a: &WideBvh, b: &WideBvh, rays: &[Ray]) {
+    for r in rays {
+        assert_eq!(key(a.closest_hit(r)), key(b.closest_hit(r)), "{r:?}");
+        assert_eq!(a.closest_hit(r), b.closest_hit(r), "{r:?}");
+        assert_eq!(a.any_hit(r), b.any_hit(r), "{r:?}");
+    }
+}
+
+fn widths() -> Vec<NodeWidth> {
+    let mut w = vec![NodeWidth::Four];
+    if NodeWidth::eight_available() {
+        w.push(NodeWidth::Eight);
+    } else {
+        eprintln!("wide_io: no AVX2 here, the 8-wide round trips are skipped");
+    }
+    w
+}
+
+/// Every wide builder, and every generic builder's tree compiled, in every width this CPU
+/// runs: the loaded tree equals the saved one field for field and answers the same, bit for
+/// bit, as brute force does.
+#[test]
+fn round_trip_every_builder_and_width() {
+    let tris = soup(300);
+    let rays = rays_at(&tris, 200, &mut Rng(5));
+    for width in widths() {
+        let mut trees: Vec<(String, WideBvh)> = Vec::new();
+        for b in WideBuilder::ALL {
+            let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, b, width).unwrap();
+            trees.push((b.name().into(), wide));
+        }
+        for b in BuilderKind::ALL {
+            let bvh = Bvh::<Aabb>::build(&tris, b, &BuildParams::new()).unwrap();
+            trees.push((
+                format!("{b} compiled"),
+                WideBvh::from_bvh_as(bvh, &tris, width),
+            ));
+        }
+        // Leaves too large for one code: split under an extra node.
+        let big = BuildParams {
+            intersection_cost: 1e-4,
+            ..BuildParams::new().with_max_leaf_size(300)
+        };
+        let bvh = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &big).unwrap();
+        trees.push(("big leaves".into(), WideBvh::from_bvh_as(bvh, &tris, width)));
+        for n in [0, 1, 3, 17] {
+            let few = &tris[..n];
+            let wide = WideBvh::build_as(few, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+            trees.push((format!("{n} triangles"), wide));
+        }
+        for (name, wide) in &trees {
+            let file = save(wide, &tris[..wide.len()]);
+            let back = WideBvh::read_for(&file[..], &tris[..wide.len()])
+                .unwrap_or_else(|e| panic!("{name} {width:?}: {e}"));
+            assert_eq!(&back, wide, "{name} {width:?}");
+            assert_same_answers(wide, &back, &rays);
+            check_wide_against_brute(&back);
+            let mut again = Vec::new();
+            back.write_with(
+                &mut again,
+                &Provenance::new(&tris[..wide.len()])
+                    .built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS),
+            )
+            .unwrap();
+            assert!(again == file, "{name}: a second save differs");
+        }
+    }
+}
+
+#[test]
+fn the_provenance_and_the_scene_are_checked() {
+    let tris = soup(40);
+    let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+    let file = save(&wide, &tris);
+    let (_, p) = WideBvh::read_with_provenance(&file[..]).unwrap();
+    assert_eq!(p.builder, Some(BuilderKind::BinnedSah));
+    assert_eq!(p.params, Some(DEFAULT_PARAMS));
+    assert_eq!(p.prim_count, 40);
+    let moved: Vec<Triangle> = tris
+        .iter()
+        .map(|t| Triangle {
+            v: t.v.map(|v| v + Vec3::X * 1e-3),
+        })
+        .collect();
+    assert!(matches!(
+        WideBvh::read_for(&file[..], &moved),
+        Err(LoadError::WrongScene { .. })
+    ));
+    assert_eq!(
+        WideBvh::read_for(&file[..], &tris[..39]),
+        Err(LoadError::WrongPrimCount {
+            file: 40,
+            given: 39
+        })
+    );
+    // Without a recorded hash only the count can be checked.
+    let mut bare = Vec::new();
+    wide.write_to(&mut bare).unwrap();
+    assert_eq!(WideBvh::read_for(&bare[..], &moved).unwrap(), wide);
+}
+
+#[test]
+fn other_layouts_versions_and_widths_are_refused() {
+    let tris = soup(40);
+    let wide =
+        WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four).unwrap();
+    let file = save(&wide, &tris);
+    let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap();
+    let mut generic_file = Vec::new();
+    generic.write_to(&mut generic_file).unwrap();
+    assert_eq!(
+        WideBvh::read_from(&generic_file[..]),
+        Err(LoadError::WrongLayout {
+            found: 1,
+            expected: 2
+        })
+    );
+    assert_eq!(
+        Bvh::<Aabb>::read_from(&file[..]),
+        Err(LoadError::WrongLayout {
+            found: 2,
+            expected: 1
+        })
+    );
+    assert!(matches!(
+        Bvh::<bvhrender::bvh::volume::Sphere>::read_from(&file[..]),
+        Err(LoadError::WrongLayout { .. })
+    ));
+    let mut v = file.clone();
+    v[8..12].copy_from_slice(&(VERSION + 1).to_le_bytes());
+    assert_eq!(
+        WideBvh::read_from(&v[..]),
+        Err(LoadError::UnsupportedVersion { found: VERSION + 1 })
+    );
+    let at = Offsets::of(&wide, &file);
+    for w in [0u32, 5, 16] {
+        let mut f = file.clone();
+        f[at.width..at.width + 4].copy_from_slice(&w.to_le_bytes());
+        assert_eq!(
+            WideBvh::read_from(&reseal(f)[..]),
+            Err(LoadError::UnsupportedWidth { found: w })
+        );
+    }
+    if !NodeWidth::eight_available() {
+        let mut f = file.clone();
+        f[at.width..at.width + 4].copy_from_slice(&8u32.to_le_bytes());
+        assert_eq!(
+            WideBvh::read_from(&reseal(f)[..]),
+            Err(LoadError::UnsupportedWidth { found: 8 })
+        );
+    }
+    let msg = LoadError::UnsupportedWidth { found: 8 }.to_string();
+    assert!(msg.contains("8-wide") && msg.contains("AVX2"), "{msg}");
+}
+
+/// Where the fields of a saved wide tree are (the header's length depends on the names).
+struct Offsets {
+    width: usize,
+    depth: usize,
+    counts: usize,
+    nodes: usize,
+    node_size: usize,
+    blocks: usize,
+}
+
+impl Offsets {
+    fn of(wide: &WideBvh, file: &[u8]) -> Self {
+        let node_size = 32 * wide.arity();
+        let blocks = file.len() - 8 - wide.blocks().len() * 160;
+        let nodes = blocks - wide.node_count() * node_size;
+        Self {
+            width: nodes - 48,
+            depth: nodes - 44,
+            counts: nodes - 40,
+            nodes,
+            node_size,
+            blocks,
+        }
+    }
+    /// Byte offset of a node's bound `plane`, lane `k`; `plane` 6 is the codes, 7 the orders.
+    fn node(&self, i: usize, plane: usize, k: usize) -> usize {
+        self.nodes + i * self.node_size + 4 * (self.node_size / 32 * plane + k)
+    }
+}
+
+fn put(f: &mut [u8], at: usize, x: u32) {
+    f[at..at + 4].copy_from_slice(&x.to_le_bytes());
+}
+
+fn get(f: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(f[at..at + 4].try_into().unwrap())
+}
+
+#[test]
+fn damaged_files_are_refused_with_their_own_error() {
+    let tris = soup(60);
+    for width in widths() {
+        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+        assert!(
+            wide.node_count() >= 2,
+            "the test needs inner nodes below the root"
+        );
+        let file = save(&wide, &tris);
+        let at = Offsets::of(&wide, &file);
+        let load = |f: Vec<u8>| WideBvh::read_from(&reseal(f)[..]);
+        let node_err = |r: Result<WideBvh, LoadError>, what: &str| match r {
+            Err(
+                LoadError::BadNode { .. } | LoadError::InvalidTree(_) | LoadError::BadHeader { .. },
+            ) => {}
+            other => panic!("{what}: {other:?}"),
+        };
+        // Oversized counts never allocate: they fail against the file's length.
+        for (k, n) in [
+            (0, u64::MAX / 2),
+            (1, 1 << 40),
+            (0, wide.node_count() as u64 + 1),
+        ] {
+            let mut f = file.clone();
+            let o = at.counts + 8 * k;
+            f[o..o + 8].copy_from_slice(&n.to_le_bytes());
+            assert!(
+                matches!(load(f), Err(LoadError::Truncated { .. })),
+                "count {k} = {n}"
+            );
+        }
+        let mut f = file.clone();
+        f[at.counts + 16..at.counts + 24].copy_from_slice(&1u64.to_le_bytes());
+        assert!(
+            matches!(load(f), Err(LoadError::BadHeader { .. })),
+            "sphere blocks"
+        );
+        let mut f = file.clone();
+        put(&mut f, at.depth, wide.depth() as u32 + 1);
+        node_err(load(f), "depth");
+        // The root's first child: out of range, the root itself (an empty slot with a box),
+        // another node's child (a second parent).
+        let first_inner = (0..wide.arity())
+            .map(|k| get(&file, at.node(0, 6, k)))
+            .position(|c| c != 0 && c & 1 << 31 == 0)
+            .expect("an inner child of the root");
+        let code_at = at.node(0, 6, first_inner);
+        for (code, what) in [
+            (wide.node_count() as u32, "child out of range"),
+            (0, "empty slot with a box"),
+            (
+                (1u32 << 31) | wide.blocks().len() as u32,
+                "blocks out of range",
+            ),
+        ] {
+            let mut f = file.clone();
+            put(&mut f, code_at, code);
+            node_err(load(f), what);
+        }
+        let child = get(&file, code_at) as usize;
+        let mut f = file.clone();
+        put(&mut f, at.node(child, 6, 0), child as u32);
+        node_err(load(f), "a cycle");
+        // Orders that are no permutation.
+        let mut f = file.clone();
+        put(&mut f, at.node(0, 7, 0), get(&file, at.node(0, 7, 1)));
+        node_err(load(f), "order");
+        let mut f = file.clone();
+        put(
+            &mut f,
+            at.node(0, 7, 0),
+            get(&file, at.node(0, 7, 0)) | 1 << 30,
+        );
+        node_err(load(f), "order bits");
+        // A NaN bound, and a box that no longer holds what is below it.
+        let mut f = file.clone();
+        put(&mut f, at.node(0, 0, first_inner), f32::NAN.to_bits());
+        node_err(load(f), "NaN");
+        let mut f = file.clone();
+        put(&mut f, at.node(child, 1, 0), f32::NEG_INFINITY.to_bits());
+        node_err(load(f), "inverted box");
+        let mut f = file.clone();
+        let min_x = f32::from_bits(get(&file, at.node(child, 0, 0)));
+        put(&mut f, at.node(child, 0, 0), (min_x - 100.0).to_bits());
+        node_err(load(f), "child box outside its slot");
+        // Blocks: a primitive out of range, twice, a moved or non-finite vertex, a padding
+        // lane that differs from lane 0.
+        for (lane_word, value, what) in [
+            (36, 60, "primitive out of range"),
+            (37, 99, "primitive out of range"),
+            (0, f32::INFINITY.to_bits(), "infinite vertex"),
+            (0, 1e9f32.to_bits(), "vertex outside its leaf"),
+        ] {
+            let mut f = file.clone();
+            put(&mut f, at.blocks + 4 * lane_word, value);
+            node_err(load(f), what);
+        }
+        let mut f = file.clone();
+        let p0 = get(&file, at.blocks + 4 * 36);
+        put(&mut f, at.blocks + 160 + 4 * 36, p0);
+        node_err(load(f), "a primitive in two blocks");
+        // The file itself unchanged still loads.
+        assert_eq!(load(file.clone()).unwrap(), wide);
+    }
+}
+
+#[test]
+fn truncated_and_bit_flipped_files_never_panic() {
+    let tris = soup(20);
+    for width in widths() {
+        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Sweep, width).unwrap();
+        let file = save(&wide, &tris);
+        for len in 0..file.len() {
+            assert!(WideBvh::read_from(&file[..len]).is_err(), "length {len}");
+        }
+        let mut longer = file.clone();
+        longer.push(0);
+        assert!(WideBvh::read_from(&longer[..]).is_err());
+        for bit in 0..file.len() * 8 {
+            let mut f = file.clone();
+            f[bit / 8] ^= 1 << (bit % 8);
+            assert!(WideBvh::read_from(&f[..]).is_err(), "bit {bit}");
+            // Re-sealed, the flip reaches the structural checks: a tree that still loads
+            // must answer as brute force over its own triangles.
+            load_wide_bytes(&f);
+        }
+    }
+}
+
+/// The fuzz seeds load (so the format has not drifted from them); with
+/// `BVHRENDER_WRITE_SEEDS=1` they are written afresh.
+#[test]
+fn fuzz_seeds_are_current() {
+    let dir =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz/load_wide");
+    let tris = soup(24);
+    let mut seeds: Vec<(String, WideBvh)> = vec![
+        (
+            "seed-w4-binned".into(),
+            WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
+                .unwrap(),
+        ),
+        (
+            "seed-w4-one".into(),
+            WideBvh::build_as(
+                &tris[..1],
+                &DEFAULT_PARAMS,
+                WideBuilder::Binned,
+                NodeWidth::Four,
+            )
+            .unwrap(),
+        ),
+        (
+            "seed-w4-empty".into(),
+            WideBvh::build_as(
+                &tris[..0],
+                &DEFAULT_PARAMS,
+                WideBuilder::Binned,
+                NodeWidth::Four,
+            )
+            .unwrap(),
+        ),
+    ];
+    let big = BuildParams {
+        intersection_cost: 1e-4,
+        ..BuildParams::new().with_max_leaf_size(100)
+    };
+    let bvh = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &big).unwrap();
+    seeds.push((
+        "seed-w4-split-leaf".into(),
+        WideBvh::from_bvh_as(bvh, &tris, NodeWidth::Four),
+    ));
+    if NodeWidth::eight_available() {
+        seeds.push((
+            "seed-w8-sweep".into(),
+            WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Sweep, NodeWidth::Eight)
+                .unwrap(),
+        ));
+    }
+    let write = std::env::var_os("BVHRENDER_WRITE_SEEDS").is_some();
+    for (name, wide) in &seeds {
+        let path = dir.join(name);
+        let file = save(wide, &tris[..wide.len()]);
+        if write {
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(&path, &file).unwrap();
+        }
+        let stored = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(
+            stored == file,
+            "{} is stale: rewrite with BVHRENDER_WRITE_SEEDS=1",
+            path.display()
+        );
+    }
+}
+
+/// The shared bunny: the tree the renderer builds survives the round trip.
+#[test]
+fn the_bunny_round_trips() {
+    let Some(dir) = common::shared_dir("wide_io bunny") else {
+        return;
+    };
+    let scene = bvhrender::scene::load(&dir.join("meshes/cgal-bunny00.obj")).unwrap();
+    let tris = scene.triangles();
+    let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+    let file = save(&wide, &tris);
+    let back = WideBvh::read_for(&file[..], &tris).unwrap();
+    assert_eq!(back, wide);
+    assert_same_answers(&wide, &back, &rays_at(&tris, 2000, &mut Rng(9)));
+}
