@@ -4,6 +4,7 @@
 //! usage error (bad flag values, an output extension that is neither `.png` nor `.exr`) or 1
 //! for anything else (unreadable or malformed scene, unwritable output, degenerate camera).
 
+mod tree_flags;
 mod values;
 
 use std::ffi::OsString;
@@ -29,6 +30,7 @@ use crate::bvh::volume::BvKind;
 use crate::bvh::wide;
 use crate::bvh::TraversalKind;
 use crate::scene;
+pub use tree_flags::TreeFileArgs;
 pub use values::OrAuto;
 use values::{builder_parser, bv_parser, intersect_parser, layout_parser, traversal_parser};
 
@@ -237,6 +239,10 @@ pub struct Args {
     /// Write the statistics as JSON to FILE (keys below, in --help); replaced if it exists.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
+
+    /// The tree file flags, --save-bvh and --load-bvh.
+    #[command(flatten)]
+    pub tree_file: TreeFileArgs,
 }
 
 /// A failed run: the one-line message and whether it was a usage error.
@@ -325,6 +331,7 @@ impl Outputs {
         let mut paths: Vec<&Path> = vec![&image_path];
         paths.extend(cost_path.as_ref().map(|(p, _)| p.as_path()));
         paths.extend(args.stats_json.as_deref());
+        paths.extend(args.tree_file.paths());
         paths.push(&args.scene);
         if let Some(p) = duplicate(&paths) {
             return Err(CliError::usage(format!(
@@ -452,6 +459,7 @@ fn settings_of(args: &Args, count: bool) -> RenderSettings {
         camera: args.camera.unwrap_or_default(),
         count,
         packets: args.packets == Switch::On,
+        tree_file: args.tree_file.setting(),
     }
 }
 
@@ -559,6 +567,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let scene = scene.map_err(CliError::failure)?;
     let mut settings = settings_of(args, outputs.need_counts(args));
     let auto = choose_auto(args, &scene, &mut settings)?;
+    args.tree_file.check(settings.builder)?;
     let bar = Bar::new();
     let mut frame = render_with_progress(&scene, &settings, &bar)
         .map_err(|e| CliError::failure(format!("{}: {e}", args.scene.display())))?;

@@ -13,10 +13,12 @@ use std::time::Instant;
 
 use super::stats::WideTreeStats;
 use super::trace::{trace, Job, Traced, TreeQueries};
+use super::tree_file;
 use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
 use crate::bvh::build::{
     build_from_hierarchy, collapse, BuildError, BuildParams, BuilderKind, Hierarchy,
 };
+use crate::bvh::io::StoredVolume;
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::{WideBuilder, WideBvh};
@@ -71,15 +73,22 @@ pub(crate) fn run(
     crate::with_bv_kind!(settings.bv, with)
 }
 
-/// Builds a tree of volume kind `V`, then traces with the chosen traversal.
-fn with_volume<V: BoundingVolume>(
+/// Builds (or loads) a tree of volume kind `V`, then traces with the chosen traversal.
+fn with_volume<V: BoundingVolume + StoredVolume>(
     job: &Job<'_>,
     settings: &RenderSettings,
     builder: BuilderKind,
 ) -> Result<Run, RenderError> {
+    let shapes = &job.scene.shapes;
     let start = Instant::now();
-    let bvh = build_tree::<V, _>(job.scene, &job.scene.shapes, builder, &settings.params)?;
+    let bvh = match settings.tree_file.load_path() {
+        Some(path) => tree_file::load_bvh::<V>(path, shapes)?,
+        None => build_tree::<V, _>(job.scene, shapes, builder, &settings.params)?,
+    };
     let build_seconds = start.elapsed().as_secs_f64();
+    if let Some(path) = settings.tree_file.save_path() {
+        tree_file::save_bvh(path, &bvh, shapes, builder, &settings.params)?;
+    }
     let traced = match settings.traverse {
         TraversalKind::Dfs => trace_tree::<V, Dfs>(job, &bvh, settings.intersect),
         TraversalKind::Ordered => trace_tree::<V, Ordered>(job, &bvh, settings.intersect),
@@ -110,19 +119,50 @@ fn trace_tree<V: BoundingVolume, T: Traversal>(
     }
 }
 
-/// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it)
-/// and traces through it. The binned and full-sweep SAH builders are the wide layout's own
-/// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
-/// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
-/// box tree is compiled into it. The build time
-/// includes copying the triangles out of the scene's shapes.
+/// Builds (or loads) the wide layout and traces through it; saves it if asked.
 fn with_wide(
     job: &Job<'_>,
     settings: &RenderSettings,
     builder: BuilderKind,
 ) -> Result<Run, RenderError> {
     let params = settings.wide_params.with_arity(2);
+    let shapes = &job.scene.shapes;
     let start = Instant::now();
+    let wide = match settings.tree_file.load_path() {
+        Some(path) => tree_file::load_wide(path, shapes)?,
+        None => build_wide(job, builder, &params)?,
+    };
+    let build_seconds = start.elapsed().as_secs_f64();
+    if let Some(path) = settings.tree_file.save_path() {
+        tree_file::save_wide(path, &wide, shapes, builder, &params)?;
+    }
+    let traced = trace(job, &wide);
+    Ok(Run {
+        wide_tree: Some(WideTreeStats {
+            arity: wide.arity(),
+            nodes: wide.node_count(),
+            max_depth: wide.depth(),
+            sah_cost: wide.sah_cost(&params),
+            bytes: wide.memory_bytes(),
+            triangle_bytes: wide.triangle_bytes(),
+        }),
+        hierarchy_groups: hierarchy_groups(job.scene, builder),
+        ..Run::new(traced, build_seconds)
+    })
+}
+
+/// Builds the wide layout (the scene is all triangles: [`Layout::wide_obstacle`] checked it).
+/// The binned and full-sweep SAH builders are the wide layout's own
+/// ([`WideBuilder`]; with reinsertion rounds the full sweep is [`WideBuilder::Quality`], and
+/// the binned SAH goes the generic way, whose builder reinserts); any other builder's binary
+/// box tree is compiled into it. The build time
+/// includes copying the triangles out of the scene's shapes.
+fn build_wide(
+    job: &Job<'_>,
+    builder: BuilderKind,
+    params: &BuildParams,
+) -> Result<WideBvh, RenderError> {
+    let params = *params;
     let reinserting = params.reinsertion_rounds > 0;
     let wide = match builder {
         // The default: built from the shapes themselves (the same tree as from their
@@ -143,20 +183,7 @@ fn with_wide(
             // consumed by the compile: neither is kept through the trace.
         }
     };
-    let build_seconds = start.elapsed().as_secs_f64();
-    let traced = trace(job, &wide);
-    Ok(Run {
-        wide_tree: Some(WideTreeStats {
-            arity: wide.arity(),
-            nodes: wide.node_count(),
-            max_depth: wide.depth(),
-            sah_cost: wide.sah_cost(&params),
-            bytes: wide.memory_bytes(),
-            triangle_bytes: wide.triangle_bytes(),
-        }),
-        hierarchy_groups: hierarchy_groups(job.scene, builder),
-        ..Run::new(traced, build_seconds)
-    })
+    Ok(wide)
 }
 
 /// The number of groups of the scene's own hierarchy that `builder` uses, if it uses one.

@@ -36,6 +36,7 @@ pub mod output;
 pub mod shade;
 pub mod stats;
 mod trace;
+pub mod tree_file;
 
 use std::fmt;
 use std::str::FromStr;
@@ -50,6 +51,7 @@ use crate::scene::{Scene, SceneHierarchy};
 use camera::{CameraError, CameraOrigin, CameraOverride};
 use shade::Lighting;
 pub use stats::{RayCounts, RenderStats};
+pub use tree_file::TreeFile;
 
 /// The primitive index of a pixel whose primary ray hit nothing (EXR `id` channel).
 pub const NO_HIT: u32 = u32::MAX;
@@ -193,6 +195,9 @@ pub struct RenderSettings {
     /// per light — as packets where the rays are coherent (on by default; the same image
     /// either way). Other layouts always trace ray by ray.
     pub packets: bool,
+    /// Whether the tree is built, built and saved (`--save-bvh`), or loaded (`--load-bvh`)
+    /// instead of built; see [`tree_file`].
+    pub tree_file: TreeFile,
 }
 
 impl RenderSettings {
@@ -227,6 +232,7 @@ impl Default for RenderSettings {
             camera: CameraOverride::default(),
             count: false,
             packets: true,
+            tree_file: TreeFile::Build,
         }
     }
 }
@@ -310,6 +316,15 @@ pub enum RenderError {
     Threads(String),
     /// `--layout wide` was asked for where it does not apply.
     WideLayout(&'static str),
+    /// A tree file could not be loaded or saved ([`tree_file`]).
+    TreeFile {
+        /// The flag that named it.
+        flag: &'static str,
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong (for a load, the [`LoadError`](crate::bvh::io::LoadError)'s message).
+        message: String,
+    },
 }
 
 impl fmt::Display for RenderError {
@@ -325,6 +340,11 @@ impl fmt::Display for RenderError {
                     "--layout wide cannot trace this: {why}; use --layout auto or generic"
                 )
             }
+            RenderError::TreeFile {
+                flag,
+                path,
+                message,
+            } => write!(f, "{flag} {}: {message}", path.display()),
         }
     }
 }

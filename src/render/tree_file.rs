@@ -1,0 +1,127 @@
+//! Trees kept between runs: `--save-bvh FILE` writes the tree a render traced, `--load-bvh
+//! FILE` traces a saved one instead of building (issue #16).
+//!
+//! The file is the tree's own format (`docs/bvh-format.md`): a [`WideBvh`] when the render
+//! traces the wide layout, else the generic [`Bvh`] of the render's volume kind. It records
+//! the scene's [`scene_hash`](crate::bvh::io::scene_hash) (over the scene's shapes), so a load
+//! refuses a file saved for another scene, another volume kind or the other layout, with the
+//! loader's [`LoadError`] naming what differs. A loaded tree is bit for bit the saved one, so
+//! the image is the built tree's; `build_seconds` is then the load's time (reading the file
+//! included).
+//!
+//! Saving goes through [`OutputFile`]: a temporary file beside the destination, moved into
+//! place once complete, so an error never leaves a half-written tree under the name.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use super::output::OutputFile;
+use super::RenderError;
+use crate::bvh::build::{BuildParams, BuilderKind};
+use crate::bvh::io::{LoadError, Provenance, StoredVolume};
+use crate::bvh::wide::WideBvh;
+use crate::bvh::Bvh;
+use crate::geometry::Shape;
+
+/// Whether a render builds its tree, builds and saves it, or loads it.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum TreeFile {
+    /// Build the tree and keep it only for this render.
+    #[default]
+    Build,
+    /// Build the tree, then write it to this file (replacing one there).
+    Save(PathBuf),
+    /// Load the tree from this file instead of building it.
+    Load(PathBuf),
+}
+
+/// The flag that names a tree file, for messages.
+pub(crate) const SAVE_FLAG: &str = "--save-bvh";
+/// The flag that names a tree file to load, for messages.
+pub(crate) const LOAD_FLAG: &str = "--load-bvh";
+
+impl TreeFile {
+    /// The file to load from, if any.
+    pub fn load_path(&self) -> Option<&Path> {
+        match self {
+            TreeFile::Load(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// The file to save to, if any.
+    pub fn save_path(&self) -> Option<&Path> {
+        match self {
+            TreeFile::Save(p) => Some(p),
+            _ => None,
+        }
+    }
+}
+
+fn failed(flag: &'static str, path: &Path, message: impl std::fmt::Display) -> RenderError {
+    RenderError::TreeFile {
+        flag,
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
+}
+
+fn open(path: &Path) -> Result<File, RenderError> {
+    File::open(path).map_err(|e| failed(LOAD_FLAG, path, e))
+}
+
+fn loaded<T>(path: &Path, r: Result<T, LoadError>) -> Result<T, RenderError> {
+    r.map_err(|e| failed(LOAD_FLAG, path, e))
+}
+
+/// The generic tree saved in `path` for `shapes`.
+pub(crate) fn load_bvh<V: StoredVolume>(
+    path: &Path,
+    shapes: &[Shape],
+) -> Result<Bvh<V>, RenderError> {
+    loaded(path, Bvh::<V>::read_for(open(path)?, shapes))
+}
+
+/// The wide tree saved in `path` for `shapes`.
+pub(crate) fn load_wide(path: &Path, shapes: &[Shape]) -> Result<WideBvh, RenderError> {
+    loaded(path, WideBvh::read_for(open(path)?, shapes))
+}
+
+/// What a saved tree records: the scene's hash, the builder and its parameters.
+fn provenance(shapes: &[Shape], builder: BuilderKind, params: &BuildParams) -> Provenance {
+    Provenance::new(shapes).built_by(builder, params)
+}
+
+/// Writes `write`'s bytes to `path` through a temporary file beside it.
+fn save(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<File>) -> std::io::Result<()>,
+) -> Result<(), RenderError> {
+    let out = OutputFile::create(path, true).map_err(|e| failed(SAVE_FLAG, path, e))?;
+    out.write(|w| write(w).map_err(|e| e.to_string()))
+        .map_err(|e| failed(SAVE_FLAG, path, e))
+}
+
+/// Saves a generic tree built over `shapes`.
+pub(crate) fn save_bvh<V: StoredVolume>(
+    path: &Path,
+    bvh: &Bvh<V>,
+    shapes: &[Shape],
+    builder: BuilderKind,
+    params: &BuildParams,
+) -> Result<(), RenderError> {
+    let p = provenance(shapes, builder, params);
+    save(path, |w| bvh.write_with(w, &p))
+}
+
+/// Saves a wide tree built over `shapes`.
+pub(crate) fn save_wide(
+    path: &Path,
+    wide: &WideBvh,
+    shapes: &[Shape],
+    builder: BuilderKind,
+    params: &BuildParams,
+) -> Result<(), RenderError> {
+    let p = provenance(shapes, builder, params);
+    save(path, |w| wide.write_with(w, &p))
+}

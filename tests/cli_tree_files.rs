@@ -1,0 +1,291 @@
+//! `--save-bvh` and `--load-bvh` (issue #16): a loaded tree traces the built tree's image bit
+//! for bit in every layout, its `build_seconds` is the load's, and a file for another scene,
+//! volume kind or layout is refused with one line naming the file and what differs.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// A fresh directory for one test, removed when the test passes.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(test: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!(
+            "bvhrender-tree-files-{test}-{}",
+            std::process::id()
+        ));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    fn files(&self) -> Vec<String> {
+        let mut names: Vec<_> = fs::read_dir(&self.0)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn bvhrender(dir: &TempDir, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bvhrender"))
+        .current_dir(&dir.0)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "stderr: {}", stderr(o));
+}
+
+/// A failure with status `code`, one stderr line containing every one of `expect`.
+fn assert_error(o: &Output, code: i32, expect: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
+    let lines: Vec<_> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
+    assert!(lines[0].starts_with("bvhrender: error: "), "{err}");
+    for e in expect {
+        assert!(lines[0].contains(e), "'{e}' missing from: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// A wavy triangulated grid as OBJ (a triangle scene: the wide layout traces it), with vertex
+/// `moved` (if any) nudged — another scene of the same size.
+fn grid_obj(n: usize, moved: Option<usize>) -> String {
+    let mut s = String::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (i as f32 / n as f32 - 0.5, j as f32 / n as f32 - 0.5);
+            let mut z = 0.1 * (7.0 * x).sin() * (5.0 * y).cos();
+            if moved == Some(j * (n + 1) + i) {
+                z += 0.01;
+            }
+            s += &format!("v {x} {y} {z}\n");
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i + 1;
+            let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
+            s += &format!("f {a} {b} {d}\nf {a} {d} {c}\n");
+        }
+    }
+    s
+}
+
+fn json_number(json: &str, key: &str) -> Option<f64> {
+    let at = json.find(&format!("\"{key}\":"))? + key.len() + 3;
+    let rest = json[at..].trim_start();
+    let end = rest.find([',', '}', '\n']).unwrap_or(rest.len());
+    rest[..end].trim().parse().ok()
+}
+
+fn json_string<'a>(json: &'a str, key: &str) -> Option<&'a str> {
+    let at = json.find(&format!("\"{key}\":"))? + key.len() + 3;
+    let rest = json[at..].trim_start().strip_prefix('"')?;
+    Some(&rest[..rest.find('"')?])
+}
+
+/// Build and save, then load: the same PNG bytes, the same layout, and no file left over
+/// besides the ones named.
+fn assert_load_matches_build(dir: &TempDir, scene: &Path, flags: &[&str], tag: &str) {
+    let scene = scene.to_str().unwrap();
+    let (built, loaded, tree) = (
+        format!("{tag}-built.png"),
+        format!("{tag}-loaded.png"),
+        format!("{tag}.bvh"),
+    );
+    let (built_json, loaded_json) = (format!("{tag}-built.json"), format!("{tag}-loaded.json"));
+    let mut args = vec![scene, "--size", "48x36", "--out", &built];
+    args.extend(flags);
+    args.extend(["--save-bvh", &tree, "--stats-json", &built_json]);
+    assert_ok(&bvhrender(dir, &args));
+    let mut args = vec![scene, "--size", "48x36", "--out", &loaded];
+    args.extend(flags);
+    args.extend(["--load-bvh", &tree, "--stats-json", &loaded_json]);
+    assert_ok(&bvhrender(dir, &args));
+    let a = fs::read(dir.path(&built)).unwrap();
+    let b = fs::read(dir.path(&loaded)).unwrap();
+    assert!(
+        a == b,
+        "{tag}: the loaded tree's image differs from the built tree's"
+    );
+    let (ja, jb) = (
+        fs::read_to_string(dir.path(&built_json)).unwrap(),
+        fs::read_to_string(dir.path(&loaded_json)).unwrap(),
+    );
+    assert_eq!(
+        json_string(&ja, "layout"),
+        json_string(&jb, "layout"),
+        "{tag}"
+    );
+    assert!(
+        json_number(&jb, "build_seconds").is_some_and(|s| s >= 0.0),
+        "{jb}"
+    );
+    for key in ["nodes", "sah_cost", "bvh_bytes"] {
+        assert_eq!(json_number(&ja, key), json_number(&jb, key), "{tag}: {key}");
+    }
+    let strays: Vec<String> = dir
+        .files()
+        .into_iter()
+        .filter(|f| !f.ends_with(".png") && !f.ends_with(".json") && !f.ends_with(".bvh"))
+        .filter(|f| !f.ends_with(".obj") && !f.ends_with(".nff"))
+        .collect();
+    assert!(strays.is_empty(), "{tag}: files left over: {strays:?}");
+}
+
+const SMALL_NFF: &str = "\
+v
+from 0 -6 2
+at 0 0 0
+up 0 0 1
+angle 40
+hither 1
+resolution 40 30
+l 3 -3 6
+f 0.8 0.4 0.2 1 0 0 0 1
+s 0 0 0.5 1
+p 4
+-3 -3 -0.5
+3 -3 -0.5
+3 3 -0.5
+-3 3 -0.5
+";
+
+#[test]
+fn a_loaded_tree_traces_the_built_trees_image() {
+    let dir = TempDir::new("same-image");
+    let obj = dir.path("grid.obj");
+    fs::write(&obj, grid_obj(30, None)).unwrap();
+    let nff = dir.path("small.nff");
+    fs::write(&nff, SMALL_NFF).unwrap();
+    assert_load_matches_build(&dir, &obj, &[], "wide");
+    assert_load_matches_build(&dir, &obj, &["--builder", "sah"], "wide-sah");
+    assert_load_matches_build(&dir, &obj, &["--builder", "ploc"], "wide-ploc");
+    assert_load_matches_build(&dir, &obj, &["--layout", "generic"], "generic");
+    assert_load_matches_build(&dir, &obj, &["--layout", "generic", "--bv", "obb"], "obb");
+    assert_load_matches_build(&dir, &nff, &["--bv", "sphere", "--traverse", "dfs"], "nff");
+}
+
+#[test]
+fn the_shared_bunny_loads_to_the_same_image() {
+    let bunny = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/cgal-bunny00.obj");
+    if !bunny.is_file() {
+        eprintln!("skipped: {} is absent", bunny.display());
+        return;
+    }
+    let dir = TempDir::new("bunny");
+    assert_load_matches_build(&dir, &bunny, &[], "bunny");
+}
+
+#[test]
+fn a_file_for_another_scene_kind_or_layout_is_refused() {
+    let dir = TempDir::new("refused");
+    let obj = dir.path("grid.obj");
+    fs::write(&obj, grid_obj(12, None)).unwrap();
+    let other = dir.path("other.obj");
+    fs::write(&other, grid_obj(12, Some(20))).unwrap();
+    let (obj, other) = (obj.to_str().unwrap(), other.to_str().unwrap());
+    let run = |args: &[&str]| {
+        let mut a = vec!["--size", "16x12", "--out", "x.png"];
+        a.extend(args);
+        bvhrender(&dir, &a)
+    };
+    assert_ok(&run(&[obj, "--save-bvh", "wide.bvh"]));
+    assert_ok(&run(&[
+        obj,
+        "--layout",
+        "generic",
+        "--save-bvh",
+        "aabb.bvh",
+    ]));
+    assert_error(
+        &run(&[other, "--load-bvh", "wide.bvh"]),
+        1,
+        &["--load-bvh wide.bvh", "another scene"],
+    );
+    assert_error(
+        &run(&[obj, "--layout", "generic", "--load-bvh", "wide.bvh"]),
+        1,
+        &["--load-bvh wide.bvh", "wide tree", "generic tree"],
+    );
+    assert_error(
+        &run(&[obj, "--load-bvh", "aabb.bvh"]),
+        1,
+        &["--load-bvh aabb.bvh", "generic tree", "wide tree"],
+    );
+    assert_error(
+        &run(&[
+            obj,
+            "--layout",
+            "generic",
+            "--bv",
+            "sphere",
+            "--load-bvh",
+            "aabb.bvh",
+        ]),
+        1,
+        &["--load-bvh aabb.bvh", "'aabb'", "'sphere'"],
+    );
+    fs::write(dir.path("junk.bvh"), b"not a tree at all").unwrap();
+    assert_error(
+        &run(&[obj, "--load-bvh", "junk.bvh"]),
+        1,
+        &["--load-bvh junk.bvh", "not a bvhrender tree file"],
+    );
+    let mut cut = fs::read(dir.path("wide.bvh")).unwrap();
+    cut.truncate(cut.len() / 2);
+    fs::write(dir.path("cut.bvh"), cut).unwrap();
+    assert_error(
+        &run(&[obj, "--load-bvh", "cut.bvh"]),
+        1,
+        &["--load-bvh cut.bvh"],
+    );
+    assert_error(
+        &run(&[obj, "--load-bvh", "missing.bvh"]),
+        1,
+        &["--load-bvh missing.bvh"],
+    );
+    assert_error(
+        &run(&[obj, "--load-bvh", "wide.bvh", "--save-bvh", "again.bvh"]),
+        2,
+        &["--save-bvh", "--load-bvh"],
+    );
+    assert_error(
+        &run(&[obj, "--builder", "brute", "--save-bvh", "b.bvh"]),
+        2,
+        &["--save-bvh", "brute"],
+    );
+    assert_error(&run(&[obj, "--save-bvh", "x.png"]), 2, &["x.png", "twice"]);
+    // An unwritable destination is named before any work, and nothing is left behind.
+    let before = dir.files();
+    assert_error(
+        &run(&[obj, "--save-bvh", "no/such/dir/t.bvh"]),
+        1,
+        &["--save-bvh", "no/such/dir/t.bvh"],
+    );
+    assert_eq!(dir.files(), before);
+}
