@@ -7,7 +7,9 @@
 //!
 //! Each time is the best of several rounds. The load is from memory through
 //! `Bvh::read_for` — checksum, every range, `Bvh::validate` and the scene hash of the
-//! primitives included — so it is what `--load-bvh` pays besides reading the file.
+//! primitives included — so it is what `--load-bvh` pays besides reading the file. The `wide`
+//! rows are the renderer's default wide tree (`WideBvh::build`, `DEFAULT_PARAMS`, the widest
+//! nodes this CPU runs) against `WideBvh::read_for`, with the same checks.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,6 +17,7 @@ use std::time::Instant;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{Provenance, StoredVolume};
 use bvhrender::bvh::volume::{Aabb, Kdop18, Sphere};
+use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::Triangle;
 
@@ -53,6 +56,34 @@ fn row<V: StoredVolume>(tris: &[Triangle], builder: BuilderKind) {
     );
 }
 
+fn wide_row(tris: &[Triangle]) {
+    let (build, wide) = best_of(3, || WideBvh::build(tris, &DEFAULT_PARAMS).unwrap());
+    let provenance = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+    let mut file = Vec::new();
+    let (save, ()) = best_of(3, || {
+        file.clear();
+        wide.write_with(&mut file, &provenance).unwrap();
+    });
+    let (load, back) = best_of(5, || WideBvh::read_for(&file[..], tris).unwrap());
+    assert!(back == wide, "the loaded tree differs");
+    if std::env::var_os("TREE_FILES_PARTS").is_some() {
+        let (copy, _) = best_of(5, || file.to_vec());
+        let (sum, _) = best_of(5, || bvhrender::bvh::io::checksum_for_fuzzing(&file));
+        let (hash, _) = best_of(5, || bvhrender::bvh::io::scene_hash(tris));
+        let (bare, _) = best_of(5, || WideBvh::read_from(&file[..]).unwrap());
+        eprintln!("copy {copy:.4} checksum {sum:.4} scene hash {hash:.4} read_from {bare:.4}");
+    }
+    println!(
+        "| wide{} | binned | {:.3} | {:.4} | {:.4} | {:.3} | {:.1} |",
+        wide.arity(),
+        build,
+        save,
+        load,
+        load / build,
+        file.len() as f64 / 1e6
+    );
+}
+
 fn main() {
     let paths: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
     if paths.is_empty() {
@@ -71,6 +102,10 @@ fn main() {
         println!("\n## {} ({} triangles)\n", path.display(), tris.len());
         println!("| bv | builder | build s | save s | load s | load / build | file MB |");
         println!("| --- | --- | --- | --- | --- | --- | --- |");
+        wide_row(&tris);
+        if std::env::var_os("TREE_FILES_WIDE_ONLY").is_some() {
+            continue;
+        }
         row::<Aabb>(&tris, BuilderKind::BinnedSah);
         row::<Aabb>(&tris, BuilderKind::Sah);
         row::<Sphere>(&tris, BuilderKind::BinnedSah);

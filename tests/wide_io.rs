@@ -246,7 +246,8 @@ fn damaged_files_are_refused_with_their_own_error() {
             ) => {}
             other => panic!("{what}: {other:?}"),
         };
-        // Oversized counts never allocate: they fail against the file's length.
+        // Oversized counts never allocate far past the file: beyond the codes' limits they fail
+        // at once, within them at the file's end.
         for (k, n) in [
             (0, u64::MAX / 2),
             (1, 1 << 40),
@@ -256,7 +257,10 @@ fn damaged_files_are_refused_with_their_own_error() {
             let o = at.counts + 8 * k;
             f[o..o + 8].copy_from_slice(&n.to_le_bytes());
             assert!(
-                matches!(load(f), Err(LoadError::Truncated { .. })),
+                matches!(
+                    load(f),
+                    Err(LoadError::Truncated { .. } | LoadError::BadHeader { .. })
+                ),
                 "count {k} = {n}"
             );
         }

@@ -55,6 +55,57 @@ impl WordHash {
     }
 }
 
+/// [`checksum`] of the concatenation of the slices given to [`StreamSum::update`], without
+/// concatenating them.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StreamSum {
+    h: WordHash,
+    pending: [u8; 8],
+    held: usize,
+    len: u64,
+}
+
+impl StreamSum {
+    pub fn new() -> Self {
+        Self {
+            h: WordHash::new(1),
+            pending: [0; 8],
+            held: 0,
+            len: 0,
+        }
+    }
+
+    pub fn update(&mut self, mut data: &[u8]) {
+        self.len += data.len() as u64;
+        if self.held > 0 {
+            let n = (8 - self.held).min(data.len());
+            self.pending[self.held..self.held + n].copy_from_slice(&data[..n]);
+            self.held += n;
+            data = &data[n..];
+            if self.held < 8 {
+                return;
+            }
+            self.h.word(u64::from_le_bytes(self.pending));
+            self.held = 0;
+        }
+        let mut chunks = data.chunks_exact(8);
+        for c in &mut chunks {
+            self.h
+                .word(u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
+        }
+        let rest = chunks.remainder();
+        self.pending[..rest.len()].copy_from_slice(rest);
+        self.held = rest.len();
+    }
+
+    pub fn finish(mut self) -> u64 {
+        self.pending[self.held..].fill(0);
+        self.h.word(u64::from_le_bytes(self.pending));
+        self.h.word(self.len);
+        self.h.finish()
+    }
+}
+
 /// The checksum of a byte string.
 pub(crate) fn checksum(data: &[u8]) -> u64 {
     let mut h = WordHash::new(1);
@@ -101,6 +152,26 @@ pub fn scene_hash<P: Primitive>(prims: &[P]) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_streamed_checksum_is_the_checksum() {
+        let data: Vec<u8> = (0..203u32).map(|i| (i * 7919 % 251) as u8).collect();
+        for cuts in [
+            [0, 0],
+            [1, 2],
+            [7, 8],
+            [8, 16],
+            [3, 200],
+            [100, 203],
+            [203, 203],
+        ] {
+            let mut s = StreamSum::new();
+            s.update(&data[..cuts[0]]);
+            s.update(&data[cuts[0]..cuts[1]]);
+            s.update(&data[cuts[1]..]);
+            assert_eq!(s.finish(), checksum(&data), "{cuts:?}");
+        }
+    }
 
     #[test]
     fn every_single_bit_flip_changes_the_checksum() {

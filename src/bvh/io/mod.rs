@@ -35,6 +35,7 @@ mod volumes;
 
 pub use error::LoadError;
 pub use hash::scene_hash;
+pub(crate) use hash::StreamSum;
 pub use volumes::StoredVolume;
 
 use std::io::{self, Read, Write};
@@ -346,14 +347,23 @@ pub(crate) fn finish(mut out: Vec<u8>, mut w: impl Write) -> io::Result<()> {
 
 /// Checks a loaded tree's provenance against the primitives it will be used with.
 pub(crate) fn check_scene<P: Primitive>(p: &Provenance, prims: &[P]) -> Result<(), LoadError> {
-    if p.prim_count != prims.len() as u64 {
+    check_scene_hash(p, prims.len(), || scene_hash(prims))
+}
+
+/// [`check_scene`] with the primitives' count and their hash, computed only if needed.
+pub(crate) fn check_scene_hash(
+    p: &Provenance,
+    count: usize,
+    hash: impl FnOnce() -> u64,
+) -> Result<(), LoadError> {
+    if p.prim_count != count as u64 {
         return Err(LoadError::WrongPrimCount {
             file: p.prim_count,
-            given: prims.len() as u64,
+            given: count as u64,
         });
     }
     if let Some(file) = p.scene_hash {
-        let given = scene_hash(prims);
+        let given = hash();
         if file != given {
             return Err(LoadError::WrongScene { file, given });
         }
@@ -364,6 +374,18 @@ pub(crate) fn check_scene<P: Primitive>(p: &Provenance, prims: &[P]) -> Result<(
 /// After the header: checks that the sections (`(count, size)` pairs) fill the rest of the file
 /// exactly up to its checksum, then the checksum; a reader over the sections.
 pub(crate) fn body_reader<'a>(
+    data: &'a [u8],
+    header: Reader<'a>,
+    sections: &[(u64, u64)],
+) -> Result<Reader<'a>, LoadError> {
+    let r = sections_reader(data, header, sections)?;
+    check_sum(data)?;
+    Ok(r)
+}
+
+/// [`body_reader`] without the checksum, for a loader that verifies it alongside the
+/// structure ([`check_sum`] on `data`): a reader over the sections, whose sizes are checked.
+pub(crate) fn sections_reader<'a>(
     data: &'a [u8],
     header: Reader<'a>,
     sections: &[(u64, u64)],
@@ -384,9 +406,8 @@ pub(crate) fn body_reader<'a>(
             extra: available - needed,
         });
     }
-    let contents = check_sum(data)?;
     Ok(Reader {
-        data: contents,
+        data: &data[..data.len() - 8],
         pos: header.pos,
     })
 }

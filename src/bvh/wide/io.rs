@@ -20,8 +20,8 @@ use std::io::{self, Read, Write};
 use super::node::{leaf_blocks, EMPTY_CHILD, LEAF_BIT, MAX_BLOCKS_PER_LEAF, WIDTH};
 use super::{NodeWidth, Nodes, TriBlock, WideBvh, WideNode, WIDTH8};
 use crate::bvh::io::{
-    body_reader, check_scene, checked_len, finish, read_all, read_header, write_header, LoadError,
-    Provenance, Reader, LAYOUT_WIDE,
+    check_scene_hash, finish, read_header, scene_hash, write_header, LoadError, Provenance, Reader,
+    StreamSum, LAYOUT_WIDE,
 };
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::geometry::Primitive;
@@ -88,71 +88,229 @@ impl WideBvh {
     /// [`WideBvh::read_from`], also rejecting a tree saved over other primitives than `prims`:
     /// a different count always, a different [`scene_hash`](crate::bvh::io::scene_hash) when
     /// the file recorded one.
+    ///
+    /// With the `parallel` feature the primitives are hashed on another thread while the file
+    /// is checked.
     pub fn read_for<P: Primitive>(r: impl Read, prims: &[P]) -> Result<WideBvh, LoadError> {
-        let (wide, provenance) = Self::read_with_provenance(r)?;
-        check_scene(&provenance, prims)?;
+        let mut hash = 0;
+        #[cfg(feature = "parallel")]
+        let loaded = rayon::in_place_scope(|s| {
+            s.spawn(|_| hash = scene_hash(prims));
+            parse(r)
+        });
+        #[cfg(not(feature = "parallel"))]
+        let loaded = {
+            hash = scene_hash(prims);
+            parse(r)
+        };
+        let (wide, provenance) = loaded?;
+        check_scene_hash(&provenance, prims.len(), || hash)?;
         Ok(wide)
     }
 
     /// [`WideBvh::read_from`] with what the file records about the tree's origin.
     pub fn read_with_provenance(r: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
-        let data = read_all(r)?;
-        let mut r = Reader::new(&data);
-        let provenance = read_header(&mut r, LAYOUT_WIDE, Aabb::NAME)?.provenance;
-        let width = r.u32("header")?;
-        let depth = r.u32("header")?;
-        let node_count = r.u64("header")?;
-        let block_count = r.u64("header")?;
-        let others = [r.u64("header")?, r.u64("header")?, r.u64("header")?];
-        let node_size = match width {
-            4 => node_bytes(WIDTH),
-            8 if NodeWidth::eight_available() => node_bytes(WIDTH8),
-            found => return Err(LoadError::UnsupportedWidth { found }),
-        };
-        for (count, field) in others.into_iter().zip(["sphere", "cone", "mixed leaf"]) {
-            if count != 0 {
-                return Err(LoadError::BadHeader {
-                    field: "block counts",
-                    reason: format!("{count} {field} blocks, which this build does not read"),
-                });
+        parse(r)
+    }
+}
+
+/// Runs `a` and `b`: on two threads with the `parallel` feature, one after the other without.
+fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (a(), b())
+    }
+}
+
+/// The longest header: the common part with two names of 64 bytes, and the wide part.
+const MAX_HEADER: usize = 8 + 4 + 4 + 2 * (2 + 64) + 4 + 56 + 8 + 8 + 48;
+
+/// The input after the header: the bytes read with it, then the stream.
+struct Source<'a, R> {
+    prefix: &'a [u8],
+    input: R,
+    /// Bytes taken so far, for messages.
+    taken: u64,
+}
+
+impl<R: Read> Source<'_, R> {
+    /// Fills `out` from the prefix, then the stream.
+    fn fill(
+        &mut self,
+        out: &mut [u8],
+        section: &'static str,
+        needed: u64,
+    ) -> Result<(), LoadError> {
+        let n = self.prefix.len().min(out.len());
+        out[..n].copy_from_slice(&self.prefix[..n]);
+        self.prefix = &self.prefix[n..];
+        let mut at = n;
+        while at < out.len() {
+            match self.input.read(&mut out[at..]) {
+                Ok(0) => {
+                    return Err(LoadError::Truncated {
+                        section,
+                        needed,
+                        available: self.taken + at as u64,
+                    })
+                }
+                Ok(k) => at += k,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.into()),
             }
         }
-        let mut r = body_reader(
-            &data,
-            r,
-            &[
-                (node_count, node_size as u64),
-                (block_count, BLOCK_BYTES as u64),
-            ],
-        )?;
-        check_counts(node_count, block_count, provenance.prim_count, depth)?;
-        let prims = provenance.prim_count as usize;
-        let depth = depth as usize;
-        let nodes_len = checked_len(&r, node_count, node_size, "nodes")?;
-        let raw_nodes = r.bytes(nodes_len * node_size, "nodes")?;
-        let blocks_len = checked_len(&r, block_count, BLOCK_BYTES, "blocks")?;
-        let blocks: Vec<TriBlock> = r
-            .bytes(blocks_len * BLOCK_BYTES, "blocks")?
-            .chunks_exact(BLOCK_BYTES)
-            .map(get_block)
-            .collect();
-        let nodes = if width == 8 {
-            let nodes: Vec<WideNode<WIDTH8>> = decode_nodes(raw_nodes);
-            check_tree(&nodes, &blocks, prims, depth)?;
-            Nodes::Eight(nodes)
-        } else {
-            let nodes: Vec<WideNode<WIDTH>> = decode_nodes(raw_nodes);
-            check_tree(&nodes, &blocks, prims, depth)?;
-            Nodes::Four(nodes)
-        };
-        let wide = WideBvh {
-            nodes,
-            blocks,
-            depth,
-            prims,
-        };
-        Ok((wide, provenance))
+        self.taken += out.len() as u64;
+        Ok(())
     }
+
+    /// `count` records, read straight into their vector. It grows by at most the bytes
+    /// already read (and 1 MiB to start), so a hostile count fails at the end of the input
+    /// having allocated no more than about twice the input's size.
+    fn records<T: Words>(
+        &mut self,
+        count: u64,
+        section: &'static str,
+    ) -> Result<Vec<T>, LoadError> {
+        let size = std::mem::size_of::<T>();
+        let needed = count.saturating_mul(size as u64);
+        let mut out: Vec<T> = Vec::new();
+        while (out.len() as u64) < count {
+            let room = ((1 << 20) / size).max(out.len());
+            let chunk = (count - out.len() as u64).min(room as u64) as usize;
+            let old = out.len();
+            // SAFETY: all-zero bytes are a valid `T` (`Words`).
+            out.resize(old + chunk, unsafe { std::mem::zeroed() });
+            self.fill(as_bytes_mut(&mut out[old..]), section, needed)?;
+        }
+        Ok(out)
+    }
+
+    /// What follows the last record: the stored checksum, then nothing.
+    fn checksum(&mut self) -> Result<u64, LoadError> {
+        let mut sum = [0u8; 8];
+        self.fill(&mut sum, "checksum", 8)?;
+        let mut tail = [0u8; 1];
+        let extra = match self.fill(&mut tail, "end", 1) {
+            Err(LoadError::Truncated { .. }) => 0,
+            Err(e) => return Err(e),
+            Ok(()) => 1 + io::copy(&mut self.input, &mut io::sink())?,
+        };
+        if extra > 0 {
+            return Err(LoadError::TrailingBytes { extra });
+        }
+        Ok(u64::from_le_bytes(sum))
+    }
+}
+
+/// The bytes of records (`Words`: no padding).
+fn as_bytes<T: Words>(v: &[T]) -> &[u8] {
+    // SAFETY: `T: Words` has no padding, so all `size_of_val(v)` bytes are initialised.
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
+}
+
+/// The bytes of records, writable (`Words`: every byte pattern is a value).
+fn as_bytes_mut<T: Words>(v: &mut [T]) -> &mut [u8] {
+    let len = std::mem::size_of_val(v);
+    // SAFETY: as in `as_bytes`, and any bytes written leave a valid `T` (`Words`).
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<u8>(), len) }
+}
+
+/// Turns records read as little-endian words into this machine's order (a no-op on
+/// little-endian machines).
+fn from_le<T: Words>(v: &mut [T]) {
+    if cfg!(target_endian = "big") {
+        for w in as_bytes_mut(v).chunks_exact_mut(4) {
+            let x = u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+            w.copy_from_slice(&x.to_ne_bytes());
+        }
+    }
+}
+
+/// A whole file: the header and its counts (checked before anything is allocated from them),
+/// the sections read straight into the tree's vectors, then the checksum and the structure —
+/// on two threads with the `parallel` feature: the checks are what makes the tree safe to
+/// trace, so they need not wait for the checksum; a damaged file still reports the checksum.
+fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
+    let mut head = Vec::with_capacity(MAX_HEADER);
+    (&mut input)
+        .take(MAX_HEADER as u64)
+        .read_to_end(&mut head)?;
+    let mut r = Reader::new(&head);
+    let provenance = read_header(&mut r, LAYOUT_WIDE, Aabb::NAME)?.provenance;
+    let width = r.u32("header")?;
+    let depth = r.u32("header")?;
+    let node_count = r.u64("header")?;
+    let block_count = r.u64("header")?;
+    let others = [r.u64("header")?, r.u64("header")?, r.u64("header")?];
+    match width {
+        4 => {}
+        8 if NodeWidth::eight_available() => {}
+        found => return Err(LoadError::UnsupportedWidth { found }),
+    }
+    for (count, field) in others.into_iter().zip(["sphere", "cone", "mixed leaf"]) {
+        if count != 0 {
+            return Err(LoadError::BadHeader {
+                field: "block counts",
+                reason: format!("{count} {field} blocks, which this build does not read"),
+            });
+        }
+    }
+    check_counts(node_count, block_count, provenance.prim_count, depth)?;
+    let header_len = head.len() - r.remaining();
+    let mut src = Source {
+        prefix: &head[header_len..],
+        input,
+        taken: header_len as u64,
+    };
+    let prims = provenance.prim_count as usize;
+    let depth = depth as usize;
+    let mut nodes = if width == 8 {
+        Nodes::Eight(src.records(node_count, "nodes")?)
+    } else {
+        Nodes::Four(src.records(node_count, "nodes")?)
+    };
+    let mut blocks: Vec<TriBlock> = src.records(block_count, "blocks")?;
+    let stored = src.checksum()?;
+    let sum = |nodes: &Nodes, blocks: &[TriBlock]| {
+        let mut h = StreamSum::new();
+        h.update(&head[..header_len]);
+        match nodes {
+            Nodes::Four(n) => h.update(as_bytes(n)),
+            Nodes::Eight(n) => h.update(as_bytes(n)),
+        }
+        h.update(as_bytes(blocks));
+        h.finish()
+    };
+    let check = |nodes: &Nodes, blocks: &[TriBlock]| match nodes {
+        Nodes::Four(n) => check_tree(n, blocks, prims, depth),
+        Nodes::Eight(n) => check_tree(n, blocks, prims, depth),
+    };
+    let (computed, tree) = if cfg!(target_endian = "little") {
+        both(|| sum(&nodes, &blocks), || check(&nodes, &blocks))
+    } else {
+        let computed = sum(&nodes, &blocks);
+        match &mut nodes {
+            Nodes::Four(n) => from_le(n),
+            Nodes::Eight(n) => from_le(n),
+        }
+        from_le(&mut blocks);
+        (computed, check(&nodes, &blocks))
+    };
+    if computed != stored {
+        return Err(LoadError::ChecksumMismatch { stored, computed });
+    }
+    tree?;
+    let wide = WideBvh {
+        nodes,
+        blocks,
+        depth,
+        prims,
+    };
+    Ok((wide, provenance))
 }
 
 fn put_u32(out: &mut Vec<u8>, x: u32) {
@@ -167,40 +325,23 @@ fn put_node<const W: usize>(out: &mut Vec<u8>, n: &WideNode<W>) {
     n.order.iter().for_each(|&o| put_u32(out, o));
 }
 
-/// `N` little-endian words from the start of `b` (which holds at least `4·N` bytes).
-#[inline(always)]
-fn words<const N: usize>(b: &[u8]) -> [u32; N] {
-    std::array::from_fn(|i| {
-        u32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]])
-    })
-}
+/// Records made of 4-byte words only, with no padding, for which every bit pattern is a value:
+/// their stored form is their in-memory form on a little-endian machine.
+///
+/// # Safety
+/// Implement only for `repr(C)` types whose fields are all `f32`/`u32` (or arrays of them),
+/// of size `4·k` with no padding.
+unsafe trait Words: Copy {}
 
-fn decode_nodes<const W: usize>(raw: &[u8]) -> Vec<WideNode<W>> {
-    raw.chunks_exact(node_bytes(W))
-        .map(|c| {
-            let mut n = WideNode::<W>::EMPTY;
-            for (p, plane) in n.bounds.iter_mut().enumerate() {
-                *plane = words::<W>(&c[4 * W * p..]).map(f32::from_bits);
-            }
-            n.child = words::<W>(&c[4 * W * 6..]);
-            n.order = words::<W>(&c[4 * W * 7..]);
-            n
-        })
-        .collect()
-}
+// SAFETY: `repr(C)`: `bounds` (6·W `f32`), `child` and `order` (W `u32` each), 32·W bytes in
+// all — the asserts below check there is no padding for both widths.
+unsafe impl<const W: usize> Words for WideNode<W> {}
+// SAFETY: `repr(C)`: 36 `f32` and 4 `u32`, 160 bytes (asserted below).
+unsafe impl Words for TriBlock {}
 
-fn get_block(c: &[u8]) -> TriBlock {
-    let mut b = TriBlock {
-        v: [[[0.0; WIDTH]; 3]; 3],
-        prim: words::<WIDTH>(&c[4 * 9 * WIDTH..]),
-    };
-    for (vertex, rows) in b.v.iter_mut().enumerate() {
-        for (axis, row) in rows.iter_mut().enumerate() {
-            *row = words::<WIDTH>(&c[4 * WIDTH * (3 * vertex + axis)..]).map(f32::from_bits);
-        }
-    }
-    b
-}
+const _: () = assert!(std::mem::size_of::<WideNode<WIDTH>>() == node_bytes(WIDTH));
+const _: () = assert!(std::mem::size_of::<WideNode<WIDTH8>>() == node_bytes(WIDTH8));
+const _: () = assert!(std::mem::size_of::<TriBlock>() == BLOCK_BYTES);
 
 fn bad_header(field: &'static str, reason: String) -> LoadError {
     LoadError::BadHeader { field, reason }
@@ -388,12 +529,30 @@ fn check_tree<const W: usize>(
 /// One leaf block under a slot of box `bv`: its distinct primitives (marked in `seen`), or
 /// why it is malformed.
 fn check_block(b: &TriBlock, index: usize, bv: &Aabb, seen: &mut [bool]) -> Result<usize, String> {
+    // Every coordinate of every lane (padding lanes included) finite and inside the box, in
+    // one branch-free sweep of the rows; NaN fails both comparisons.
+    let mut inside = true;
+    for vertex in &b.v {
+        for (axis, row) in vertex.iter().enumerate() {
+            let (lo, hi) = (bv.min[axis], bv.max[axis]);
+            for &x in row {
+                inside &= x.is_finite() & (x >= lo) & (x <= hi);
+            }
+        }
+    }
+    if !inside {
+        return Err(format!(
+            "block {index} has a vertex that is not finite or lies outside the leaf's box"
+        ));
+    }
     let mut distinct = 0;
     for lane in 0..WIDTH {
         let p = b.prim[lane];
         if lane > 0 && p == b.prim[0] {
             let same =
-                (0..3).all(|v| (0..3).all(|a| b.v[v][a][lane].to_bits() == b.v[v][a][0].to_bits()));
+                b.v.iter()
+                    .flatten()
+                    .all(|row| row[lane].to_bits() == row[0].to_bits());
             if !same {
                 return Err(format!(
                     "block {index} lane {lane} repeats primitive {p} with other vertices"
@@ -414,15 +573,6 @@ fn check_block(b: &TriBlock, index: usize, bv: &Aabb, seen: &mut [bool]) -> Resu
                 ))
             }
             Some(s) => *s = true,
-        }
-        let t = b.triangle(lane);
-        if !t.v.iter().all(|v| v.is_finite()) {
-            return Err(format!("block {index} lane {lane} has a non-finite vertex"));
-        }
-        if !contains(bv, &t.bounds()) {
-            return Err(format!(
-                "block {index} lane {lane}'s triangle reaches outside the leaf's box"
-            ));
         }
         distinct += 1;
     }
