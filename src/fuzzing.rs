@@ -193,38 +193,52 @@ pub fn load_wide_bytes(data: &[u8]) {
     }
 }
 
-/// The triangles a wide tree's blocks hold, by primitive index (every index is in exactly one
-/// block lane of a tree that loaded).
-pub fn wide_triangles(wide: &crate::bvh::wide::WideBvh) -> Vec<Triangle> {
-    let mut tris = vec![Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO); wide.len()];
+/// The shapes a wide tree's blocks hold (triangles, spheres, cones), by primitive index
+/// (every index is in exactly one block lane of a tree that loaded).
+pub fn wide_shapes(wide: &crate::bvh::wide::WideBvh) -> Vec<Shape> {
+    let mut shapes =
+        vec![Shape::Triangle(Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)); wide.len()];
     for b in wide.blocks() {
-        for lane in 0..b.prim.len() {
-            tris[b.prim[lane] as usize] = b.triangle(lane);
+        for (lane, &p) in b.prim.iter().enumerate() {
+            shapes[p as usize] = Shape::Triangle(b.triangle(lane));
         }
     }
-    tris
+    for b in wide.sphere_blocks() {
+        for (lane, &p) in b.prim.iter().enumerate() {
+            shapes[p as usize] = Shape::Sphere(b.sphere(lane));
+        }
+    }
+    for b in wide.cone_blocks() {
+        for (lane, &p) in b.prim.iter().enumerate() {
+            shapes[p as usize] = Shape::Cone(b.cones[lane]);
+        }
+    }
+    shapes
 }
 
-/// Rays at every triangle's centroid and vertices from two origins, plus two stray rays,
-/// each checked against brute force over the tree's own triangles.
+/// Rays at the first shapes' sample points from two origins, plus two stray rays, each
+/// checked against brute force over the tree's own shapes.
 pub fn check_wide_against_brute(wide: &crate::bvh::wide::WideBvh) {
-    let tris = wide_triangles(wide);
+    let shapes = wide_shapes(wide);
     let key = |h: Option<crate::geometry::Hit>| h.map(|h| (h.t.to_bits(), h.prim));
     let mut rays = vec![
         Ray::new(Vec3::splat(-1.0), Vec3::ONE),
         Ray::new(Vec3::new(0.5, 0.25, 10.0), -Vec3::Z),
     ];
-    for t in tris.iter().take(64) {
-        let c = (t.v[0] + t.v[1] + t.v[2]) / 3.0;
+    let mut points = Vec::new();
+    for s in shapes.iter().take(64) {
+        points.clear();
+        s.sample_points(&mut points);
+        let c = s.centroid();
         for o in [Vec3::new(-3.0, 7.0, 11.0), Vec3::new(5.0, -2.0, -9.0)] {
             rays.push(Ray::new(o, c - o));
-            rays.push(Ray::new(o, t.v[0] - o));
+            rays.push(Ray::new(o, points[0] - o));
         }
     }
     for ray in &rays {
-        let want = key(BruteForce::closest(&tris, ray, &mut NoCount));
+        let want = key(BruteForce::closest(&shapes, ray, &mut NoCount));
         assert_eq!(key(wide.closest_hit(ray)), want, "closest hit: {ray:?}");
-        let occluded = BruteForce::occluded(&tris, ray, &mut NoCount);
+        let occluded = BruteForce::occluded(&shapes, ray, &mut NoCount);
         assert_eq!(wide.any_hit(ray), occluded, "any hit: {ray:?}");
     }
 }

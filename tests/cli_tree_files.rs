@@ -188,6 +188,7 @@ fn a_loaded_tree_traces_the_built_trees_image() {
     assert_load_matches_build(&dir, &obj, &["--layout", "generic"], "generic");
     assert_load_matches_build(&dir, &obj, &["--layout", "generic", "--bv", "obb"], "obb");
     assert_load_matches_build(&dir, &nff, &["--bv", "sphere", "--traverse", "dfs"], "nff");
+    assert_load_matches_build(&dir, &nff, &[], "nff-wide");
 }
 
 #[test]

@@ -12,8 +12,8 @@ use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_wide_against_brute, load_wide_bytes};
-use bvhrender::geometry::{Ray, Triangle};
-use common::{key, rays_at, triangle_soup, Rng};
+use bvhrender::geometry::{Ray, Shape, Triangle};
+use common::{key, rays_at, scaled_scene, triangle_soup, Rng};
 use glam::Vec3;
 
 fn soup(n: usize) -> Vec<Triangle> {
@@ -267,8 +267,8 @@ fn damaged_files_are_refused_with_their_own_error() {
         let mut f = file.clone();
         f[at.counts + 16..at.counts + 24].copy_from_slice(&1u64.to_le_bytes());
         assert!(
-            matches!(load(f), Err(LoadError::BadHeader { .. })),
-            "sphere blocks"
+            matches!(load(f), Err(LoadError::Truncated { .. })),
+            "a sphere block the file does not hold"
         );
         let mut f = file.clone();
         put(&mut f, at.depth, wide.depth() as u32 + 1);
@@ -413,16 +413,28 @@ fn fuzz_seeds_are_current() {
         ));
     }
     let write = std::env::var_os("BVHRENDER_WRITE_SEEDS").is_some();
-    for (name, wide) in &seeds {
+    let shapes = mixed_scene(30);
+    let mixed = WideBvh::from_shapes_as(
+        &shapes,
+        &DEFAULT_PARAMS,
+        WideBuilder::Binned,
+        NodeWidth::Four,
+    )
+    .unwrap();
+    let mut files: Vec<(String, Vec<u8>)> = seeds
+        .iter()
+        .map(|(name, wide)| (name.clone(), save(wide, &tris[..wide.len()])))
+        .collect();
+    files.push(("seed-w4-mixed".into(), save_shapes(&mixed, &shapes)));
+    for (name, file) in &files {
         let path = dir.join(name);
-        let file = save(wide, &tris[..wide.len()]);
         if write {
             std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(&path, &file).unwrap();
+            std::fs::write(&path, file).unwrap();
         }
         let stored = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(
-            stored == file,
+            &stored == file,
             "{} is stale: rewrite with BVHRENDER_WRITE_SEEDS=1",
             path.display()
         );
@@ -442,4 +454,95 @@ fn the_bunny_round_trips() {
     let back = WideBvh::read_for(&file[..], &tris).unwrap();
     assert_eq!(back, wide);
     assert_same_answers(&wide, &back, &rays_at(&tris, 2000, &mut Rng(9)));
+}
+
+fn mixed_scene(n: usize) -> Vec<Shape> {
+    scaled_scene(&mut Rng(13), 4.0, Vec3::new(0.5, -1.0, 2.0), n)
+}
+
+fn save_shapes(wide: &WideBvh, shapes: &[Shape]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let p = Provenance::new(shapes).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+    wide.write_with(&mut out, &p).unwrap();
+    out
+}
+
+/// Mixed leaves (issue #19): spheres, cones and triangles in one tree survive the round trip
+/// for every builder and width, and answer as brute force over the shapes.
+#[test]
+fn mixed_trees_round_trip() {
+    for n in [1, 2, 7, 300] {
+        let shapes = mixed_scene(n);
+        let rays = rays_at(&shapes, 200, &mut Rng(3));
+        for width in widths() {
+            for b in WideBuilder::ALL {
+                let wide = WideBvh::from_shapes_as(&shapes, &DEFAULT_PARAMS, b, width).unwrap();
+                assert_eq!(wide.sphere_blocks().is_empty(), n < 2, "{n}");
+                assert_eq!(wide.cone_blocks().is_empty(), n < 3, "{n}");
+                let file = save_shapes(&wide, &shapes);
+                let back = WideBvh::read_for(&file[..], &shapes)
+                    .unwrap_or_else(|e| panic!("{n} shapes, {b} {width:?}: {e}"));
+                assert_eq!(back, wide, "{n} shapes, {b} {width:?}");
+                assert_same_answers(&wide, &back, &rays);
+                check_wide_against_brute(&back);
+                assert_eq!(bvhrender::fuzzing::wide_shapes(&back), shapes);
+            }
+        }
+    }
+}
+
+#[test]
+fn damaged_mixed_leaves_are_refused() {
+    let shapes = mixed_scene(60);
+    let wide = WideBvh::from_shapes(&shapes, &DEFAULT_PARAMS).unwrap();
+    let file = save_shapes(&wide, &shapes);
+    let (s, c, m) = (
+        wide.sphere_blocks().len(),
+        wide.cone_blocks().len(),
+        file.len() - 8,
+    );
+    assert!(s > 0 && c > 0);
+    let leaves = m - 24 * mixed_leaf_count(&wide, &file);
+    let cones = leaves - 144 * c;
+    let spheres = cones - 80 * s;
+    let load = |f: Vec<u8>| WideBvh::read_from(&reseal(f)[..]);
+    let bad = |r: Result<WideBvh, LoadError>, what: &str| match r {
+        Err(LoadError::BadNode { .. } | LoadError::InvalidTree(_)) => {}
+        other => panic!("{what}: {other:?}"),
+    };
+    for (at, value, what) in [
+        (
+            leaves + 4,
+            wide.blocks().len() as u32 + 1,
+            "triangle range past the blocks",
+        ),
+        (leaves + 8, 1, "inverted sphere range"),
+        (leaves + 12, s as u32 + 1, "sphere range past the blocks"),
+        (leaves + 20, c as u32 + 1, "cone range past the blocks"),
+        (spheres + 4 * 12, (-1.0f32).to_bits(), "negative radius"),
+        (spheres + 4 * 12, f32::NAN.to_bits(), "NaN radius"),
+        (spheres, 1e9f32.to_bits(), "sphere outside its leaf"),
+        (spheres + 4 * 16, 60, "sphere index out of range"),
+        (cones + 4 * 3, (-1.0f32).to_bits(), "negative cone radius"),
+        (cones, f32::INFINITY.to_bits(), "infinite cone"),
+        (cones + 4 * 32, 61, "cone index out of range"),
+    ] {
+        let mut f = file.clone();
+        if what == "inverted sphere range" {
+            // start past the end
+            let end = get(&file, leaves + 12);
+            put(&mut f, leaves + 8, end + 1);
+        } else {
+            put(&mut f, at, value);
+        }
+        bad(load(f), what);
+    }
+    assert_eq!(load(file.clone()).unwrap(), wide);
+}
+
+/// The mixed leaf count a saved tree records (the last of the five section counts, just
+/// before the nodes; the header's length follows from the names `save_shapes` records).
+fn mixed_leaf_count(_wide: &WideBvh, file: &[u8]) -> usize {
+    let header = 16 + 2 + 4 + 2 + BuilderKind::BinnedSah.name().len() + 4 + 56 + 16 + 48;
+    u64::from_le_bytes(file[header - 8..header].try_into().unwrap()) as usize
 }

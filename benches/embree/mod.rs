@@ -12,6 +12,9 @@ use std::os::raw::{c_char, c_int, c_uint};
 
 use bvhrender::geometry::{Ray, Triangle};
 
+#[allow(dead_code)]
+mod mixed;
+
 #[allow(non_camel_case_types)]
 type RTCDevice = *mut c_void;
 #[allow(non_camel_case_types)]

@@ -130,8 +130,8 @@ named_choice! {
         /// by the chosen strategy.
         Generic = "generic";
         /// The fast path ([`WideBvh`](crate::bvh::wide::WideBvh)): the chosen builder's box tree
-        /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles
-        /// pre-arranged in blocks of four, traced nearest child first. Same hits as the generic
+        /// compiled into 8-wide AVX2 nodes (4-wide SSE2 on CPUs without AVX2) with triangles,
+        /// spheres and cones pre-arranged in blocks of four per kind, traced nearest child first. Same hits as the generic
         /// path; its counters count child boxes and triangle lanes ([`crate::bvh::wide`]).
         Wide = "wide";
     }
@@ -140,7 +140,7 @@ named_choice! {
 impl Layout {
     /// Why the wide layout cannot trace `scene` with `settings`, or `None` if it can.
     pub fn wide_obstacle(scene: &Scene, settings: &RenderSettings) -> Option<&'static str> {
-        use crate::geometry::Shape;
+        let _ = scene;
         if settings.builder == BuilderChoice::BruteForce {
             Some("--builder brute uses no tree")
         } else if settings.bv != BvKind::Aabb {
@@ -149,8 +149,6 @@ impl Layout {
             Some("its traversal is ordered (--traverse ordered)")
         } else if settings.intersect != IntersectKind::Watertight {
             Some("its triangle test is the watertight one (--intersect watertight)")
-        } else if !scene.shapes.iter().all(|s| matches!(s, Shape::Triangle(_))) {
-            Some("it holds triangles only, and the scene has other shapes")
         } else {
             None
         }

@@ -17,11 +17,10 @@
 
 use glam::Vec3A;
 
-use super::build::Triangles;
+use super::build::LeafPrims;
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::volume::Aabb;
 use crate::bvh::{Bvh, Node};
-use crate::geometry::{Primitive, Triangle};
 
 /// Nodes at least this large are split into parallel tasks (with `parallel`).
 #[cfg(feature = "parallel")]
@@ -101,7 +100,7 @@ struct Subtree {
 }
 
 /// Builds a binary tree over `tris` (checked as [`crate::bvh::Bvh::build`] checks them).
-pub(crate) fn build<S: Triangles + ?Sized>(
+pub(crate) fn build<S: LeafPrims + ?Sized>(
     tris: &S,
     params: &BuildParams,
 ) -> Result<Bvh<Aabb>, BuildError> {
@@ -122,12 +121,12 @@ pub(crate) fn build<S: Triangles + ?Sized>(
 /// Each triangle's box and index, and the boxes of all boxes and all centres: the first
 /// non-finite triangle is an error.
 #[cfg(not(feature = "parallel"))]
-fn refs_of<S: Triangles + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
+fn refs_of<S: LeafPrims + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
     let n = tris.count();
-    if let Some(index) = (0..n).position(|i| !tris.triangle(i).is_finite()) {
+    if let Some(index) = (0..n).position(|i| !tris.is_finite(i)) {
         return Err(BuildError::NonFinite { index });
     }
-    let refs: Vec<Ref> = (0..n).map(|i| ref_of(i, &tris.triangle(i))).collect();
+    let refs: Vec<Ref> = (0..n).map(|i| ref_of(i, tris.bounds(i))).collect();
     let (b, c) = side_boxes(&refs);
     Ok((refs, b, c))
 }
@@ -136,27 +135,26 @@ fn refs_of<S: Triangles + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), Bu
 /// for any number of threads (a union of boxes is exact in any order). The serial loop was
 /// a tenth of the 4.8M-triangle build on one thread.
 #[cfg(feature = "parallel")]
-fn refs_of<S: Triangles + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
+fn refs_of<S: LeafPrims + ?Sized>(tris: &S) -> Result<(Vec<Ref>, Aabb, Aabb), BuildError> {
     use rayon::prelude::*;
     let n = tris.count();
     if let Some(index) = (0..n)
         .into_par_iter()
-        .position_first(|i| !tris.triangle(i).is_finite())
+        .position_first(|i| !tris.is_finite(i))
     {
         return Err(BuildError::NonFinite { index });
     }
     let mut refs = Vec::with_capacity(n);
     (0..n)
         .into_par_iter()
-        .map(|i| ref_of(i, &tris.triangle(i)))
+        .map(|i| ref_of(i, tris.bounds(i)))
         .collect_into_vec(&mut refs);
     let (b, c) = side_boxes(&refs);
     Ok((refs, b, c))
 }
 
 #[inline(always)]
-fn ref_of(index: usize, t: &Triangle) -> Ref {
-    let b = t.bounds();
+fn ref_of(index: usize, b: Aabb) -> Ref {
     Ref {
         min: b.min.into(),
         max: b.max.into(),

@@ -10,28 +10,33 @@ use glam::Vec3;
 use crate::geometry::{Primitive, Shape, Triangle};
 
 use super::node::{leaf_code, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+use super::shapes::Shapes;
 
 /// The compiled arrays and the deepest node level (root = 1), for sizing traversal stacks.
 pub(crate) struct Compiled<const W: usize> {
     pub nodes: Vec<WideNode<W>>,
     pub blocks: Vec<TriBlock>,
+    /// Sphere and cone blocks and the mixed leaves (empty over triangles).
+    pub shapes: Shapes,
     pub depth: usize,
 }
 
-/// Compiles any tree over `tris` (binary or wider) into nodes of `W` (4 or 8) children:
+/// Compiles any tree over `tris` (triangles, or [`crate::geometry::Shape`]s; binary or wider) into nodes of `W` (4 or 8) children:
 /// inner nodes are collapsed to at most `W`
 /// children by the greedy of [`crate::bvh::build::collapse`] — open the child of largest
 /// surface area first, the child whose own box test the SAH prices highest — and every leaf
-/// becomes `⌈n/4⌉` blocks of four triangles. A node's inner children are placed side by side right after it is
+/// becomes `⌈n/4⌉` blocks of four triangles (a leaf holding spheres or cones: blocks of four
+/// of each kind, see `shapes.rs`). A node's inner children are placed side by side right after it is
 /// reached, and their subtrees follow depth-first, which keeps a ray's path through the
 /// array mostly forward.
-pub(crate) fn compile<const W: usize, S: Triangles + ?Sized>(
+pub(crate) fn compile<const W: usize, S: LeafPrims + ?Sized>(
     bvh: Bvh<Aabb>,
     tris: &S,
 ) -> Compiled<W> {
     let mut out = Compiled {
         nodes: Vec::new(),
         blocks: Vec::new(),
+        shapes: Shapes::default(),
         depth: 0,
     };
     if bvh.nodes().is_empty() {
@@ -85,7 +90,7 @@ struct Compiler<'a, const W: usize, S: ?Sized> {
     out: &'a mut Compiled<W>,
 }
 
-impl<const W: usize, S: Triangles + ?Sized> Compiler<'_, W, S> {
+impl<const W: usize, S: LeafPrims + ?Sized> Compiler<'_, W, S> {
     /// Compiles the source tree below inner node `root_from` into compiled node 0,
     /// depth-first with an explicit work stack: a degenerate input's deep tree cannot
     /// overflow the call stack. A node's inner children are placed side by side when it is
@@ -186,11 +191,10 @@ impl<const W: usize, S: Triangles + ?Sized> Compiler<'_, W, S> {
         }
         let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
-            let first = self.out.blocks.len();
-            for chunk in all[prims].chunks(WIDTH) {
-                self.out.blocks.push(block(self.tris, chunk));
-            }
-            return leaf_code(first, blocks);
+            let out = &mut *self.out;
+            return self
+                .tris
+                .emit(&all[prims], &mut out.blocks, &mut out.shapes);
         }
         self.out.depth = self.out.depth.max(depth);
         let index = self.out.nodes.len();
@@ -198,9 +202,9 @@ impl<const W: usize, S: Triangles + ?Sized> Compiler<'_, W, S> {
         let part = prims.len().div_ceil(W);
         for (k, start) in prims.clone().step_by(part).enumerate() {
             let chunk = start..(start + part).min(prims.end);
-            let bv = all[chunk.clone()].iter().fold(Aabb::EMPTY, |b, &i| {
-                b.union(self.tris.triangle(i as usize).bounds())
-            });
+            let bv = all[chunk.clone()]
+                .iter()
+                .fold(Aabb::EMPTY, |b, &i| b.union(self.tris.bounds(i as usize)));
             let code = self.leaf(chunk, depth + 1);
             self.out.nodes[index].set(k, &bv, code);
         }
@@ -208,62 +212,101 @@ impl<const W: usize, S: Triangles + ?Sized> Compiler<'_, W, S> {
     }
 }
 
-/// Where the compile and the binned build read triangles from: a slice of them, or a scene's
-/// shapes (all triangles), so that the renderer needs no copy of them.
-pub(crate) trait Triangles: Sync {
+/// Where the compile and the binned build read primitives from: a slice of triangles, or a
+/// scene's shapes (any mix of triangles, spheres and cones), so that the renderer needs no
+/// copy of them.
+pub(crate) trait LeafPrims: Sync {
     /// How many.
     fn count(&self) -> usize;
-    /// Triangle `i` (a shape that is not a triangle reads as a non-finite one, which the
-    /// build rejects).
-    fn triangle(&self, i: usize) -> Triangle;
-    /// Asks for triangle `i`'s cache lines ahead of their use.
+    /// Whether primitive `i` is finite (the build rejects the first that is not).
+    fn is_finite(&self, i: usize) -> bool;
+    /// Primitive `i`'s box.
+    fn bounds(&self, i: usize) -> Aabb;
+    /// Asks for primitive `i`'s cache lines ahead of their use.
     fn prefetch(&self, i: usize);
+    /// Appends the blocks of the leaf over the primitives `indices` and returns its code.
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32;
 }
 
-impl Triangles for [Triangle] {
+impl LeafPrims for [Triangle] {
     #[inline(always)]
     fn count(&self) -> usize {
         self.len()
     }
     #[inline(always)]
-    fn triangle(&self, i: usize) -> Triangle {
-        self[i]
+    fn is_finite(&self, i: usize) -> bool {
+        self[i].is_finite()
+    }
+    #[inline(always)]
+    fn bounds(&self, i: usize) -> Aabb {
+        self[i].bounds()
     }
     #[inline(always)]
     fn prefetch(&self, i: usize) {
         prefetch(&self[i]);
     }
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, _: &mut Shapes) -> u32 {
+        triangle_leaf(indices, blocks, |i| self[i])
+    }
 }
 
-impl Triangles for [Shape] {
+impl LeafPrims for [Shape] {
     #[inline(always)]
     fn count(&self) -> usize {
         self.len()
     }
     #[inline(always)]
-    fn triangle(&self, i: usize) -> Triangle {
-        self[i]
-            .as_triangle()
-            .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
+    fn is_finite(&self, i: usize) -> bool {
+        self[i].is_finite()
+    }
+    #[inline(always)]
+    fn bounds(&self, i: usize) -> Aabb {
+        self[i].bounds()
     }
     #[inline(always)]
     fn prefetch(&self, i: usize) {
         prefetch(&self[i]);
     }
+    fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32 {
+        // A leaf of triangles only (every leaf of a mesh) is laid out as over a slice of
+        // triangles, without the grouping's lists.
+        if indices
+            .iter()
+            .all(|&i| self[i as usize].as_triangle().is_some())
+        {
+            let tri = |i: usize| {
+                self[i]
+                    .as_triangle()
+                    .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
+            };
+            return triangle_leaf(indices, blocks, tri);
+        }
+        super::shapes::emit_leaf(self, indices, blocks, shapes)
+    }
 }
 
-/// The block of triangles `indices` (1 to 4) of `tris`: [`TriBlock::new`] on copies.
-fn block<S: Triangles + ?Sized>(tris: &S, indices: &[u32]) -> TriBlock {
-    let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
-    for (slot, &i) in local.iter_mut().zip(indices) {
-        *slot = tris.triangle(i as usize);
+/// Appends the blocks of a leaf of triangles (`indices`, read through `tri`) and returns
+/// its code.
+#[inline(always)]
+fn triangle_leaf(
+    indices: &[u32],
+    blocks: &mut Vec<TriBlock>,
+    tri: impl Fn(usize) -> Triangle,
+) -> u32 {
+    let first = blocks.len();
+    for chunk in indices.chunks(WIDTH) {
+        let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
+        for (slot, &i) in local.iter_mut().zip(chunk) {
+            *slot = tri(i as usize);
+        }
+        let lanes: [u32; WIDTH] = [0, 1, 2, 3];
+        let mut b = TriBlock::new(&local, &lanes[..chunk.len()]);
+        for (lane, p) in b.prim.iter_mut().enumerate() {
+            *p = *chunk.get(lane).unwrap_or(&chunk[0]);
+        }
+        blocks.push(b);
     }
-    let lanes: [u32; WIDTH] = [0, 1, 2, 3];
-    let mut b = TriBlock::new(&local, &lanes[..indices.len()]);
-    for (lane, p) in b.prim.iter_mut().enumerate() {
-        *p = *indices.get(lane).unwrap_or(&indices[0]);
-    }
-    b
+    leaf_code(first, blocks.len() - first)
 }
 
 /// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).
@@ -276,7 +319,7 @@ fn prefetch<T>(t: &T) {
         // SAFETY: prefetching has no effect on memory; both addresses are within `*t`.
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<T>() - 1));
+            _mm_prefetch::<_MM_HINT_T0>(p.add(std::mem::size_of::<T>().max(1) - 1));
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -20,8 +20,9 @@
 //! child boxes hit, `prim_tests` the triangle lanes tested (a leaf's distinct triangles, not
 //! its padding lanes), `nodes_visited` the inner nodes tested plus the leaves reached.
 
-use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT};
+use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
 use super::order::{Order, StackSpace};
+use super::shapes::{self, At, Best, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
@@ -40,6 +41,8 @@ pub(crate) const SLACK: f32 = 2.0 * gamma(3);
 pub(crate) struct Tree<'a, const W: usize> {
     pub nodes: &'a [WideNode<W>],
     pub blocks: &'a [TriBlock],
+    /// Sphere and cone blocks and the mixed leaves naming them (empty over triangles).
+    pub shapes: &'a Shapes,
     /// Deepest node level (root = 1), for sizing the stack.
     pub depth: usize,
 }
@@ -381,14 +384,13 @@ pub(crate) fn sure_of_t<const W: usize, L: Lanes<W>>(
     bound.lt_mask(t) & normal.lt_mask(m) & normal.lt_mask(e)
 }
 
-/// A leaf's blocks, `L::BLOCKS` per test: the two blocks of each test, the lanes that count
-/// and the index of the first block.
+/// A leaf's triangle blocks, `L::BLOCKS` per test: the two blocks of each test, the lanes
+/// that count and the index of the first block.
 #[inline(always)]
 fn block_tests<'a, const W: usize, L: Lanes<W>>(
     tree: &'a Tree<'_, W>,
-    code: u32,
+    range: std::ops::Range<usize>,
 ) -> impl Iterator<Item = (&'a TriBlock, &'a TriBlock, u32, usize)> + 'a {
-    let range = leaf_blocks(code);
     let end = range.end;
     range.step_by(L::BLOCKS).map(move |bi| {
         let pair = L::BLOCKS == 2 && bi + 1 < end;
@@ -406,16 +408,6 @@ fn block_tests<'a, const W: usize, L: Lanes<W>>(
 fn lanes_tested(b0: &TriBlock, b1: &TriBlock, lanes: u32) -> u64 {
     // A lone block 8 wide masks lanes 4–7 off (and names itself twice).
     (b0.len() + if lanes > 0x0f { b1.len() } else { 0 }) as u64
-}
-
-/// The best hit so far, by `(t, primitive index)` as [`closer`] orders them.
-struct Best {
-    t: f32,
-    prim: u32,
-    u: f32,
-    v: f32,
-    /// Block and lane of the hit, for its normal.
-    at: (u32, u32),
 }
 
 /// The closest hit of a valid ray.
@@ -438,7 +430,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
         prim: u32::MAX,
         u: 0.0,
         v: 0.0,
-        at: (0, 0),
+        at: At::Tri(0, 0),
     };
     let mut cur = 0u32;
     'outer: loop {
@@ -448,8 +440,10 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             // SAFETY: forwarded from the caller.
             let t_max = unsafe { L::splat(best.t) };
             let (mask, near) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
-            counter.add_bv_tests(u64::from(node.children()));
-            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if C::ENABLED {
+                counter.add_bv_tests(u64::from(node.children()));
+                counter.add_bv_hits(u64::from(mask.count_ones()));
+            }
             if mask != 0 {
                 cur = if mask & (mask - 1) == 0 {
                     node.child[mask.trailing_zeros() as usize]
@@ -459,6 +453,15 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
                 continue;
             }
         } else {
+            // A leaf of triangle blocks, or a mixed one: its spheres and cones, then its
+            // triangle blocks.
+            let tri_blocks = if cur & MIXED_BIT == 0 {
+                leaf_blocks(cur)
+            } else {
+                let leaf = tree.shapes.leaf(cur);
+                shapes::closest_in_leaf(tree.shapes, leaf, ray, &mut best, counter);
+                leaf.tri_blocks()
+            };
             if shear.is_none() {
                 // SAFETY: forwarded from the caller.
                 shear = Some(unsafe { Shear::new::<W>(ray) });
@@ -466,8 +469,10 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             let Some(s) = shear.as_ref() else {
                 unreachable!("made just above")
             };
-            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, cur) {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
+                if C::ENABLED {
+                    counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                }
                 let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, best.t) else {
                     continue;
                 };
@@ -476,7 +481,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
                     let lane = hits.trailing_zeros() as usize;
                     hits &= hits - 1;
                     let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                    let at = ((bi + lane / 4) as u32, l as u32);
+                    let at = At::Tri((bi + lane / 4) as u32, l as u32);
                     let prim = block.prim[l];
                     let (t, u, v) = if h.fallback & (1 << lane) != 0 {
                         let clipped = Ray {
@@ -510,13 +515,13 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
     if best.prim == u32::MAX {
         return None;
     }
-    let tri = tree.blocks[best.at.0 as usize].triangle(best.at.1 as usize);
+    let (u, v, normal) = shapes::finish(tree.shapes, tree.blocks, ray, &best);
     Some(Hit {
         t: best.t,
         prim: best.prim,
-        u: best.u,
-        v: best.v,
-        normal: tri.scaled_normal().normalize_or_zero(),
+        u,
+        v,
+        normal,
     })
 }
 
@@ -543,8 +548,10 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
         if cur & LEAF_BIT == 0 {
             let node = tree.node(cur);
             let (mask, _) = intersect_node::<W, L, NONNEG_T_MIN>(node, &r, t_max);
-            counter.add_bv_tests(u64::from(node.children()));
-            counter.add_bv_hits(u64::from(mask.count_ones()));
+            if C::ENABLED {
+                counter.add_bv_tests(u64::from(node.children()));
+                counter.add_bv_hits(u64::from(mask.count_ones()));
+            }
             if mask != 0 {
                 // Any hit will do: no order, children in slot order (the sort was a fifth of
                 // the shadow rays' time).
@@ -557,6 +564,15 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
                 continue;
             }
         } else {
+            let tri_blocks = if cur & MIXED_BIT == 0 {
+                leaf_blocks(cur)
+            } else {
+                let leaf = tree.shapes.leaf(cur);
+                if shapes::any_in_leaf(tree.shapes, leaf, ray, counter) {
+                    return true;
+                }
+                leaf.tri_blocks()
+            };
             if shear.is_none() {
                 // SAFETY: forwarded from the caller.
                 shear = Some(unsafe { Shear::new::<W>(ray) });
@@ -564,8 +580,10 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
             let Some(s) = shear.as_ref() else {
                 unreachable!("made just above")
             };
-            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, cur) {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
+                if C::ENABLED {
+                    counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                }
                 let Some(h) = intersect_blocks(b0, b1, lanes, &r, s, ray.t_max) else {
                     continue;
                 };

@@ -1,30 +1,37 @@
 //! Saved wide trees (issue #16): [`WideBvh::write_to`] and [`WideBvh::read_from`], in the
 //! container of `docs/bvh-format.md` (layout 2): the same magic, version, kind, builder,
 //! parameters, primitive count and scene hash as a [`Bvh`](crate::bvh::Bvh) file, then the
-//! node width and depth, the nodes exactly as they sit in memory, the leaf blocks, and the
-//! checksum.
+//! node width and depth, the nodes exactly as they sit in memory, the triangle blocks, the
+//! sphere and cone blocks and the mixed leaves naming them (issue #19), and the checksum.
 //!
 //! The traversal reads nodes and blocks without bounds checks and sizes its stack from the
 //! depth, so loading proves, before the tree exists, everything the compiler (`build.rs`)
-//! guarantees: every child code names a node or blocks in range; the nodes form one tree
-//! rooted at node 0 (each reached exactly once, so no cycle) whose deepest level is the stored
-//! depth; every block is named by exactly one leaf and every primitive index lies in exactly
+//! guarantees (`check.rs`): every child code names a node, blocks or a mixed leaf in range, and
+//! a mixed leaf's ranges are ordered and in range; the nodes form one tree rooted at node 0
+//! (each reached exactly once, so no cycle) whose deepest level is the stored depth; every
+//! block and mixed leaf is named by exactly one leaf and every primitive index lies in exactly
 //! one block lane (padding lanes repeat lane 0 exactly); each node's per-octant orders are
 //! permutations of its slots; no box holds a NaN, an empty slot holds the empty box and an
-//! occupied one a box that contains what is below it (a node's boxes, a leaf's triangles), and
-//! every vertex is finite. A loaded tree therefore answers every query exactly as brute force
-//! over its own triangles does, which the fuzz harness checks.
+//! occupied one a box that contains what is below it (a node's boxes, a leaf's primitives'
+//! bounds), and every coordinate is finite and no radius negative. A loaded tree therefore
+//! answers every query exactly as brute force over its own shapes does, which the fuzz
+//! harness checks.
 
 use std::io::{self, Read, Write};
 
-use super::node::{leaf_blocks, EMPTY_CHILD, LEAF_BIT, MAX_BLOCKS_PER_LEAF, WIDTH};
-use super::{NodeWidth, Nodes, TriBlock, WideBvh, WideNode, WIDTH8};
+mod check;
+
+use super::node::{MAX_BLOCKS_PER_LEAF, WIDTH};
+use super::shapes::{MixedLeaf, Shapes};
+use super::{ConeBlock, NodeWidth, Nodes, SphereBlock, TriBlock, WideBvh, WideNode, WIDTH8};
 use crate::bvh::io::{
     check_scene_hash, finish, read_header, scene_hash, write_header, LoadError, Provenance, Reader,
     StreamSum, LAYOUT_WIDE,
 };
 use crate::bvh::volume::{Aabb, BoundingVolume};
+use crate::geometry::Cone;
 use crate::geometry::Primitive;
+use check::{check_counts, check_tree, Counts};
 
 /// Bytes of one stored triangle block: 36 coordinates and 4 indices.
 const BLOCK_BYTES: usize = 4 * (9 * WIDTH + WIDTH);
@@ -59,7 +66,15 @@ impl WideBvh {
         write_header(&mut out, LAYOUT_WIDE, Aabb::NAME, provenance);
         put_u32(&mut out, self.arity() as u32);
         put_u32(&mut out, self.depth as u32);
-        for count in [self.node_count(), self.blocks.len(), 0, 0, 0] {
+        let sh = &self.shapes;
+        let counts = [
+            self.node_count(),
+            self.blocks.len(),
+            sh.spheres.len(),
+            sh.cones.len(),
+            sh.leaves.len(),
+        ];
+        for count in counts {
             out.extend_from_slice(&(count as u64).to_le_bytes());
         }
         match &self.nodes {
@@ -74,6 +89,11 @@ impl WideBvh {
             }
             b.prim.iter().for_each(|&p| put_u32(&mut out, p));
         }
+        sh.spheres
+            .iter()
+            .for_each(|b| put_sphere_block(&mut out, b));
+        sh.cones.iter().for_each(|b| put_cone_block(&mut out, b));
+        sh.leaves.iter().for_each(|l| put_mixed_leaf(&mut out, l));
         finish(out, w)
     }
 
@@ -242,38 +262,38 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     let mut r = Reader::new(&head);
     let provenance = read_header(&mut r, LAYOUT_WIDE, Aabb::NAME)?.provenance;
     let width = r.u32("header")?;
-    let depth = r.u32("header")?;
-    let node_count = r.u64("header")?;
-    let block_count = r.u64("header")?;
-    let others = [r.u64("header")?, r.u64("header")?, r.u64("header")?];
+    let counts = Counts {
+        depth: r.u32("header")?,
+        nodes: r.u64("header")?,
+        tris: r.u64("header")?,
+        spheres: r.u64("header")?,
+        cones: r.u64("header")?,
+        leaves: r.u64("header")?,
+        prims: provenance.prim_count,
+    };
     match width {
         4 => {}
         8 if NodeWidth::eight_available() => {}
         found => return Err(LoadError::UnsupportedWidth { found }),
     }
-    for (count, field) in others.into_iter().zip(["sphere", "cone", "mixed leaf"]) {
-        if count != 0 {
-            return Err(LoadError::BadHeader {
-                field: "block counts",
-                reason: format!("{count} {field} blocks, which this build does not read"),
-            });
-        }
-    }
-    check_counts(node_count, block_count, provenance.prim_count, depth)?;
+    check_counts(&counts)?;
     let header_len = head.len() - r.remaining();
     let mut src = Source {
         prefix: &head[header_len..],
         input,
         taken: header_len as u64,
     };
-    let prims = provenance.prim_count as usize;
-    let depth = depth as usize;
+    let prims = counts.prims as usize;
+    let depth = counts.depth as usize;
     let mut nodes = if width == 8 {
-        Nodes::Eight(src.records(node_count, "nodes")?)
+        Nodes::Eight(src.records(counts.nodes, "nodes")?)
     } else {
-        Nodes::Four(src.records(node_count, "nodes")?)
+        Nodes::Four(src.records(counts.nodes, "nodes")?)
     };
-    let mut blocks: Vec<TriBlock> = src.records(block_count, "blocks")?;
+    let mut blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks")?;
+    let raw_spheres: Vec<[u32; SPHERE_WORDS]> = src.records(counts.spheres, "sphere blocks")?;
+    let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks")?;
+    let raw_leaves: Vec<[u32; 6]> = src.records(counts.leaves, "mixed leaves")?;
     let stored = src.checksum()?;
     let sum = |nodes: &Nodes, blocks: &[TriBlock]| {
         let mut h = StreamSum::new();
@@ -283,11 +303,22 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
             Nodes::Eight(n) => h.update(as_bytes(n)),
         }
         h.update(as_bytes(blocks));
+        h.update(as_bytes(&raw_spheres));
+        h.update(as_bytes(&raw_cones));
+        h.update(as_bytes(&raw_leaves));
         h.finish()
     };
-    let check = |nodes: &Nodes, blocks: &[TriBlock]| match nodes {
-        Nodes::Four(n) => check_tree(n, blocks, prims, depth),
-        Nodes::Eight(n) => check_tree(n, blocks, prims, depth),
+    let check = |nodes: &Nodes, blocks: &[TriBlock]| {
+        let shapes = Shapes {
+            spheres: raw_spheres.iter().map(sphere_block).collect(),
+            cones: raw_cones.iter().map(cone_block).collect(),
+            leaves: raw_leaves.iter().map(mixed_leaf).collect(),
+        };
+        match nodes {
+            Nodes::Four(n) => check_tree(n, blocks, &shapes, prims, depth)?,
+            Nodes::Eight(n) => check_tree(n, blocks, &shapes, prims, depth)?,
+        }
+        Ok::<_, LoadError>(shapes)
     };
     let (computed, tree) = if cfg!(target_endian = "little") {
         both(|| sum(&nodes, &blocks), || check(&nodes, &blocks))
@@ -303,14 +334,81 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     if computed != stored {
         return Err(LoadError::ChecksumMismatch { stored, computed });
     }
-    tree?;
+    let shapes = tree?;
     let wide = WideBvh {
         nodes,
         blocks,
+        shapes,
         depth,
         prims,
     };
     Ok((wide, provenance))
+}
+
+/// Words of a stored sphere block: centres `[axis][lane]`, radii, indices.
+const SPHERE_WORDS: usize = 3 * WIDTH + WIDTH + WIDTH;
+/// Words of a stored cone block: per lane base, base radius, apex, apex radius; indices.
+const CONE_WORDS: usize = 8 * WIDTH + WIDTH;
+
+fn sphere_block(w: &[u32; SPHERE_WORDS]) -> SphereBlock {
+    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    SphereBlock {
+        center: std::array::from_fn(|axis| std::array::from_fn(|lane| f(WIDTH * axis + lane))),
+        radius: std::array::from_fn(|lane| f(3 * WIDTH + lane)),
+        prim: std::array::from_fn(|lane| u32::from_le(w[4 * WIDTH + lane])),
+    }
+}
+
+fn put_sphere_block(out: &mut Vec<u8>, b: &SphereBlock) {
+    let floats = b.center.iter().flatten().chain(&b.radius);
+    floats.for_each(|x| put_u32(out, x.to_bits()));
+    b.prim.iter().for_each(|&p| put_u32(out, p));
+}
+
+fn cone_block(w: &[u32; CONE_WORDS]) -> ConeBlock {
+    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    let v = |i: usize| glam::Vec3::new(f(i), f(i + 1), f(i + 2));
+    ConeBlock {
+        cones: std::array::from_fn(|l| Cone {
+            base: v(8 * l),
+            base_radius: f(8 * l + 3),
+            apex: v(8 * l + 4),
+            apex_radius: f(8 * l + 7),
+        }),
+        prim: std::array::from_fn(|lane| u32::from_le(w[8 * WIDTH + lane])),
+    }
+}
+
+fn put_cone_block(out: &mut Vec<u8>, b: &ConeBlock) {
+    for c in &b.cones {
+        let floats = [
+            c.base.x,
+            c.base.y,
+            c.base.z,
+            c.base_radius,
+            c.apex.x,
+            c.apex.y,
+            c.apex.z,
+            c.apex_radius,
+        ];
+        floats.iter().for_each(|x| put_u32(out, x.to_bits()));
+    }
+    b.prim.iter().for_each(|&p| put_u32(out, p));
+}
+
+fn mixed_leaf(w: &[u32; 6]) -> MixedLeaf {
+    let w = w.map(u32::from_le);
+    MixedLeaf {
+        tris: [w[0], w[1]],
+        spheres: [w[2], w[3]],
+        cones: [w[4], w[5]],
+    }
+}
+
+fn put_mixed_leaf(out: &mut Vec<u8>, l: &MixedLeaf) {
+    for x in [l.tris, l.spheres, l.cones].iter().flatten() {
+        put_u32(out, *x);
+    }
 }
 
 fn put_u32(out: &mut Vec<u8>, x: u32) {
@@ -338,243 +436,9 @@ unsafe trait Words: Copy {}
 unsafe impl<const W: usize> Words for WideNode<W> {}
 // SAFETY: `repr(C)`: 36 `f32` and 4 `u32`, 160 bytes (asserted below).
 unsafe impl Words for TriBlock {}
+// SAFETY: an array of `u32`: no padding, every bit pattern a value.
+unsafe impl<const N: usize> Words for [u32; N] {}
 
 const _: () = assert!(std::mem::size_of::<WideNode<WIDTH>>() == node_bytes(WIDTH));
 const _: () = assert!(std::mem::size_of::<WideNode<WIDTH8>>() == node_bytes(WIDTH8));
 const _: () = assert!(std::mem::size_of::<TriBlock>() == BLOCK_BYTES);
-
-fn bad_header(field: &'static str, reason: String) -> LoadError {
-    LoadError::BadHeader { field, reason }
-}
-
-/// The counts against each other and the limits of the child codes, before anything is
-/// allocated from them.
-fn check_counts(nodes: u64, blocks: u64, prims: u64, depth: u32) -> Result<(), LoadError> {
-    if (nodes == 0) != (prims == 0) || (nodes == 0) != (blocks == 0) {
-        return Err(bad_header(
-            "counts",
-            format!("{nodes} nodes, {blocks} blocks and {prims} primitives: all or none must be 0"),
-        ));
-    }
-    if nodes >= u64::from(LEAF_BIT) {
-        return Err(bad_header(
-            "node count",
-            format!("{nodes} exceeds what a child code can name"),
-        ));
-    }
-    if blocks > 1 << super::node::BLOCK_INDEX_BITS {
-        return Err(bad_header(
-            "block count",
-            format!("{blocks} exceeds what a leaf code can name"),
-        ));
-    }
-    if prims > blocks * WIDTH as u64 || blocks > prims {
-        return Err(bad_header(
-            "primitive count",
-            format!("{prims} primitives cannot fill {blocks} blocks of 1 to {WIDTH}"),
-        ));
-    }
-    if u64::from(depth) > nodes || (nodes > 0 && depth == 0) {
-        return Err(bad_header(
-            "depth",
-            format!("{depth} levels for {nodes} nodes"),
-        ));
-    }
-    Ok(())
-}
-
-fn bad_node(node: usize, reason: String) -> LoadError {
-    LoadError::BadNode {
-        node: node as u64,
-        reason,
-    }
-}
-
-/// The empty slot's box, bit for bit.
-fn is_empty_slot<const W: usize>(n: &WideNode<W>, k: usize) -> bool {
-    let e = &WideNode::<W>::EMPTY.bounds;
-    (0..6).all(|p| n.bounds[p][k].to_bits() == e[p][k].to_bits())
-}
-
-/// Whether `inner` lies within `outer` (both NaN-free).
-fn contains(outer: &Aabb, inner: &Aabb) -> bool {
-    outer.min.cmple(inner.min).all() && inner.max.cmple(outer.max).all()
-}
-
-/// Everything the traversal relies on (see the module documentation), in one pass from the
-/// root.
-fn check_tree<const W: usize>(
-    nodes: &[WideNode<W>],
-    blocks: &[TriBlock],
-    prims: usize,
-    depth: usize,
-) -> Result<(), LoadError> {
-    if nodes.is_empty() {
-        return Ok(());
-    }
-    let bits = WideNode::<W>::ORDER_BITS;
-    let mut node_seen = vec![false; nodes.len()];
-    let mut block_seen = vec![false; blocks.len()];
-    let mut prim_seen = vec![false; prims];
-    let mut lanes = 0usize;
-    let mut deepest = 0;
-    // (node, its level, the box of the slot naming it; none for the root)
-    let mut stack: Vec<(usize, usize, Option<Aabb>)> = vec![(0, 1, None)];
-    node_seen[0] = true;
-    while let Some((i, level, parent_box)) = stack.pop() {
-        deepest = deepest.max(level);
-        let n = &nodes[i];
-        for q in 0..8 {
-            let mut slots = 0u32;
-            for &o in &n.order {
-                slots |= 1 << (o >> (q * bits) & ((1 << bits) - 1));
-            }
-            if slots != (1 << W) - 1 {
-                return Err(bad_node(
-                    i,
-                    format!("the visiting order for octant {q} is no permutation of the slots"),
-                ));
-            }
-        }
-        if let Some(o) = n.order.iter().find(|&&o| o >> (8 * bits) != 0) {
-            return Err(bad_node(i, format!("order word {o:#x} has unknown bits")));
-        }
-        let mut occupied = 0;
-        for k in 0..W {
-            let code = n.child[k];
-            if code == EMPTY_CHILD {
-                if !is_empty_slot(n, k) {
-                    return Err(bad_node(i, format!("empty slot {k} holds a box")));
-                }
-                continue;
-            }
-            occupied += 1;
-            let b = n.child_box(k);
-            if b.min.is_nan() || b.max.is_nan() || !b.min.cmple(b.max).all() {
-                return Err(bad_node(
-                    i,
-                    format!("slot {k} holds the invalid box {:?}..{:?}", b.min, b.max),
-                ));
-            }
-            if let Some(p) = parent_box {
-                if !contains(&p, &b) {
-                    return Err(bad_node(
-                        i,
-                        format!("slot {k}'s box reaches outside the parent's slot"),
-                    ));
-                }
-            }
-            if code & LEAF_BIT == 0 {
-                let c = code as usize;
-                if c >= nodes.len() || node_seen[c] {
-                    return Err(bad_node(
-                        i,
-                        format!(
-                            "slot {k} names node {c}, which {}",
-                            if c >= nodes.len() {
-                                format!("is past the {} nodes", nodes.len())
-                            } else {
-                                "has another parent (or is the root)".into()
-                            }
-                        ),
-                    ));
-                }
-                node_seen[c] = true;
-                stack.push((c, level + 1, Some(b)));
-                continue;
-            }
-            let range = leaf_blocks(code);
-            if range.end > blocks.len() {
-                return Err(bad_node(
-                    i,
-                    format!("slot {k} names blocks {range:?} of {}", blocks.len()),
-                ));
-            }
-            for bi in range {
-                if std::mem::replace(&mut block_seen[bi], true) {
-                    return Err(bad_node(
-                        i,
-                        format!("slot {k} names block {bi}, which another leaf names"),
-                    ));
-                }
-                lanes += check_block(&blocks[bi], bi, &b, &mut prim_seen)
-                    .map_err(|reason| bad_node(i, format!("slot {k}: {reason}")))?;
-            }
-        }
-        if occupied == 0 {
-            return Err(bad_node(i, "has no children".into()));
-        }
-    }
-    if let Some(orphan) = node_seen.iter().position(|s| !s) {
-        return Err(LoadError::InvalidTree(format!(
-            "node {orphan} is not reached from the root"
-        )));
-    }
-    if let Some(b) = block_seen.iter().position(|s| !s) {
-        return Err(LoadError::InvalidTree(format!("block {b} is in no leaf")));
-    }
-    if lanes != prims {
-        return Err(LoadError::InvalidTree(format!(
-            "the blocks hold {lanes} primitives, the header says {prims}"
-        )));
-    }
-    if deepest != depth {
-        return Err(LoadError::InvalidTree(format!(
-            "the tree is {deepest} levels deep, the header says {depth}"
-        )));
-    }
-    Ok(())
-}
-
-/// One leaf block under a slot of box `bv`: its distinct primitives (marked in `seen`), or
-/// why it is malformed.
-fn check_block(b: &TriBlock, index: usize, bv: &Aabb, seen: &mut [bool]) -> Result<usize, String> {
-    // Every coordinate of every lane (padding lanes included) finite and inside the box, in
-    // one branch-free sweep of the rows; NaN fails both comparisons.
-    let mut inside = true;
-    for vertex in &b.v {
-        for (axis, row) in vertex.iter().enumerate() {
-            let (lo, hi) = (bv.min[axis], bv.max[axis]);
-            for &x in row {
-                inside &= x.is_finite() & (x >= lo) & (x <= hi);
-            }
-        }
-    }
-    if !inside {
-        return Err(format!(
-            "block {index} has a vertex that is not finite or lies outside the leaf's box"
-        ));
-    }
-    let mut distinct = 0;
-    for lane in 0..WIDTH {
-        let p = b.prim[lane];
-        if lane > 0 && p == b.prim[0] {
-            let same =
-                b.v.iter()
-                    .flatten()
-                    .all(|row| row[lane].to_bits() == row[0].to_bits());
-            if !same {
-                return Err(format!(
-                    "block {index} lane {lane} repeats primitive {p} with other vertices"
-                ));
-            }
-            continue;
-        }
-        match seen.get_mut(p as usize) {
-            None => {
-                return Err(format!(
-                    "block {index} lane {lane} names primitive {p} of {}",
-                    seen.len()
-                ))
-            }
-            Some(s) if *s => {
-                return Err(format!(
-                    "block {index} lane {lane} names primitive {p} a second time"
-                ))
-            }
-            Some(s) => *s = true,
-        }
-        distinct += 1;
-    }
-    Ok(distinct)
-}
