@@ -296,9 +296,8 @@ fn check_leaf(
         mark(&mut seen.spheres, bi, "sphere block")?;
         for lane in 0..WIDTH {
             let s = b.sphere(lane);
-            if !(s.center.is_finite() && s.radius.is_finite() && s.radius >= 0.0)
-                || !contains(bv, &s.bounds())
-            {
+            let sound = s.center.is_finite() && s.radius.is_finite() && s.radius >= 0.0;
+            if !(sound && contains(bv, &s.bounds())) {
                 return Err(format!(
                     "sphere block {bi} lane {lane} is not finite or lies outside the leaf's box"
                 ));
@@ -313,9 +312,8 @@ fn check_leaf(
         for (lane, c) in b.cones.iter().enumerate() {
             let finite = c.base.is_finite() && c.apex.is_finite();
             let radii = [c.base_radius, c.apex_radius];
-            if !(finite && radii.iter().all(|r| r.is_finite() && *r >= 0.0))
-                || !contains(bv, &c.bounds())
-            {
+            let sound = finite && radii.iter().all(|r| r.is_finite() && *r >= 0.0);
+            if !(sound && contains(bv, &c.bounds())) {
                 return Err(format!(
                     "cone block {bi} lane {lane} is not finite or lies outside the leaf's box"
                 ));
