@@ -15,7 +15,7 @@ pub enum LoadError {
         /// Its message.
         message: String,
     },
-    /// The file does not start with [`MAGIC`]: not a tree file.
+    /// The file does not start with [`MAGIC`](super::MAGIC): not a tree file.
     BadMagic,
     /// The file is of a format version this build does not read.
     UnsupportedVersion {

@@ -106,7 +106,7 @@ impl WideBvh {
     }
 
     /// [`WideBvh::read_from`], also rejecting a tree saved over other primitives than `prims`:
-    /// a different count always, a different [`scene_hash`](crate::bvh::io::scene_hash) when
+    /// a different count always, a different [`scene_hash`] when
     /// the file recorded one.
     ///
     /// With the `parallel` feature the primitives are hashed on another thread while the file
