@@ -104,7 +104,7 @@ fn queries(tris: &[Triangle]) -> Queries {
     let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| b.union(t.bounds()));
     let diag = bounds.extent().length();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    let mut pick = |rng: &mut Rng| tris[(rng.f32() * tris.len() as f32) as usize % tris.len()];
+    let pick = |rng: &mut Rng| tris[(rng.f32() * tris.len() as f32) as usize % tris.len()];
     let boxes = (0..QUERIES)
         .map(|_| {
             let c = pick(&mut rng).centroid();
