@@ -75,6 +75,7 @@
 mod batch;
 mod binned;
 mod build;
+mod io;
 mod kernel;
 mod node;
 mod order;

@@ -1,0 +1,444 @@
+//! Saved wide trees (issue #16): [`WideBvh::write_to`] and [`WideBvh::read_from`], in the
+//! container of `docs/bvh-format.md` (layout 2): the same magic, version, kind, builder,
+//! parameters, primitive count and scene hash as a [`Bvh`](crate::bvh::Bvh) file, then the
+//! node width and depth, the nodes exactly as they sit in memory, the triangle blocks, the
+//! sphere and cone blocks and the mixed leaves naming them (issue #19), and the checksum.
+//!
+//! The traversal reads nodes and blocks without bounds checks and sizes its stack from the
+//! depth, so loading proves, before the tree exists, everything the compiler (`build.rs`)
+//! guarantees (`check.rs`): every child code names a node, blocks or a mixed leaf in range, and
+//! a mixed leaf's ranges are ordered and in range; the nodes form one tree rooted at node 0
+//! (each reached exactly once, so no cycle) whose deepest level is the stored depth; every
+//! block and mixed leaf is named by exactly one leaf and every primitive index lies in exactly
+//! one block lane (padding lanes repeat lane 0 exactly); each node's per-octant orders are
+//! permutations of its slots; no box holds a NaN, an empty slot holds the empty box and an
+//! occupied one a box that contains what is below it (a node's boxes, a leaf's primitives'
+//! bounds), and every coordinate is finite and no radius negative. A loaded tree therefore
+//! answers every query exactly as brute force over its own shapes does, which the fuzz
+//! harness checks.
+
+use std::io::{self, Read, Write};
+
+mod check;
+
+use super::node::{MAX_BLOCKS_PER_LEAF, WIDTH};
+use super::shapes::{MixedLeaf, Shapes};
+use super::{ConeBlock, NodeWidth, Nodes, SphereBlock, TriBlock, WideBvh, WideNode, WIDTH8};
+use crate::bvh::io::{
+    check_scene_hash, finish, read_header, scene_hash, write_header, LoadError, Provenance, Reader,
+    StreamSum, LAYOUT_WIDE,
+};
+use crate::bvh::volume::{Aabb, BoundingVolume};
+use crate::geometry::Cone;
+use crate::geometry::Primitive;
+use check::{check_counts, check_tree, Counts};
+
+/// Bytes of one stored triangle block: 36 coordinates and 4 indices.
+const BLOCK_BYTES: usize = 4 * (9 * WIDTH + WIDTH);
+
+/// Bytes of one stored `W`-wide node: 6·W bounds, W codes, W orders.
+const fn node_bytes(w: usize) -> usize {
+    4 * 8 * w
+}
+
+/// The blocks one leaf code may name at most, in the code's own count field.
+const _: () = assert!(MAX_BLOCKS_PER_LEAF == 16);
+
+impl WideBvh {
+    /// Writes the tree in the format of `docs/bvh-format.md` (layout 2), recording its
+    /// primitive count but neither builder nor scene hash: a later [`WideBvh::read_for`] can
+    /// then check only the count. Prefer [`WideBvh::write_with`].
+    pub fn write_to(&self, w: impl Write) -> io::Result<()> {
+        let p = Provenance {
+            builder: None,
+            params: None,
+            prim_count: self.prims as u64,
+            scene_hash: None,
+        };
+        self.write_with(w, &p)
+    }
+
+    /// Writes the tree with its provenance: builder, parameters and the hash of the
+    /// primitives it was built over ([`Provenance::new`]).
+    pub fn write_with(&self, w: impl Write, provenance: &Provenance) -> io::Result<()> {
+        let mut out =
+            Vec::with_capacity(256 + self.memory_bytes() + self.blocks.len() * BLOCK_BYTES);
+        write_header(&mut out, LAYOUT_WIDE, Aabb::NAME, provenance);
+        put_u32(&mut out, self.arity() as u32);
+        put_u32(&mut out, self.depth as u32);
+        let sh = &self.shapes;
+        let counts = [
+            self.node_count(),
+            self.blocks.len(),
+            sh.spheres.len(),
+            sh.cones.len(),
+            sh.leaves.len(),
+        ];
+        for count in counts {
+            out.extend_from_slice(&(count as u64).to_le_bytes());
+        }
+        match &self.nodes {
+            Nodes::Four(n) => n.iter().for_each(|n| put_node(&mut out, n)),
+            Nodes::Eight(n) => n.iter().for_each(|n| put_node(&mut out, n)),
+        }
+        for b in &self.blocks {
+            for vertex in &b.v {
+                for axis in vertex {
+                    axis.iter().for_each(|x| put_u32(&mut out, x.to_bits()));
+                }
+            }
+            b.prim.iter().for_each(|&p| put_u32(&mut out, p));
+        }
+        sh.spheres
+            .iter()
+            .for_each(|b| put_sphere_block(&mut out, b));
+        sh.cones.iter().for_each(|b| put_cone_block(&mut out, b));
+        sh.leaves.iter().for_each(|l| put_mixed_leaf(&mut out, l));
+        finish(out, w)
+    }
+
+    /// Reads a tree written by [`WideBvh::write_to`] or [`WideBvh::write_with`], checking
+    /// everything the module lists except the scene: use [`WideBvh::read_for`] to also
+    /// reject a tree saved over other primitives. An 8-wide tree on a CPU without AVX2 is
+    /// [`LoadError::UnsupportedWidth`].
+    pub fn read_from(r: impl Read) -> Result<WideBvh, LoadError> {
+        Ok(Self::read_with_provenance(r)?.0)
+    }
+
+    /// [`WideBvh::read_from`], also rejecting a tree saved over other primitives than `prims`:
+    /// a different count always, a different [`scene_hash`] when
+    /// the file recorded one.
+    ///
+    /// With the `parallel` feature the primitives are hashed on another thread while the file
+    /// is checked.
+    pub fn read_for<P: Primitive>(r: impl Read, prims: &[P]) -> Result<WideBvh, LoadError> {
+        let mut hash = 0;
+        #[cfg(feature = "parallel")]
+        let loaded = rayon::in_place_scope(|s| {
+            s.spawn(|_| hash = scene_hash(prims));
+            parse(r)
+        });
+        #[cfg(not(feature = "parallel"))]
+        let loaded = {
+            hash = scene_hash(prims);
+            parse(r)
+        };
+        let (wide, provenance) = loaded?;
+        check_scene_hash(&provenance, prims.len(), || hash)?;
+        Ok(wide)
+    }
+
+    /// [`WideBvh::read_from`] with what the file records about the tree's origin.
+    pub fn read_with_provenance(r: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
+        parse(r)
+    }
+}
+
+/// Runs `a` and `b`: on two threads with the `parallel` feature, one after the other without.
+fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::join(a, b)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        (a(), b())
+    }
+}
+
+/// The longest header: the common part with two names of 64 bytes, and the wide part.
+const MAX_HEADER: usize = 8 + 4 + 4 + 2 * (2 + 64) + 4 + 56 + 8 + 8 + 48;
+
+/// The input after the header: the bytes read with it, then the stream.
+struct Source<'a, R> {
+    prefix: &'a [u8],
+    input: R,
+    /// Bytes taken so far, for messages.
+    taken: u64,
+}
+
+impl<R: Read> Source<'_, R> {
+    /// Fills `out` from the prefix, then the stream.
+    fn fill(
+        &mut self,
+        out: &mut [u8],
+        section: &'static str,
+        needed: u64,
+    ) -> Result<(), LoadError> {
+        let n = self.prefix.len().min(out.len());
+        out[..n].copy_from_slice(&self.prefix[..n]);
+        self.prefix = &self.prefix[n..];
+        let mut at = n;
+        while at < out.len() {
+            match self.input.read(&mut out[at..]) {
+                Ok(0) => {
+                    return Err(LoadError::Truncated {
+                        section,
+                        needed,
+                        available: self.taken + at as u64,
+                    })
+                }
+                Ok(k) => at += k,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        self.taken += out.len() as u64;
+        Ok(())
+    }
+
+    /// `count` records, read straight into their vector. It grows by at most the bytes
+    /// already read (and 1 MiB to start), so a hostile count fails at the end of the input
+    /// having allocated no more than about twice the input's size.
+    fn records<T: Words>(
+        &mut self,
+        count: u64,
+        section: &'static str,
+    ) -> Result<Vec<T>, LoadError> {
+        let size = std::mem::size_of::<T>();
+        let needed = count.saturating_mul(size as u64);
+        let mut out: Vec<T> = Vec::new();
+        while (out.len() as u64) < count {
+            let room = ((1 << 20) / size).max(out.len());
+            let chunk = (count - out.len() as u64).min(room as u64) as usize;
+            let old = out.len();
+            // SAFETY: all-zero bytes are a valid `T` (`Words`).
+            out.resize(old + chunk, unsafe { std::mem::zeroed() });
+            self.fill(as_bytes_mut(&mut out[old..]), section, needed)?;
+        }
+        Ok(out)
+    }
+
+    /// What follows the last record: the stored checksum, then nothing.
+    fn checksum(&mut self) -> Result<u64, LoadError> {
+        let mut sum = [0u8; 8];
+        self.fill(&mut sum, "checksum", 8)?;
+        let mut tail = [0u8; 1];
+        let extra = match self.fill(&mut tail, "end", 1) {
+            Err(LoadError::Truncated { .. }) => 0,
+            Err(e) => return Err(e),
+            Ok(()) => 1 + io::copy(&mut self.input, &mut io::sink())?,
+        };
+        if extra > 0 {
+            return Err(LoadError::TrailingBytes { extra });
+        }
+        Ok(u64::from_le_bytes(sum))
+    }
+}
+
+/// The bytes of records (`Words`: no padding).
+fn as_bytes<T: Words>(v: &[T]) -> &[u8] {
+    // SAFETY: `T: Words` has no padding, so all `size_of_val(v)` bytes are initialised.
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
+}
+
+/// The bytes of records, writable (`Words`: every byte pattern is a value).
+fn as_bytes_mut<T: Words>(v: &mut [T]) -> &mut [u8] {
+    let len = std::mem::size_of_val(v);
+    // SAFETY: as in `as_bytes`, and any bytes written leave a valid `T` (`Words`).
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<u8>(), len) }
+}
+
+/// Turns records read as little-endian words into this machine's order (a no-op on
+/// little-endian machines).
+fn from_le<T: Words>(v: &mut [T]) {
+    if cfg!(target_endian = "big") {
+        for w in as_bytes_mut(v).chunks_exact_mut(4) {
+            let x = u32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+            w.copy_from_slice(&x.to_ne_bytes());
+        }
+    }
+}
+
+/// A whole file: the header and its counts (checked before anything is allocated from them),
+/// the sections read straight into the tree's vectors, then the checksum and the structure —
+/// on two threads with the `parallel` feature: the checks are what makes the tree safe to
+/// trace, so they need not wait for the checksum; a damaged file still reports the checksum.
+fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
+    let mut head = Vec::with_capacity(MAX_HEADER);
+    (&mut input)
+        .take(MAX_HEADER as u64)
+        .read_to_end(&mut head)?;
+    let mut r = Reader::new(&head);
+    let provenance = read_header(&mut r, LAYOUT_WIDE, Aabb::NAME)?.provenance;
+    let width = r.u32("header")?;
+    let counts = Counts {
+        depth: r.u32("header")?,
+        nodes: r.u64("header")?,
+        tris: r.u64("header")?,
+        spheres: r.u64("header")?,
+        cones: r.u64("header")?,
+        leaves: r.u64("header")?,
+        prims: provenance.prim_count,
+    };
+    match width {
+        4 => {}
+        8 if NodeWidth::eight_available() => {}
+        found => return Err(LoadError::UnsupportedWidth { found }),
+    }
+    check_counts(&counts)?;
+    let header_len = head.len() - r.remaining();
+    let mut src = Source {
+        prefix: &head[header_len..],
+        input,
+        taken: header_len as u64,
+    };
+    let prims = counts.prims as usize;
+    let depth = counts.depth as usize;
+    let mut nodes = if width == 8 {
+        Nodes::Eight(src.records(counts.nodes, "nodes")?)
+    } else {
+        Nodes::Four(src.records(counts.nodes, "nodes")?)
+    };
+    let mut blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks")?;
+    let raw_spheres: Vec<[u32; SPHERE_WORDS]> = src.records(counts.spheres, "sphere blocks")?;
+    let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks")?;
+    let raw_leaves: Vec<[u32; 6]> = src.records(counts.leaves, "mixed leaves")?;
+    let stored = src.checksum()?;
+    let sum = |nodes: &Nodes, blocks: &[TriBlock]| {
+        let mut h = StreamSum::new();
+        h.update(&head[..header_len]);
+        match nodes {
+            Nodes::Four(n) => h.update(as_bytes(n)),
+            Nodes::Eight(n) => h.update(as_bytes(n)),
+        }
+        h.update(as_bytes(blocks));
+        h.update(as_bytes(&raw_spheres));
+        h.update(as_bytes(&raw_cones));
+        h.update(as_bytes(&raw_leaves));
+        h.finish()
+    };
+    let check = |nodes: &Nodes, blocks: &[TriBlock]| {
+        let shapes = Shapes {
+            spheres: raw_spheres.iter().map(sphere_block).collect(),
+            cones: raw_cones.iter().map(cone_block).collect(),
+            leaves: raw_leaves.iter().map(mixed_leaf).collect(),
+        };
+        match nodes {
+            Nodes::Four(n) => check_tree(n, blocks, &shapes, prims, depth)?,
+            Nodes::Eight(n) => check_tree(n, blocks, &shapes, prims, depth)?,
+        }
+        Ok::<_, LoadError>(shapes)
+    };
+    let (computed, tree) = if cfg!(target_endian = "little") {
+        both(|| sum(&nodes, &blocks), || check(&nodes, &blocks))
+    } else {
+        let computed = sum(&nodes, &blocks);
+        match &mut nodes {
+            Nodes::Four(n) => from_le(n),
+            Nodes::Eight(n) => from_le(n),
+        }
+        from_le(&mut blocks);
+        (computed, check(&nodes, &blocks))
+    };
+    if computed != stored {
+        return Err(LoadError::ChecksumMismatch { stored, computed });
+    }
+    let shapes = tree?;
+    let wide = WideBvh {
+        nodes,
+        blocks,
+        shapes,
+        depth,
+        prims,
+    };
+    Ok((wide, provenance))
+}
+
+/// Words of a stored sphere block: centres `[axis][lane]`, radii, indices.
+const SPHERE_WORDS: usize = 3 * WIDTH + WIDTH + WIDTH;
+/// Words of a stored cone block: per lane base, base radius, apex, apex radius; indices.
+const CONE_WORDS: usize = 8 * WIDTH + WIDTH;
+
+fn sphere_block(w: &[u32; SPHERE_WORDS]) -> SphereBlock {
+    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    SphereBlock {
+        center: std::array::from_fn(|axis| std::array::from_fn(|lane| f(WIDTH * axis + lane))),
+        radius: std::array::from_fn(|lane| f(3 * WIDTH + lane)),
+        prim: std::array::from_fn(|lane| u32::from_le(w[4 * WIDTH + lane])),
+    }
+}
+
+fn put_sphere_block(out: &mut Vec<u8>, b: &SphereBlock) {
+    let floats = b.center.iter().flatten().chain(&b.radius);
+    floats.for_each(|x| put_u32(out, x.to_bits()));
+    b.prim.iter().for_each(|&p| put_u32(out, p));
+}
+
+fn cone_block(w: &[u32; CONE_WORDS]) -> ConeBlock {
+    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    let v = |i: usize| glam::Vec3::new(f(i), f(i + 1), f(i + 2));
+    ConeBlock {
+        cones: std::array::from_fn(|l| Cone {
+            base: v(8 * l),
+            base_radius: f(8 * l + 3),
+            apex: v(8 * l + 4),
+            apex_radius: f(8 * l + 7),
+        }),
+        prim: std::array::from_fn(|lane| u32::from_le(w[8 * WIDTH + lane])),
+    }
+}
+
+fn put_cone_block(out: &mut Vec<u8>, b: &ConeBlock) {
+    for c in &b.cones {
+        let floats = [
+            c.base.x,
+            c.base.y,
+            c.base.z,
+            c.base_radius,
+            c.apex.x,
+            c.apex.y,
+            c.apex.z,
+            c.apex_radius,
+        ];
+        floats.iter().for_each(|x| put_u32(out, x.to_bits()));
+    }
+    b.prim.iter().for_each(|&p| put_u32(out, p));
+}
+
+fn mixed_leaf(w: &[u32; 6]) -> MixedLeaf {
+    let w = w.map(u32::from_le);
+    MixedLeaf {
+        tris: [w[0], w[1]],
+        spheres: [w[2], w[3]],
+        cones: [w[4], w[5]],
+    }
+}
+
+fn put_mixed_leaf(out: &mut Vec<u8>, l: &MixedLeaf) {
+    for x in [l.tris, l.spheres, l.cones].iter().flatten() {
+        put_u32(out, *x);
+    }
+}
+
+fn put_u32(out: &mut Vec<u8>, x: u32) {
+    out.extend_from_slice(&x.to_le_bytes());
+}
+
+fn put_node<const W: usize>(out: &mut Vec<u8>, n: &WideNode<W>) {
+    for plane in &n.bounds {
+        plane.iter().for_each(|x| put_u32(out, x.to_bits()));
+    }
+    n.child.iter().for_each(|&c| put_u32(out, c));
+    n.order.iter().for_each(|&o| put_u32(out, o));
+}
+
+/// Records made of 4-byte words only, with no padding, for which every bit pattern is a value:
+/// their stored form is their in-memory form on a little-endian machine.
+///
+/// # Safety
+/// Implement only for `repr(C)` types whose fields are all `f32`/`u32` (or arrays of them),
+/// of size `4·k` with no padding.
+unsafe trait Words: Copy {}
+
+// SAFETY: `repr(C)`: `bounds` (6·W `f32`), `child` and `order` (W `u32` each), 32·W bytes in
+// all — the asserts below check there is no padding for both widths.
+unsafe impl<const W: usize> Words for WideNode<W> {}
+// SAFETY: `repr(C)`: 36 `f32` and 4 `u32`, 160 bytes (asserted below).
+unsafe impl Words for TriBlock {}
+// SAFETY: an array of `u32`: no padding, every bit pattern a value.
+unsafe impl<const N: usize> Words for [u32; N] {}
+
+const _: () = assert!(std::mem::size_of::<WideNode<WIDTH>>() == node_bytes(WIDTH));
+const _: () = assert!(std::mem::size_of::<WideNode<WIDTH8>>() == node_bytes(WIDTH8));
+const _: () = assert!(std::mem::size_of::<TriBlock>() == BLOCK_BYTES);
