@@ -25,6 +25,7 @@ pub(crate) mod names;
 pub mod pca;
 pub mod precision;
 pub mod query;
+pub mod refit;
 pub mod traverse;
 mod tree;
 pub mod volume;
@@ -33,6 +34,7 @@ pub mod wide;
 pub use build::{BuildError, BuildParams, BuilderKind};
 pub use metrics::TreeStats;
 pub use names::UnknownName;
+pub use refit::{sah_growth, RefitError, SahGrowth};
 pub use traverse::{Counter, Counts, NoCount, Traversal, TraversalKind};
 pub use tree::{Bvh, InvalidTree, Node};
 

@@ -77,6 +77,7 @@ mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+mod refit;
 mod simd;
 mod traverse;
 
