@@ -19,6 +19,7 @@
 //! ```
 
 pub mod build;
+pub mod instance;
 pub mod io;
 mod metrics;
 pub(crate) mod names;
