@@ -77,18 +77,21 @@ impl<const W: usize> WideNode<W> {
     /// BVH8 does the same). Empty slots sort last.
     pub(crate) fn set_order(&mut self) {
         self.order = [0; W];
+        // The boxes once, the keys once per octant (not per comparison): a refit reorders
+        // every node, and the sort's repeated keys were half its time.
+        let boxes: [Aabb; W] = std::array::from_fn(|k| self.child_box(k));
         for q in 0..8u32 {
-            let key = |k: usize| -> f32 {
-                let b = self.child_box(k);
+            let keys: [f32; W] = std::array::from_fn(|k| {
+                let b = &boxes[k];
                 if b.is_empty() {
                     return f32::NEG_INFINITY;
                 }
                 (0..3)
                     .map(|a| if q >> a & 1 == 0 { b.min[a] } else { -b.max[a] })
                     .sum()
-            };
+            });
             let mut slots: [usize; W] = std::array::from_fn(|k| k);
-            slots.sort_by(|&i, &j| key(j).total_cmp(&key(i)).then(i.cmp(&j)));
+            slots.sort_by(|&i, &j| keys[j].total_cmp(&keys[i]).then(i.cmp(&j)));
             for (j, &k) in slots.iter().enumerate() {
                 self.order[j] |= (k as u32) << (q * Self::ORDER_BITS);
             }

@@ -5,7 +5,7 @@ use super::{Nodes, WideBvh};
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::refit::{check_finite, RefitError, SahGrowth};
 use crate::bvh::volume::Aabb;
-use crate::geometry::{Primitive, Triangle};
+use crate::geometry::Triangle;
 
 impl WideBvh {
     /// Recomputes the tree after its triangles moved: `tris` must be the triangles it was
@@ -85,9 +85,17 @@ fn refit_block(block: &mut TriBlock, tris: &[Triangle]) {
 
 /// The box of a block's triangles (padding lanes repeat a real one, so all lanes count).
 fn block_box(block: &TriBlock) -> Aabb {
-    (0..WIDTH).fold(Aabb::EMPTY, |b, lane| {
-        b.union(block.triangle(lane).bounds())
-    })
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for vertex in &block.v {
+        for axis in 0..3 {
+            for &x in &vertex[axis] {
+                lo[axis] = lo[axis].min(x);
+                hi[axis] = hi[axis].max(x);
+            }
+        }
+    }
+    Aabb::new(lo.into(), hi.into())
 }
 
 /// Every child box anew, children first: the compile places every node after its parent
