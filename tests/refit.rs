@@ -245,3 +245,26 @@ fn bad_input_is_a_typed_error_and_changes_nothing() {
     assert!(empty.refit::<Triangle>(&[]).is_ok());
     assert!(empty.refit(&tris).is_err());
 }
+
+#[test]
+fn wide_refit_refuses_a_tree_of_spheres() {
+    use bvhrender::geometry::{Shape, SpherePrim};
+    let tris = grid(4);
+    let mut shapes: Vec<Shape> = tris.iter().map(|&t| Shape::Triangle(t)).collect();
+    shapes.push(Shape::Sphere(SpherePrim::new(
+        Vec3::new(0.0, 0.0, 3.0),
+        0.5,
+    )));
+    let mut wide = WideBvh::from_shapes(&shapes, &BuildParams::new()).unwrap();
+    assert!(!wide.triangles_only());
+    let err = wide.refit(&tris).unwrap_err();
+    assert!(
+        matches!(err, RefitError::UnsupportedPrimitive { .. }),
+        "{err}"
+    );
+    // All triangles given as shapes: a triangle tree, which refits.
+    shapes.pop();
+    let mut wide = WideBvh::from_shapes(&shapes, &BuildParams::new()).unwrap();
+    assert!(wide.triangles_only());
+    wide.refit(&deform(&tris, 0.5)).unwrap();
+}

@@ -59,7 +59,7 @@ Defaults: --builder binned --traverse ordered --bv aabb, the fastest AABB config
 measured on the bunny, armadillo and samurai meshes: binned SAH builds in half the time of the \
 full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
 of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
---traverse and --bv. On triangle scenes these defaults trace through the wide layout (--layout \
+--traverse and --bv. On any scene these defaults trace through the wide layout (--layout \
 auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
@@ -168,7 +168,7 @@ pub struct Args {
     pub intersect: IntersectKind,
 
     /// The tree's layout for tracing: `wide` compiles the box tree into 8-wide AVX2 (4-wide
-    /// SSE2 without AVX2) SIMD nodes over blocks of four triangles (triangle scenes, --bv aabb, --traverse ordered,
+    /// SSE2 without AVX2) SIMD nodes over blocks of four triangles, spheres or cones (any scene; --bv aabb, --traverse ordered,
     /// --intersect watertight; its width is the CPU's, whatever --arity says); `generic` is the tree
     /// of any volume kind and traversal; `auto` takes `wide` where it applies. Both count
     /// (--stats, --stats-json, .exr, --aov cost) without changing the tree traced.
@@ -507,19 +507,11 @@ fn choose_auto(
     scene: &scene::Scene,
     settings: &mut RenderSettings,
 ) -> Result<Option<AutoChoice>, CliError> {
-    let (mut bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
+    let (bv_auto, builder_auto) = (args.bv == OrAuto::Auto, args.builder == OrAuto::Auto);
     if bv_auto && settings.builder == BuilderChoice::BruteForce {
         return Err(CliError::usage(
             "--bv auto chooses a tree's volume kind, and --builder brute builds no tree",
         ));
-    }
-    if bv_auto && wide_layout_applies(scene, settings) {
-        // The cost model prices generic trees; the wide layout, which only boxes get, traced
-        // 2.4–3.6× faster than any of them on the meshes measured (docs/intersect.md,
-        // docs/trade-report.md), so there is no kind to weigh against it.
-        settings.bv = BvKind::Aabb;
-        bv_auto = false;
-        eprintln!("bvhrender: --bv auto: aabb, for the wide SIMD layout (--layout generic weighs every kind)");
     }
     if !bv_auto && !builder_auto {
         return Ok(None);
@@ -527,10 +519,17 @@ fn choose_auto(
     let failed = |e: RenderError| CliError::failure(format!("{}: {e}", args.scene.display()));
     let camera = camera::resolve(scene, &settings.camera, settings.size)
         .map_err(|(origin, error)| failed(RenderError::Camera { origin, error }))?;
-    let axes = AutoAxes::for_settings(settings, bv_auto, builder_auto);
+    let mut axes = AutoAxes::for_settings(settings, bv_auto, builder_auto);
+    // Boxes would be traced in the wide layout: auto measures that tree as a candidate.
+    let wide = wide_layout_applies(scene, settings);
+    axes.wide = wide.then_some(settings.wide_params);
     let choice = auto::choose(scene, &camera, &settings.params, &axes).map_err(failed)?;
     settings.bv = choice.bv;
     settings.builder = BuilderChoice::Bvh(choice.builder);
+    if wide && choice.bv == BvKind::Aabb && !choice.wide {
+        // The generic box tree beat the wide one on the sample: trace what was picked.
+        settings.layout = Layout::Generic;
+    }
     Ok(Some(choice))
 }
 

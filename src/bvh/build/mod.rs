@@ -194,6 +194,15 @@ pub enum BuildError {
     },
     /// More primitives than a `u32` index can name.
     TooManyPrimitives(usize),
+    /// The tree needs more of something than the wide layout's leaf codes can name.
+    WideLayoutFull {
+        /// What: triangle blocks, or mixed leaves.
+        what: &'static str,
+        /// How many the tree needs.
+        count: usize,
+        /// How many the layout can name.
+        max: usize,
+    },
     /// A hierarchy node names a child node that does not exist.
     HierarchyChildOutOfRange {
         /// The naming node.
@@ -247,6 +256,11 @@ impl fmt::Display for BuildError {
             BuildError::TooManyPrimitives(n) => {
                 write!(f, "{n} primitives: a BVH holds at most {}", u32::MAX - 1)
             }
+            BuildError::WideLayoutFull { what, count, max } => write!(
+                f,
+                "the wide layout names at most {max} {what}, and this tree needs {count}: \
+                 the generic tree has no such limit"
+            ),
             BuildError::HierarchyChildOutOfRange { node, child, nodes } => write!(
                 f,
                 "hierarchy node {node} names child {child}, but the last node is {}",

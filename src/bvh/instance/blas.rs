@@ -53,11 +53,16 @@ pub struct WideBlas {
 impl WideBlas {
     /// Builds the wide tree over `tris` with [`WideBvh::build`].
     pub fn build(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        Ok(Self::from_wide(WideBvh::build(tris, params)?))
+        let tree = WideBvh::build(tris, params)?;
+        Ok(Self::from_wide(tree).expect("a tree built over triangles holds only triangles"))
     }
 
-    /// Wraps a wide tree already built.
-    pub fn from_wide(tree: WideBvh) -> Self {
+    /// Wraps a wide tree already built over triangles, or `None` for a tree holding
+    /// spheres or cones ([`WideBvh::triangles_only`]), which this BLAS cannot name.
+    pub fn from_wide(tree: WideBvh) -> Option<Self> {
+        if !tree.triangles_only() {
+            return None;
+        }
         let mut slot = vec![0u32; tree.len()];
         let mut bounds = Aabb::EMPTY;
         for (b, block) in tree.blocks().iter().enumerate() {
@@ -66,7 +71,7 @@ impl WideBlas {
                 bounds = bounds.union(block.triangle(lane).bounds());
             }
         }
-        Self { tree, slot, bounds }
+        Some(Self { tree, slot, bounds })
     }
 
     /// The wide tree.

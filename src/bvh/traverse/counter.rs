@@ -5,6 +5,11 @@ use std::ops::AddAssign;
 /// What a traversal reports as it goes. [`NoCount`] is zero-sized with empty inlined methods,
 /// so a traversal monomorphised with it carries no counting code at all.
 pub trait Counter {
+    /// Whether this counter counts anything. Traversals test it before computing what they
+    /// would count (a wide node's occupied slots, a block's distinct lanes), so that
+    /// [`NoCount`] leaves no such work in the hot loop even where the compiler cannot prove
+    /// it dead.
+    const ENABLED: bool = true;
     /// A ray–BV test was made.
     fn bv_test(&mut self);
     /// A ray–BV test succeeded.
@@ -35,6 +40,7 @@ pub trait Counter {
 pub struct NoCount;
 
 impl Counter for NoCount {
+    const ENABLED: bool = false;
     #[inline(always)]
     fn bv_test(&mut self) {}
     #[inline(always)]

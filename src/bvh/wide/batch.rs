@@ -6,8 +6,9 @@
 //! and mix of the rays. Consecutive rays are grouped by [`PACKET`]; a group is a packet when
 //! its rays share their direction signs, the watertight test's axis permutation and whether
 //! `t_min ≥ 0` (camera tiles and scanlines, shadow rays towards one light), else its rays are
-//! traced alone. Packets need AVX2 (rays in the lanes of one register); without it every
-//! batch is a loop over single rays.
+//! traced alone. Packets need AVX2 (rays in the lanes of one register) and a tree of
+//! triangles only ([`WideBvh::traces_packets`]); otherwise every batch is a loop over single
+//! rays.
 
 use super::{Nodes, WideBvh};
 use crate::bvh::traverse::{Counter, NoCount};
@@ -70,12 +71,15 @@ impl std::ops::AddAssign for PacketCounts {
     }
 }
 
-/// Whether this CPU traces packets (AVX2).
-fn packets_available() -> bool {
-    super::NodeWidth::eight_available()
-}
-
 impl WideBvh {
+    /// Whether batches over this tree go in packets: on a CPU with AVX2, over a tree whose
+    /// leaves hold triangles only. A tree with spheres or cones (mixed leaves,
+    /// [`WideBvh::from_shapes`]) traces its batches ray by ray: the packet leaf test knows
+    /// triangle blocks only.
+    pub fn traces_packets(&self) -> bool {
+        super::NodeWidth::eight_available() && self.shapes.leaves.is_empty()
+    }
+
     /// The closest hit of every ray, into `out` (one entry per ray, in order): exactly what
     /// [`WideBvh::closest_hit`] gives each ray alone, bit for bit. Coherent runs of rays
     /// (camera tiles, scanlines) are traced as packets (see the [module documentation]
@@ -107,7 +111,7 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "closest_hits: one output per ray");
-        if self.prims == 0 || !packets_available() {
+        if self.prims == 0 || !self.traces_packets() {
             packets.single_rays += rays.len() as u64;
             for (r, o) in rays.iter().zip(out) {
                 *o = self.closest_hit_with(r, counter);
@@ -141,7 +145,7 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "any_hits: one output per ray");
-        if self.prims == 0 || !packets_available() {
+        if self.prims == 0 || !self.traces_packets() {
             packets.single_rays += rays.len() as u64;
             for (r, o) in rays.iter().zip(out) {
                 *o = self.any_hit_with(r, counter);

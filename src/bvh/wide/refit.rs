@@ -16,6 +16,8 @@ impl WideBvh {
     /// refit are those of a fresh build over the moved triangles, bit for bit (the traversal's
     /// answers do not depend on the topology, only on every box enclosing what is below it).
     ///
+    /// For trees of triangles only: a tree holding spheres or cones ([`WideBvh::from_shapes`]
+    /// with other shapes than triangles) is refused with [`RefitError::UnsupportedPrimitive`].
     /// Fails, leaving the tree untouched, on a count mismatch or a non-finite vertex.
     ///
     /// ```
@@ -31,6 +33,11 @@ impl WideBvh {
     /// assert!(wide.refit(&tris[..3]).is_err());
     /// ```
     pub fn refit(&mut self, tris: &[Triangle]) -> Result<(), RefitError> {
+        if !self.triangles_only() {
+            return Err(RefitError::UnsupportedPrimitive {
+                what: "spheres or cones",
+            });
+        }
         if tris.len() != self.prims {
             return Err(RefitError::CountMismatch {
                 expected: self.prims,
@@ -60,6 +67,11 @@ impl WideBvh {
             refitted: self.sah_cost(params),
             fresh: fresh.sah_cost(params),
         })
+    }
+
+    /// True when every leaf holds triangle blocks only (no sphere or cone: no mixed leaf).
+    pub fn triangles_only(&self) -> bool {
+        self.shapes.leaves.is_empty()
     }
 
     /// The node width this tree was compiled to, as a request that gives it again.
