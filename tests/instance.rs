@@ -76,7 +76,7 @@ fn grid(n: usize) -> Vec<Triangle> {
 fn placements(rng: &mut Rng, n: usize, scale: f32, offset: Vec3) -> Vec<Instance> {
     (0..n)
         .map(|i| {
-            let rot = Quat::from_axis_angle(rng.unit(), rng.range(0.0, 6.28));
+            let rot = Quat::from_axis_angle(rng.unit(), rng.range(0.0, std::f32::consts::TAU));
             let mut s = Vec3::new(
                 rng.range(0.4, 2.0),
                 rng.range(0.4, 2.0),
