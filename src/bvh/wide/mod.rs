@@ -81,6 +81,7 @@ mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+mod refit;
 mod shapes;
 mod simd;
 mod traverse;
