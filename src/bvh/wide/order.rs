@@ -39,9 +39,20 @@ pub(crate) struct StackSpace {
 impl StackSpace {
     #[inline(always)]
     pub(crate) fn new() -> Self {
+        // Uninitialised as a whole: `[MaybeUninit::uninit(); N]` compiled to a 2 KiB
+        // `memset` of zeros per ray (the two arrays, in the 8-wide entry point's prologue),
+        // 12.8 % of all samples of a close view's closest hits (`perf`, armadillo-back).
+        // SAFETY: an array of `MaybeUninit` is valid uninitialised (the pattern of
+        // `MaybeUninit`'s documentation); `Stack` reads only the slots it wrote.
+        let (codes, dists) = unsafe {
+            (
+                MaybeUninit::<[MaybeUninit<u32>; INLINE_STACK + SPILL]>::uninit().assume_init(),
+                MaybeUninit::<[MaybeUninit<f32>; INLINE_STACK + SPILL]>::uninit().assume_init(),
+            )
+        };
         Self {
-            codes: [MaybeUninit::uninit(); INLINE_STACK + SPILL],
-            dists: [MaybeUninit::uninit(); INLINE_STACK + SPILL],
+            codes,
+            dists,
             heap_codes: Vec::new(),
             heap_dists: Vec::new(),
         }
