@@ -294,7 +294,7 @@ fn load_scenes(filters: &[String]) -> Vec<Bench> {
 /// samurai views are the ones the speed issue measured on; the armadillo's eye is inside
 /// its bounding sphere, looking at the chest; the samurai interior stands among the
 /// buildings, surrounded by geometry in every direction.
-const CLOSE_VIEWS: [(&str, &str, &str); 4] = [
+const CLOSE_VIEWS: [(&str, &str, &str); 6] = [
     ("bunny-close", "bunny", "from=0.1,0.15,0.95 at=0,0,0 fov=50"),
     (
         "armadillo-close",
@@ -306,6 +306,18 @@ const CLOSE_VIEWS: [(&str, &str, &str); 4] = [
         "samurai-interior",
         "samurai",
         "from=-5,4,5 at=20,3,-10 fov=70",
+    ),
+    // Two views no kernel change was tuned on (added in session 6, picked before any
+    // measurement): the armadillo from behind and below, the monastery from a street corner.
+    (
+        "armadillo-back",
+        "armadillo",
+        "from=-40,20,-70 at=0,45,0 fov=45",
+    ),
+    (
+        "samurai-street",
+        "samurai",
+        "from=-20,3,25 at=10,5,-5 fov=65",
     ),
 ];
 
@@ -1231,8 +1243,23 @@ fn bench_batches(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
             if name.starts_with("wide") {
                 assert_eq!(differ, 0, "{group}/{}/{name}: batch answers differ", b.name);
             } else {
+                // Embree's triangle test rounds differently: most of its `t`s differ from
+                // ours in the last bits. What counts is a different hit or miss, or a `t`
+                // beyond the single-ray check's 1e-4 relative tolerance.
+                let disagree = answers[k]
+                    .iter()
+                    .zip(&answers[0])
+                    .filter(|(a, b)| match (a, b) {
+                        (Some((t, _)), Some((t0, _))) => {
+                            (t - t0).abs() > 1e-4 * t0.abs().max(1e-30)
+                        }
+                        (None, None) => false,
+                        _ => true,
+                    })
+                    .count();
                 eprintln!(
-                    "compare: {group}/{}/{name}: {differ} answers differ from ours",
+                    "compare: {group}/{}/{name}: {disagree} answers disagree with ours (hit or \
+                     miss, or t beyond 1e-4 relative), {differ} differ in any bit",
                     b.name
                 );
             }
