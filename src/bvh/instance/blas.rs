@@ -1,6 +1,7 @@
 //! Bottom-level trees: what an instance places, behind one trait.
 
 use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
+use crate::bvh::traverse::{Counter, Ordered, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::WideBvh;
 use crate::bvh::Bvh;
@@ -19,6 +20,17 @@ pub trait Blas: Sync {
     fn closest_hit(&self, ray: &Ray) -> Option<Hit>;
     /// Whether anything is hit within the ray's range.
     fn any_hit(&self, ray: &Ray) -> bool;
+    /// [`Blas::closest_hit`], telling `counter` what the tree tested. The default counts
+    /// nothing (a user's tree without counters).
+    fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        let _ = counter;
+        self.closest_hit(ray)
+    }
+    /// [`Blas::any_hit`], telling `counter` what the tree tested. The default counts nothing.
+    fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        let _ = counter;
+        self.any_hit(ray)
+    }
     /// Primitives in the mesh.
     fn len(&self) -> usize;
     /// True for a mesh of no primitives.
@@ -95,6 +107,14 @@ impl Blas for WideBlas {
     fn any_hit(&self, ray: &Ray) -> bool {
         self.tree.any_hit(ray)
     }
+    #[inline]
+    fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        self.tree.closest_hit_with(ray, counter)
+    }
+    #[inline]
+    fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        self.tree.any_hit_with(ray, counter)
+    }
     fn len(&self) -> usize {
         self.tree.len()
     }
@@ -159,6 +179,14 @@ impl<V: BoundingVolume, P: Primitive> Blas for MeshBlas<V, P> {
     #[inline]
     fn any_hit(&self, ray: &Ray) -> bool {
         self.tree.any_hit(&self.prims, ray)
+    }
+    #[inline]
+    fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+        Ordered::closest_hit(&self.tree, &self.prims, ray, counter)
+    }
+    #[inline]
+    fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+        Ordered::any_hit(&self.tree, &self.prims, ray, counter)
     }
     fn len(&self) -> usize {
         self.prims.len()

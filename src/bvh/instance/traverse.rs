@@ -4,6 +4,7 @@
 use glam::Vec3;
 
 use super::{Blas, Placed, TwoLevelBvh, SQRT3};
+use crate::bvh::traverse::{Counter, NoCount};
 use crate::bvh::volume::Aabb;
 use crate::geometry::{closer, Hit, Ray};
 
@@ -12,29 +13,46 @@ impl<B: Blas> TwoLevelBvh<B> {
     /// rounding bound: `√3·relative·(2|o|∞ + |box|∞)`, since a hit inside the box at `t` has
     /// `t·|d|∞ ≤ |o|∞ + |box|∞` (see the module documentation).
     #[inline]
-    fn node_interval(&self, n: usize, ray: &Ray, o_inf: f32, t_max: f32) -> Option<(f32, f32)> {
+    fn node_interval<C: Counter>(
+        &self,
+        n: usize,
+        ray: &Ray,
+        o_inf: f32,
+        t_max: f32,
+        counter: &mut C,
+    ) -> Option<(f32, f32)> {
         let node = &self.tlas.nodes()[n];
         let b = &node.bv;
+        counter.bv_test();
         if b.is_empty() {
             return None;
         }
         let reach = 2.0 * o_inf + b.min.abs().max(b.max.abs()).max_element();
         let pad = Vec3::splat(SQRT3 * self.node_relative[n] * reach);
         let grown = Aabb::new(b.min - pad, b.max + pad);
-        grown.slab_interval(ray, t_max).map(|i| (i.near, i.far))
+        let i = grown.slab_interval(ray, t_max)?;
+        counter.bv_hit();
+        Some((i.near, i.far))
     }
 
     /// Visits the instances whose boxes the ray meets, nearest first; `visit` gets each
-    /// placed instance and the current `t_max`, and returns a new `t_max` (or `None` to stop).
+    /// placed instance, the current `t_max` and the counter, and returns a new `t_max` (or
+    /// `None` to stop). The counter gets a BV test (and hit) per TLAS box and a node visit per
+    /// TLAS node taken from the stack; the BLASes add their own counts.
     #[inline]
-    fn walk(&self, ray: &Ray, mut visit: impl FnMut(&Placed, f32) -> Option<f32>) {
+    fn walk<C: Counter>(
+        &self,
+        ray: &Ray,
+        counter: &mut C,
+        mut visit: impl FnMut(&Placed, f32, &mut C) -> Option<f32>,
+    ) {
         if self.tlas.nodes().is_empty() || !ray.is_valid() {
             return;
         }
         let o_inf = ray.origin.abs().max_element();
         let mut t_max = ray.t_max;
         let mut stack: Vec<(usize, f32)> = Vec::with_capacity(64);
-        let Some((near, _)) = self.node_interval(0, ray, o_inf, t_max) else {
+        let Some((near, _)) = self.node_interval(0, ray, o_inf, t_max, counter) else {
             return;
         };
         stack.push((0, near));
@@ -44,10 +62,11 @@ impl<B: Blas> TwoLevelBvh<B> {
             if near > t_max {
                 continue;
             }
+            counter.node_visit();
             let node = &self.tlas.nodes()[n];
             if node.is_leaf {
                 for &i in self.tlas.leaf_prims(node) {
-                    match visit(&self.placed[i as usize], t_max) {
+                    match visit(&self.placed[i as usize], t_max, counter) {
                         Some(t) => t_max = t,
                         None => return,
                     }
@@ -56,7 +75,7 @@ impl<B: Blas> TwoLevelBvh<B> {
             }
             kids.clear();
             for c in node.range() {
-                if let Some((near, _)) = self.node_interval(c, ray, o_inf, t_max) {
+                if let Some((near, _)) = self.node_interval(c, ray, o_inf, t_max, counter) {
                     kids.push((c, near));
                 }
             }
@@ -69,10 +88,16 @@ impl<B: Blas> TwoLevelBvh<B> {
     /// The closest hit: world `t`, the flat id ([`TwoLevelBvh::locate`] takes it apart), the
     /// flattened triangle's normal; ties at equal `t` to the lower flat id.
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        self.closest_hit_with(ray, &mut NoCount)
+    }
+
+    /// [`TwoLevelBvh::closest_hit`], counting the TLAS's box tests and node visits and each
+    /// BLAS's own ([`Blas::closest_hit_with`]) into `counter`.
+    pub fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        self.walk(ray, |p, t_max| {
+        self.walk(ray, counter, |p, t_max, counter| {
             let (local, s) = Self::local_ray(p, ray, t_max);
-            if let Some(h) = self.blases[p.blas as usize].closest_hit(&local) {
+            if let Some(h) = self.blases[p.blas as usize].closest_hit_with(&local, counter) {
                 let h = Self::world_hit(p, h, s);
                 // The world range once more: `t_max · s` may have overflowed to ∞.
                 let better = h.t <= t_max
@@ -91,10 +116,15 @@ impl<B: Blas> TwoLevelBvh<B> {
 
     /// Whether anything is hit within the ray's range (a shadow ray's question).
     pub fn any_hit(&self, ray: &Ray) -> bool {
+        self.any_hit_with(ray, &mut NoCount)
+    }
+
+    /// [`TwoLevelBvh::any_hit`], counting as [`TwoLevelBvh::closest_hit_with`] does.
+    pub fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
         let mut hit = false;
-        self.walk(ray, |p, t_max| {
+        self.walk(ray, counter, |p, t_max, counter| {
             let (local, _) = Self::local_ray(p, ray, t_max);
-            if self.blases[p.blas as usize].any_hit(&local) {
+            if self.blases[p.blas as usize].any_hit_with(&local, counter) {
                 hit = true;
                 None
             } else {
