@@ -363,12 +363,33 @@ impl Camera {
     }
 }
 
-/// The union of the shapes' boxes.
+/// The union of the shapes' boxes; for an instanced scene ([`Scene::instances`]), of every
+/// placed triangle's world vertices, transformed as the flattened loader transforms them (so
+/// the automatic framing is the flattened scene's). That visits every placed vertex, in
+/// parallel over the instances; only the automatic framing asks.
 pub fn scene_bounds(scene: &Scene) -> Aabb {
-    scene
+    use rayon::prelude::*;
+    let flat = scene
         .shapes
         .iter()
-        .fold(Aabb::EMPTY, |b, s| b.union(s.bounds()))
+        .fold(Aabb::EMPTY, |b, s| b.union(s.bounds()));
+    let Some(inst) = &scene.instances else {
+        return flat;
+    };
+    inst.instances
+        .par_iter()
+        .map(|i| {
+            let m = glam::Mat4::from(i.transform);
+            let tris = inst
+                .meshes
+                .get(i.mesh as usize)
+                .map_or(&[][..], |m| &m.triangles[..]);
+            tris.iter().fold(Aabb::EMPTY, |b, t| {
+                let [a, c, d] = t.v.map(|v| m.transform_point3(v));
+                b.union(crate::geometry::Triangle::new(a, c, d).bounds())
+            })
+        })
+        .reduce(|| flat, Aabb::union)
 }
 
 /// The automatic framing: look at the centre of `bounds` from the +z side with up = +y, at the

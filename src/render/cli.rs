@@ -4,6 +4,7 @@
 //! usage error (bad flag values, an output extension that is neither `.png` nor `.exr`) or 1
 //! for anything else (unreadable or malformed scene, unwritable output, degenerate camera).
 
+mod outputs;
 mod tree_flags;
 mod values;
 
@@ -20,7 +21,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use super::auto::{self, AutoAxes, AutoChoice};
 use super::camera;
 use super::camera::{parse_size, CameraOverride};
-use super::output::{self, ImageFormat, OutputError, OutputFile};
+use super::output::{self, ImageFormat, OutputError};
 use super::{
     render_with_progress, BuilderChoice, Frame, IntersectKind, Layout, Progress, RenderError,
     RenderSettings,
@@ -30,6 +31,7 @@ use crate::bvh::volume::BvKind;
 use crate::bvh::wide;
 use crate::bvh::TraversalKind;
 use crate::scene;
+use outputs::Outputs;
 pub use tree_flags::TreeFileArgs;
 pub use values::OrAuto;
 use values::{builder_parser, bv_parser, intersect_parser, layout_parser, traversal_parser};
@@ -65,6 +67,16 @@ of pqueue. --builder brute uses no tree (every ray tests every primitive) and ig
 auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
 
+Instancing (--instancing auto, the default, or on): a glTF mesh placed by several nodes is \
+stored once; each mesh gets a wide tree (the bottom level, built by --builder) and a tree of \
+--builder over the instances' world boxes (the top level) places them, so memory follows the \
+unique geometry. Rays are carried into each instance by its inverse transform. Ids (the EXR id \
+channel), materials, shading normals and ties are the flattened scene's: id = placement order, \
+then the mesh's triangle order. Hits agree with the flattened render except within the \
+transform's rounding bound (bvh::instance). Counters count the top level's boxes and each \
+mesh tree's tests. The flags the two-level tree cannot serve are listed under --instancing: \
+auto then flattens, on refuses them.
+
 --stats-json keys: scene, builder, traverse, bv, leaf_size, bins, arity, threads, width, \
 height, primitives, shadows, layout, intersect, hierarchy_groups, auto_seconds, build_seconds, trace_seconds (primary + shadow ray casting and \
 shading, without loading, building or writing), primary_rays, shadow_rays, rays_per_second, \
@@ -73,7 +85,10 @@ rays; the same with primary_ and shadow_ prefixes for each kind), primary_rays_p
 primary_packet_fraction, primary_leaf_lanes_active (the same with shadow_; wide layout with \
 --packets on), nodes, leaves, max_depth, \
 mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
-keys are null for brute force). Times are always those of an uncounted trace; when counters \
+keys are null for brute force and for an instanced scene), instances (mesh instances placed), \
+meshes, unique_triangles (each mesh once), triangles (placed in the world, = primitives), \
+blas_bytes (the bottom level: every mesh tree once), tlas_bytes (the top level and the \
+per-instance data) (these null for a flattened scene). Times are always those of an uncounted trace; when counters \
 are wanted (--stats, --stats-json, .exr, --aov cost) a second, counted pass over the same \
 rays and tree gives them. In the wide layout a node holds 4 or 8 child boxes: n counts the \
 child boxes tested (occupied slots of each node tested), m the child boxes hit, prim tests \
@@ -87,6 +102,18 @@ pub enum Aov {
     /// A heatmap PNG of each pixel's primary-ray traversal cost (BV tests + primitive tests),
     /// viridis colour map, linear from 0 to --cost-max (default: the image's maximum).
     Cost,
+}
+
+/// `--instancing`: how a glTF file's repeated meshes are kept ([`scene::Instancing`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InstancingFlag {
+    /// Instance every mesh that two or more nodes place, where the other flags allow the
+    /// two-level tree; else flatten.
+    Auto,
+    /// Instance every mesh; refuse flags the two-level tree cannot serve.
+    On,
+    /// Flatten every placement into world-space triangles.
+    Off,
 }
 
 /// On or off.
@@ -240,6 +267,16 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
 
+    /// glTF meshes placed by several nodes: `auto` keeps each such mesh once under its own
+    /// tree and traces a two-level tree over the placements (the rest flattened) where the
+    /// flags allow it, else flattens; `on` does so for every mesh and refuses the flags it
+    /// cannot serve (--builder brute, scene-graph or auto, --bv auto or other than aabb,
+    /// --traverse other than ordered, --intersect fast, --layout generic, --save-bvh,
+    /// --load-bvh); `off` flattens every placement into world-space triangles. OBJ and NFF
+    /// are always flattened. Ids, materials and normals are the flattened scene's.
+    #[arg(long, value_name = "MODE", value_enum, default_value_t = InstancingFlag::Auto)]
+    pub instancing: InstancingFlag,
+
     /// The tree file flags, --save-bvh and --load-bvh.
     #[command(flatten)]
     pub tree_file: TreeFileArgs,
@@ -293,83 +330,6 @@ impl From<OutputError> for CliError {
             OutputError::Io { .. } => CliError::failure(e),
         }
     }
-}
-
-/// The files one run writes, each checked before any work is done.
-struct Outputs {
-    image: OutputFile,
-    format: ImageFormat,
-    cost: Option<OutputFile>,
-    stats_json: Option<OutputFile>,
-}
-
-/// `dir/stem.cost.png` for an image `dir/stem.ext`.
-fn cost_path_beside(image: &Path) -> PathBuf {
-    let stem = image.file_stem().unwrap_or_default().to_string_lossy();
-    image.with_file_name(format!("{stem}.cost.png"))
-}
-
-impl Outputs {
-    fn prepare(args: &Args) -> Result<Self, CliError> {
-        let (image_path, named) = match &args.out {
-            Some(p) => (p.clone(), true),
-            None => (PathBuf::from(DEFAULT_OUT), false),
-        };
-        let format = ImageFormat::from_path(&image_path)?;
-        let cost_path = args.aov.map(|Aov::Cost| match &args.aov_out {
-            Some(p) => (p.clone(), true),
-            None => (cost_path_beside(&image_path), false),
-        });
-        if let Some((p, _)) = &cost_path {
-            if ImageFormat::from_path(p)? != ImageFormat::Png {
-                return Err(CliError::usage(format!(
-                    "--aov-out {}: the cost heatmap is a PNG; use a .png name",
-                    p.display()
-                )));
-            }
-        }
-        let mut paths: Vec<&Path> = vec![&image_path];
-        paths.extend(cost_path.as_ref().map(|(p, _)| p.as_path()));
-        paths.extend(args.stats_json.as_deref());
-        paths.extend(args.tree_file.paths());
-        paths.push(&args.scene);
-        if let Some(p) = duplicate(&paths) {
-            return Err(CliError::usage(format!(
-                "{} is named twice among the scene and the outputs",
-                p.display()
-            )));
-        }
-        Ok(Self {
-            image: OutputFile::create(&image_path, named)?,
-            format,
-            cost: cost_path
-                .map(|(p, named)| OutputFile::create(&p, named))
-                .transpose()?,
-            stats_json: args
-                .stats_json
-                .as_deref()
-                .map(|p| OutputFile::create(p, true))
-                .transpose()?,
-        })
-    }
-
-    /// Whether the outputs need per-pixel counters (the EXR's channels, the cost heatmap).
-    fn need_pixel_counts(&self) -> bool {
-        self.format == ImageFormat::Exr || self.cost.is_some()
-    }
-
-    /// Whether the outputs need per-pixel or total counters.
-    fn need_counts(&self, args: &Args) -> bool {
-        self.need_pixel_counts() || args.stats || self.stats_json.is_some()
-    }
-}
-
-fn duplicate<'a>(paths: &[&'a Path]) -> Option<&'a Path> {
-    paths
-        .iter()
-        .enumerate()
-        .find(|(i, p)| paths[..*i].contains(p))
-        .map(|(_, p)| *p)
 }
 
 /// A progress bar on stderr, hidden when stderr is not a terminal.
@@ -554,17 +514,49 @@ fn wide_layout_applies(scene: &scene::Scene, settings: &RenderSettings) -> bool 
     free && Layout::wide_obstacle(scene, &boxes).is_none()
 }
 
+/// What the loader is asked for: `--instancing` where the other flags allow the two-level
+/// tree; `auto` flattens where they do not, `on` names the conflict. Only glTF files place
+/// meshes, so nothing conflicts for OBJ and NFF.
+fn choose_instancing(
+    args: &Args,
+    settings: &RenderSettings,
+) -> Result<scene::Instancing, CliError> {
+    let mode = match args.instancing {
+        InstancingFlag::Off => return Ok(scene::Instancing::Off),
+        InstancingFlag::Auto => scene::Instancing::Auto,
+        InstancingFlag::On => scene::Instancing::On,
+    };
+    let gltf = args
+        .scene
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"));
+    let obstacle = if args.bv == OrAuto::Auto || args.builder == OrAuto::Auto {
+        Some("--bv auto and --builder auto measure the flattened scene's trees")
+    } else {
+        super::instancing_obstacle(settings)
+    };
+    match (obstacle, mode) {
+        (Some(why), scene::Instancing::On) if gltf => Err(CliError::usage(format!(
+            "--instancing on: {why}; use --instancing off (or auto, which then flattens)"
+        ))),
+        (Some(_), _) => Ok(scene::Instancing::Off),
+        (None, mode) => Ok(mode),
+    }
+}
+
 /// One run of `bvhrender` with parsed flags.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let outputs = Outputs::prepare(args)?;
     check_reinsertion(args)?;
     check_readable(&args.scene)?;
+    let mut settings = settings_of(args, outputs.need_counts(args));
+    let instancing = choose_instancing(args, &settings)?;
     let bar = Bar::new();
     bar.stage(&format!("loading {}", args.scene.display()));
-    let scene = scene::load(&args.scene);
+    let scene = scene::load_with(&args.scene, instancing);
     bar.0.finish_and_clear();
     let scene = scene.map_err(CliError::failure)?;
-    let mut settings = settings_of(args, outputs.need_counts(args));
     let auto = choose_auto(args, &scene, &mut settings)?;
     args.tree_file.check(settings.builder)?;
     let bar = Bar::new();
@@ -626,6 +618,7 @@ pub fn main() -> ExitCode {
 
 #[cfg(test)]
 mod tests {
+    use super::outputs::cost_path_beside;
     use super::*;
     use clap::CommandFactory;
 

@@ -1,5 +1,6 @@
 //! The one place where the run-time choices of `--builder`, `--bv`, `--traverse`,
-//! `--intersect` and `--layout` become concrete generic instantiations.
+//! `--intersect` and `--layout` become concrete generic instantiations (and where an
+//! instanced scene takes the two-level tree, `instanced`).
 //!
 //! Each `match` arm names a type; everything below it is monomorphised for that type, so no
 //! trait object sits in a traversal. Adding a bounding-volume kind is one line of its table
@@ -11,7 +12,8 @@
 
 use std::time::Instant;
 
-use super::stats::WideTreeStats;
+use super::instanced;
+use super::stats::{InstancingStats, WideTreeStats};
 use super::trace::{trace, Job, Traced, TreeQueries};
 use super::tree_file;
 use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
@@ -33,6 +35,7 @@ pub(crate) struct Run {
     pub tree: Option<TreeStats>,
     pub wide_tree: Option<WideTreeStats>,
     pub hierarchy_groups: Option<usize>,
+    pub instancing: Option<InstancingStats>,
 }
 
 impl Run {
@@ -43,6 +46,7 @@ impl Run {
             tree: None,
             wide_tree: None,
             hierarchy_groups: None,
+            instancing: None,
         }
     }
 }
@@ -62,6 +66,14 @@ pub(crate) fn run(
         }
         BuilderChoice::Bvh(builder) => builder,
     };
+    if let Some(instances) = &job.scene.instances {
+        // `render` has checked `instancing_obstacle`: the two-level tree serves the settings.
+        let run = instanced::run(job, instances, settings, builder)?;
+        return Ok(Run {
+            instancing: Some(run.stats),
+            ..Run::new(run.traced, run.build_seconds)
+        });
+    }
     if layout == Layout::Wide {
         return with_wide(job, settings, builder);
     }

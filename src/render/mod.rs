@@ -31,6 +31,7 @@ pub mod auto;
 pub mod camera;
 pub mod cli;
 mod dispatch;
+mod instanced;
 pub mod measure;
 pub mod output;
 pub mod shade;
@@ -49,8 +50,9 @@ use crate::bvh::volume::BvKind;
 use crate::bvh::{TraversalKind, UnknownName};
 use crate::scene::{Scene, SceneHierarchy};
 use camera::{CameraError, CameraOrigin, CameraOverride};
+pub use instanced::instancing_obstacle;
 use shade::Lighting;
-pub use stats::{RayCounts, RenderStats};
+pub use stats::{InstancingStats, RayCounts, RenderStats};
 pub use tree_file::TreeFile;
 
 /// The primitive index of a pixel whose primary ray hit nothing (EXR `id` channel).
@@ -314,6 +316,10 @@ pub enum RenderError {
     Threads(String),
     /// `--layout wide` was asked for where it does not apply.
     WideLayout(&'static str),
+    /// The scene is instanced ([`Scene::instances`]) and the settings ask for what the
+    /// two-level tree cannot serve ([`instancing_obstacle`]), or the two-level tree could not
+    /// be built: what is wrong.
+    Instancing(String),
     /// A tree file could not be loaded or saved ([`tree_file`]).
     TreeFile {
         /// The flag that named it.
@@ -338,6 +344,7 @@ impl fmt::Display for RenderError {
                     "--layout wide cannot trace this: {why}; use --layout auto or generic"
                 )
             }
+            RenderError::Instancing(why) => write!(f, "instancing: {why}"),
             RenderError::TreeFile {
                 flag,
                 path,
@@ -389,7 +396,7 @@ pub fn render_with_progress(
     settings: &RenderSettings,
     progress: &dyn Progress,
 ) -> Result<Frame, RenderError> {
-    if scene.shapes.is_empty() {
+    if scene.primitive_count() == 0 {
         return Err(RenderError::EmptyScene);
     }
     let camera = camera::resolve(scene, &settings.camera, settings.size)
@@ -425,7 +432,7 @@ pub fn render_with_progress(
         threads: pool.current_num_threads(),
         width: camera.width(),
         height: camera.height(),
-        primitives: scene.shapes.len(),
+        primitives: scene.primitive_count(),
         shadows: settings.shadows,
         build_seconds: run.build_seconds,
         trace_seconds: run.traced.seconds,
@@ -437,6 +444,7 @@ pub fn render_with_progress(
             .then_some(run.traced.totals.packets),
         tree: run.tree,
         wide_tree: run.wide_tree,
+        instancing: run.instancing,
         auto_seconds: None,
     };
     Ok(Frame {
@@ -447,8 +455,18 @@ pub fn render_with_progress(
     })
 }
 
-/// The layout `settings` ask for, with [`Layout::Auto`] made concrete.
+/// The layout `settings` ask for, with [`Layout::Auto`] made concrete. An instanced scene
+/// traces wide bottom-level trees (and fails here, naming the conflict, on settings the
+/// two-level tree cannot serve).
 fn resolve_layout(scene: &Scene, settings: &RenderSettings) -> Result<Layout, RenderError> {
+    if scene.instances.is_some() {
+        return match instancing_obstacle(settings) {
+            Some(why) => Err(RenderError::Instancing(format!(
+                "the scene is instanced, and {why}; load it flattened (--instancing off)"
+            ))),
+            None => Ok(Layout::Wide),
+        };
+    }
     let obstacle = Layout::wide_obstacle(scene, settings);
     match (settings.layout, obstacle) {
         (Layout::Wide, Some(why)) => Err(RenderError::WideLayout(why)),

@@ -82,27 +82,48 @@ fn towards(light: &Light, p: Vec3) -> Option<(Vec3, f32)> {
     }
 }
 
+/// What shading asks of the scene about a hit, by the hit's primitive id (an index into the
+/// flattened scene): its material, its point, its vertex normals. A flattened [`Scene`]
+/// answers from its arrays; an instanced one (`render::instanced`) from the mesh and the
+/// placement the id names, with the same answers.
+pub(crate) trait Surfaces: Sync {
+    /// The material of primitive `prim` (the default one for an id without a valid index).
+    fn material(&self, prim: u32) -> Material;
+    /// The world point of `hit` on `ray` and a bound on its error per component
+    /// ([`Primitive::hit_point`]).
+    fn hit_point(&self, ray: &Ray, hit: &Hit) -> (Vec3, Vec3);
+    /// The world per-vertex normals of triangle `prim`, in the order `hit.u`, `hit.v` weigh
+    /// them; `None` for a primitive that is no triangle or a scene without normals.
+    fn vertex_normals(&self, prim: u32) -> Option<[Vec3; 3]>;
+}
+
+impl Surfaces for Scene {
+    fn material(&self, prim: u32) -> Material {
+        self.material_of
+            .get(prim as usize)
+            .and_then(|&m| self.materials.get(m as usize))
+            .copied()
+            .unwrap_or_default()
+    }
+    fn hit_point(&self, ray: &Ray, hit: &Hit) -> (Vec3, Vec3) {
+        self.shapes[hit.prim as usize].hit_point(ray, &hit.prim_hit())
+    }
+    fn vertex_normals(&self, prim: u32) -> Option<[Vec3; 3]> {
+        let shape = self.shapes.get(prim as usize)?;
+        if !matches!(shape, Shape::Triangle(_)) {
+            return None;
+        }
+        self.vertex_normals.as_ref()?.get(prim as usize).copied()
+    }
+}
+
 /// The interpolated vertex normal of a triangle hit (`hit.u`, `hit.v` weigh vertices 1 and
 /// 2), turned to the side of `facing`; `None` when the scene gives no usable normals.
-fn interpolated_normal(scene: &Scene, hit: &Hit, facing: Vec3) -> Option<Vec3> {
-    let shape = scene.shapes.get(hit.prim as usize)?;
-    if !matches!(shape, Shape::Triangle(_)) {
-        return None;
-    }
-    let [n0, n1, n2] = *scene.vertex_normals.as_ref()?.get(hit.prim as usize)?;
+fn interpolated_normal<S: Surfaces + ?Sized>(scene: &S, hit: &Hit, facing: Vec3) -> Option<Vec3> {
+    let [n0, n1, n2] = scene.vertex_normals(hit.prim)?;
     let n = (n0 * (1.0 - hit.u - hit.v) + n1 * hit.u + n2 * hit.v).try_normalize()?;
     // Normals given per vertex may point to either side; shading needs the viewer's side.
     Some(if n.dot(facing) < 0.0 { -n } else { n })
-}
-
-/// The material of a primitive (the default one for a primitive without a valid index).
-fn material_of(scene: &Scene, prim: u32) -> Material {
-    scene
-        .material_of
-        .get(prim as usize)
-        .and_then(|&m| scene.materials.get(m as usize))
-        .copied()
-        .unwrap_or_default()
 }
 
 /// The colour of the primary `ray`'s closest `hit`. `occluded` answers shadow rays (it is
@@ -125,10 +146,21 @@ pub fn shade_lights(
     lighting: &Lighting,
     ray: &Ray,
     hit: &Hit,
+    occluded: impl FnMut(usize, &Ray) -> bool,
+) -> Vec3 {
+    shade_lights_in(scene, lighting, ray, hit, occluded)
+}
+
+/// [`shade_lights`] over any [`Surfaces`].
+pub(crate) fn shade_lights_in<S: Surfaces + ?Sized>(
+    scene: &S,
+    lighting: &Lighting,
+    ray: &Ray,
+    hit: &Hit,
     mut occluded: impl FnMut(usize, &Ray) -> bool,
 ) -> Vec3 {
-    let mut colour = ambient_term(scene, hit);
-    light_terms(scene, lighting, ray, hit, |term| {
+    let mut colour = ambient_in(scene, hit);
+    light_terms_in(scene, lighting, ray, hit, |term| {
         let lit = match &term.shadow_ray {
             Some(r) => !occluded(term.light, r),
             None => true,
@@ -143,7 +175,13 @@ pub fn shade_lights(
 /// The ambient part of a hit's colour: where [`shade_lights`]' sum starts.
 #[inline]
 pub fn ambient_term(scene: &Scene, hit: &Hit) -> Vec3 {
-    material_of(scene, hit.prim).diffuse * AMBIENT
+    ambient_in(scene, hit)
+}
+
+/// [`ambient_term`] over any [`Surfaces`].
+#[inline]
+pub(crate) fn ambient_in<S: Surfaces + ?Sized>(scene: &S, hit: &Hit) -> Vec3 {
+    scene.material(hit.prim).diffuse * AMBIENT
 }
 
 /// What one light adds to a hit's colour unless its shadow ray is occluded.
@@ -166,10 +204,21 @@ pub fn light_terms(
     lighting: &Lighting,
     ray: &Ray,
     hit: &Hit,
+    each: impl FnMut(LightTerm),
+) {
+    light_terms_in(scene, lighting, ray, hit, each)
+}
+
+/// [`light_terms`] over any [`Surfaces`].
+pub(crate) fn light_terms_in<S: Surfaces + ?Sized>(
+    scene: &S,
+    lighting: &Lighting,
+    ray: &Ray,
+    hit: &Hit,
     mut each: impl FnMut(LightTerm),
 ) {
-    let diffuse = material_of(scene, hit.prim).diffuse;
-    let (p, p_error) = scene.shapes[hit.prim as usize].hit_point(ray, &hit.prim_hit());
+    let diffuse = scene.material(hit.prim).diffuse;
+    let (p, p_error) = scene.hit_point(ray, hit);
     let geometric = hit.facing(ray.dir);
     let shading = interpolated_normal(scene, hit, geometric).unwrap_or(geometric);
     for (index, light) in lighting.lights.iter().enumerate() {

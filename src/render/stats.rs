@@ -27,7 +27,12 @@
 //! `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
 //! counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
 //! triangles copied in SIMD order; `null` for the generic layout, which holds indices into
-//! the scene's own shapes), and the leaf keys are `null`.
+//! the scene's own shapes), and the leaf keys are `null`. Instancing (`null` for a flattened
+//! scene; the tree keys above are then `null`, these describe its two levels): `instances`
+//! (mesh instances placed), `meshes` (meshes stored), `unique_triangles` (every mesh once),
+//! `triangles` (placed in the world: the flattened scene's, also `primitives`),
+//! `blas_bytes` (the bottom level: each mesh's wide tree and triangle blocks, once),
+//! `tlas_bytes` (the top level: its tree and the per-instance data).
 
 use std::fmt::{self, Write as _};
 
@@ -93,6 +98,8 @@ pub struct RenderStats {
     pub hierarchy_groups: Option<usize>,
     /// The wide layout's tree.
     pub wide_tree: Option<WideTreeStats>,
+    /// The two-level tree of an instanced scene; `None` for a flattened one.
+    pub instancing: Option<InstancingStats>,
     /// Seconds `--bv auto` / `--builder auto` spent choosing ([`crate::render::auto::choose`],
     /// one thread), when they did; not part of `build_seconds`.
     pub auto_seconds: Option<f64>,
@@ -113,6 +120,23 @@ pub struct WideTreeStats {
     pub bytes: usize,
     /// Bytes of the leaf blocks (the triangles, copied).
     pub triangle_bytes: usize,
+}
+
+/// The two levels of an instanced scene's tree (`bvh::instance::TwoLevelBvh`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InstancingStats {
+    /// Mesh instances placed (the top level's primitives).
+    pub instances: usize,
+    /// Meshes stored, each with its own bottom-level tree.
+    pub meshes: usize,
+    /// Triangles stored: every mesh once.
+    pub unique_triangles: usize,
+    /// Triangles placed in the world: every mesh once per instance (the flattened scene's).
+    pub triangles: usize,
+    /// Bytes of the bottom level: every mesh's wide tree and its triangle blocks, once.
+    pub blas_bytes: usize,
+    /// Bytes of the top level: its tree and the per-instance data.
+    pub tlas_bytes: usize,
 }
 
 /// The four counter means of `counts` over `rays` rays (`None` for no rays).
@@ -233,6 +257,13 @@ impl RenderStats {
         j.opt_number("bvh_bytes", t.map(|t| t.bytes).or(w.map(|w| w.bytes)));
         j.opt_number("triangle_bytes", w.map(|w| w.triangle_bytes));
         j.opt_number("wide_arity", w.map(|w| w.arity));
+        let i = self.instancing;
+        j.opt_number("instances", i.map(|i| i.instances));
+        j.opt_number("meshes", i.map(|i| i.meshes));
+        j.opt_number("unique_triangles", i.map(|i| i.unique_triangles));
+        j.opt_number("triangles", i.map(|i| i.triangles));
+        j.opt_number("blas_bytes", i.map(|i| i.blas_bytes));
+        j.opt_number("tlas_bytes", i.map(|i| i.tlas_bytes));
         j.finish()
     }
 
@@ -266,6 +297,12 @@ impl RenderStats {
             writeln!(s, "hierarchy  the file's own: {groups} groups")?;
         }
         match (self.layout, self.wide_tree) {
+            _ if self.instancing.is_some() => writeln!(
+                s,
+                "layout     two levels (a top-level tree over the instances, a wide tree per \
+                 mesh), intersect {}",
+                self.intersect
+            )?,
             (Layout::Wide, Some(w)) => writeln!(
                 s,
                 "layout     wide ({}-wide SIMD nodes, triangles in blocks of 4; n counts child \
@@ -338,6 +375,14 @@ impl RenderStats {
                 t.mean_leaf_size,
                 t.sah_cost,
                 t.bytes
+            )?;
+        }
+        if let Some(i) = self.instancing {
+            writeln!(
+                s,
+                "instances  {} placed of {} meshes: {} unique triangles, {} in the world; \
+                 bottom level {} bytes, top level {} bytes",
+                i.instances, i.meshes, i.unique_triangles, i.triangles, i.blas_bytes, i.tlas_bytes
             )?;
         }
         if let Some(w) = self.wide_tree {

@@ -9,7 +9,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::camera::Camera;
-use super::shade::{ambient_term, light_terms, shade, Lighting};
+use super::shade::{ambient_in, light_terms_in, shade_lights_in, Lighting, Surfaces};
 use super::{Pixel, Progress};
 use crate::bvh::traverse::{Counter, Counts, NoCount, Traversal};
 use crate::bvh::volume::BoundingVolume;
@@ -187,12 +187,13 @@ const TILE: usize = 4;
 /// The shadow-ray slot of a light term cast without shadows: the term always counts.
 const UNSHADOWED: usize = usize::MAX;
 
-/// The pixel loop over one set of queries.
-struct Tracer<'a, Q> {
+/// The pixel loop over one set of queries, shading with one set of surfaces.
+struct Tracer<'a, Q, S: ?Sized> {
     queries: &'a Q,
+    surfaces: &'a S,
 }
 
-impl<Q: Queries> Tracer<'_, Q> {
+impl<Q: Queries, S: Surfaces + ?Sized> Tracer<'_, Q, S> {
     /// Traces and shades the primary ray of pixel `(x, y)`.
     #[inline]
     fn pixel<C: RayCounter>(&self, job: &Job<'_>, x: u32, y: u32, totals: &mut Totals) -> Pixel {
@@ -204,12 +205,12 @@ impl<Q: Queries> Tracer<'_, Q> {
         let pixel = match hit {
             None => Pixel::miss(job.lighting.background),
             Some(hit) => {
-                let occluded = |r: &Ray| {
+                let occluded = |_, r: &Ray| {
                     shadow_rays += 1;
                     self.queries.any_hit(r, &mut shadow)
                 };
                 Pixel {
-                    color: shade(job.scene, job.lighting, &ray, &hit, occluded),
+                    color: shade_lights_in(self.surfaces, job.lighting, &ray, &hit, occluded),
                     depth: hit.t,
                     prim: hit.prim,
                     normal: hit.normal,
@@ -274,8 +275,8 @@ impl<Q: Queries> Tracer<'_, Q> {
         for (i, (ray, hit)) in rays.iter().zip(&hits).enumerate() {
             starts.push(terms.len());
             if let Some(hit) = hit {
-                ambient[i] = ambient_term(job.scene, hit);
-                light_terms(job.scene, job.lighting, ray, hit, |t| {
+                ambient[i] = ambient_in(self.surfaces, hit);
+                light_terms_in(self.surfaces, job.lighting, ray, hit, |t| {
                     let slot = match t.shadow_ray {
                         Some(r) => {
                             per_light[t.light].push(r);
@@ -379,7 +380,17 @@ fn saturate(n: u64) -> u32 {
 /// tree, counted, adds them (per pixel and in total) to that frame. Both passes compute
 /// every pixel the same way, so the counted pass's hits are the frame's.
 pub(crate) fn trace<Q: Queries>(job: &Job<'_>, queries: &Q) -> Traced {
-    let tracer = Tracer { queries };
+    trace_shading(job, queries, job.scene)
+}
+
+/// [`trace`], shading with `surfaces` instead of the job's (flattened) scene: the instanced
+/// path's hits name triangles the scene keeps per mesh.
+pub(crate) fn trace_shading<Q: Queries, S: Surfaces + ?Sized>(
+    job: &Job<'_>,
+    queries: &Q,
+    surfaces: &S,
+) -> Traced {
+    let tracer = Tracer { queries, surfaces };
     let mut traced = tracer.frame::<NoCount>(job);
     if job.count {
         let counted = tracer.frame::<Counts>(job);

@@ -7,7 +7,9 @@
 //! graph is walked with an explicit stack that detects cycles.
 //!
 //! What is kept:
-//! - every mesh instance of the default scene (or scene 0) with its node's world transform;
+//! - every mesh instance of the default scene (or scene 0) with its node's world transform
+//!   (flattened into world-space triangles, or, as [`Instancing`] says, kept once per mesh and
+//!   placed by [`super::MeshInstance`]s; `place`);
 //!   triangles only (strips and fans converted; points and lines skipped); normals transformed
 //!   by the inverse transpose; winding flipped under a mirroring transform, as the spec says;
 //!   skins and morph targets are ignored (the bind pose is rendered);
@@ -21,24 +23,22 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::{Mat3, Mat4, Vec3};
+mod place;
+
+use glam::{Mat4, Vec3};
 use gltf::buffer::Source;
 use gltf::mesh::{Mode, Semantic};
 use gltf::Document;
 
 use super::support::accessor::{read_indices, read_vec3};
 use super::support::builder::SceneBuilder;
-use super::{CameraSpec, FovSpan, Light, LightKind, LoadError, Material, Scene};
-use crate::geometry::{Shape, Triangle};
-
-/// The most triangles a scene may expand to: node instancing multiplies mesh sizes, so a small
-/// file could otherwise ask for more memory than any machine has.
-const MAX_TRIANGLES: usize = 50_000_000;
+use super::{CameraSpec, FovSpan, Instancing, Light, LightKind, LoadError, Material, Scene};
+pub(crate) use place::normal_matrix;
 
 /// Height of the image size derived from a camera's `aspectRatio`.
 const IMAGE_HEIGHT: f32 = 480.0;
 
-pub(crate) fn load(path: &Path) -> Result<Scene, LoadError> {
+pub(crate) fn load(path: &Path, instancing: Instancing) -> Result<Scene, LoadError> {
     let err = |e: String| LoadError::new(path, e);
     let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read file: {e}")))?;
     check_glb_header(&bytes).map_err(err)?;
@@ -58,10 +58,12 @@ pub(crate) fn load(path: &Path) -> Result<Scene, LoadError> {
     let roots: Vec<usize> = scene.nodes().map(|n| n.index()).collect();
     let instances = walk(&document, &roots).map_err(err)?;
     let mut loader = Loader::new(&document, &buffers);
+    loader.choose_instanced(&instances, instancing);
     for instance in &instances {
         loader.instance(instance).map_err(err)?;
     }
-    if loader.out.len() == 0 {
+    let placed = loader.placed.as_ref().map_or(0, place::Placements::placed);
+    if loader.out.len() == 0 && placed == 0 {
         return Err(err(format!(
             "scene {} has no triangles (points and lines are skipped)",
             scene.index()
@@ -300,6 +302,10 @@ struct Loader<'a> {
     lights: Vec<Light>,
     /// The scene-graph group of each node the walk has entered (walks visit parents first).
     group_of: Vec<Option<u32>>,
+    /// The instanced scene, when meshes are instanced (then `out` holds no shapes).
+    placed: Option<place::Placements>,
+    /// Per glTF mesh: whether its placements are instances (else flattened).
+    instanced: Vec<bool>,
 }
 
 impl<'a> Loader<'a> {
@@ -313,6 +319,32 @@ impl<'a> Loader<'a> {
             default_material: None,
             lights: Vec::new(),
             group_of: vec![None; document.nodes().len()],
+            placed: None,
+            instanced: Vec::new(),
+        }
+    }
+
+    /// Decides which meshes are instanced: with [`Instancing::Auto`] those that two or more
+    /// of the walk's nodes place (and none if no mesh is placed twice: the scene is then
+    /// flattened), with [`Instancing::On`] all.
+    fn choose_instanced(&mut self, walk: &[Instance], instancing: Instancing) {
+        let meshes = self.document.meshes().len();
+        let mut uses = vec![0u32; meshes];
+        let nodes: Vec<gltf::Node<'_>> = self.document.nodes().collect();
+        for i in walk {
+            if let Some(m) = nodes.get(i.node).and_then(gltf::Node::mesh) {
+                if let Some(u) = uses.get_mut(m.index()) {
+                    *u = u.saturating_add(1);
+                }
+            }
+        }
+        self.instanced = match instancing {
+            Instancing::Off => return,
+            Instancing::Auto => uses.iter().map(|&u| u >= 2).collect(),
+            Instancing::On => vec![true; meshes],
+        };
+        if self.instanced.iter().any(|&i| i) {
+            self.placed = Some(place::Placements::new(meshes));
         }
     }
 
@@ -320,12 +352,16 @@ impl<'a> Loader<'a> {
         let Some(node) = self.document.nodes().nth(instance.node) else {
             return Ok(());
         };
-        let parent = instance
-            .parent
-            .and_then(|p| self.group_of.get(p).copied().flatten());
-        let group = self.out.open_group(parent);
-        if let Some(slot) = self.group_of.get_mut(instance.node) {
-            *slot = Some(group);
+        // The node tree is the flattened scene's grouping (for --builder scene-graph); an
+        // instanced scene has no flat shapes to group.
+        if self.placed.is_none() {
+            let parent = instance
+                .parent
+                .and_then(|p| self.group_of.get(p).copied().flatten());
+            let group = self.out.open_group(parent);
+            if let Some(slot) = self.group_of.get_mut(instance.node) {
+                *slot = Some(group);
+            }
         }
         if let Some(mesh) = node.mesh() {
             self.mesh_instance(&mesh, instance.world)?;
@@ -352,43 +388,13 @@ impl<'a> Loader<'a> {
         let Some(Some(primitives)) = self.meshes.get(index) else {
             return Err(format!("mesh {index} does not exist"));
         };
-        let added: usize = primitives.iter().map(|p| p.triangles.len()).sum();
-        if self.out.len().saturating_add(added) > MAX_TRIANGLES {
-            return Err(format!(
-                "the scene expands to more than {MAX_TRIANGLES} triangles (node instancing)"
-            ));
-        }
-        self.out.reserve(added);
-        let normal_matrix = normal_matrix(world);
-        let mirrored = world.determinant() < 0.0;
-        for prim in primitives {
-            let positions: Vec<Vec3> = prim
-                .positions
-                .iter()
-                .map(|&p| world.transform_point3(p))
-                .collect();
-            let normals: Option<Vec<Vec3>> = prim.normals.as_ref().map(|ns| {
-                ns.iter()
-                    .map(|&n| (normal_matrix * n).normalize_or_zero())
-                    .collect()
-            });
-            for &tri in &prim.triangles {
-                // The spec: a negative determinant flips the front face; restore CCW.
-                let [a, b, c] = if mirrored {
-                    [tri[0], tri[2], tri[1]]
-                } else {
-                    tri
-                };
-                let at =
-                    |list: &[Vec3], i: u32| list.get(i as usize).copied().unwrap_or(Vec3::ZERO);
-                let shape = Triangle::new(at(&positions, a), at(&positions, b), at(&positions, c));
-                let ns = normals
-                    .as_deref()
-                    .map(|ns| [at(ns, a), at(ns, b), at(ns, c)]);
-                self.out.push(Shape::Triangle(shape), prim.material, ns);
+        match &mut self.placed {
+            Some(p) if self.instanced.get(index) == Some(&true) => {
+                p.place(index, primitives, world)
             }
+            Some(p) => p.bake(primitives, world),
+            None => place::flatten(&mut self.out, primitives, world),
         }
-        Ok(())
     }
 
     fn decode_mesh(&mut self, mesh: &gltf::Mesh<'_>) -> Result<Vec<Primitive>, String> {
@@ -508,17 +514,9 @@ impl<'a> Loader<'a> {
             }
         }
         self.out.scene_mut().lights = self.lights;
-        self.out.finish()
-    }
-}
-
-/// The inverse transpose of the linear part (zero when it is singular: normals then vanish).
-fn normal_matrix(world: Mat4) -> Mat3 {
-    let linear = Mat3::from_mat4(world);
-    if linear.determinant() == 0.0 {
-        Mat3::ZERO
-    } else {
-        linear.inverse().transpose()
+        let mut scene = self.out.finish();
+        scene.instances = self.placed.map(|p| p.out);
+        scene
     }
 }
 

@@ -6,6 +6,7 @@
 
 mod gltf;
 mod hierarchy;
+mod instances;
 mod nff;
 mod obj;
 mod support;
@@ -17,7 +18,9 @@ use glam::Vec3;
 
 use crate::geometry::{Shape, Triangle};
 
+pub(crate) use gltf::normal_matrix;
 pub use hierarchy::{SceneHierarchy, SceneNode};
+pub use instances::{Instancing, MeshInstance, MeshInstances, SceneMesh};
 
 /// A diffuse material.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,6 +105,11 @@ pub struct Scene {
     /// instance), or OBJ's objects and groups (`o`/`g`, one level). `None` for NFF, which has
     /// no grouping.
     pub hierarchy: Option<SceneHierarchy>,
+    /// Meshes placed by several instances ([`load_with`] with [`Instancing::Auto`] or
+    /// [`Instancing::On`] on a glTF file): when `Some`, these are the scene's triangles, in
+    /// flattened order, and `shapes`, `material_of`, `vertex_normals` and `hierarchy` are
+    /// empty. `None` for every flattened scene.
+    pub instances: Option<MeshInstances>,
 }
 
 /// A scene file that could not be loaded: which file, which line (text formats), and what.
@@ -146,15 +154,23 @@ impl fmt::Display for LoadError {
 
 impl std::error::Error for LoadError {}
 
-/// Loads a scene, choosing the loader by extension: `.obj`, `.gltf`, `.glb`, `.nff`.
+/// Loads a scene, choosing the loader by extension: `.obj`, `.gltf`, `.glb`, `.nff`. Every
+/// placement of a mesh becomes world-space triangles ([`Instancing::Off`]).
 pub fn load(path: &Path) -> Result<Scene, LoadError> {
+    load_with(path, Instancing::Off)
+}
+
+/// Loads a scene as [`load`] does, keeping a glTF file's meshes as meshes placed by instances
+/// ([`Scene::instances`]) as `instancing` says. OBJ and NFF files are flattened whatever it
+/// says: they place nothing twice.
+pub fn load_with(path: &Path, instancing: Instancing) -> Result<Scene, LoadError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     let scene = match ext.as_deref() {
         Some("obj") => obj::load(path)?,
-        Some("gltf") | Some("glb") => gltf::load(path)?,
+        Some("gltf") | Some("glb") => gltf::load(path, instancing)?,
         Some("nff") => nff::load(path)?,
         _ => {
             return Err(LoadError::new(
@@ -178,10 +194,30 @@ impl Scene {
         self.shapes.iter().map(Shape::as_triangle).collect()
     }
 
+    /// Primitives of the flattened scene: the shapes, or every placed mesh's triangles once
+    /// per placement ([`Scene::instances`]).
+    pub fn primitive_count(&self) -> usize {
+        match &self.instances {
+            Some(inst) => usize::try_from(inst.world_triangles()).unwrap_or(usize::MAX),
+            None => self.shapes.len(),
+        }
+    }
+
     /// Checks what every loader must guarantee: at least one primitive, finite coordinates,
     /// and material indices in range.
     pub fn validate(&self, path: &Path) -> Result<(), LoadError> {
         use crate::geometry::Primitive;
+        if let Some(inst) = &self.instances {
+            if !self.shapes.is_empty() {
+                return Err(LoadError::new(
+                    path,
+                    "internal: an instanced scene keeps its triangles in its meshes only",
+                ));
+            }
+            return inst
+                .check(self.materials.len())
+                .map_err(|m| LoadError::new(path, m));
+        }
         if self.shapes.is_empty() {
             return Err(LoadError::new(
                 path,
