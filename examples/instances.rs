@@ -4,9 +4,12 @@
 //! ```text
 //! cargo run --release --example instances -- MODE COUNT
 //! /usr/bin/time -v target/release/examples/instances instanced 10000   # peak RSS
+//! cargo run --release --example instances -- gltf COUNT FILE.gltf    # the scene as a file
 //! ```
 //!
-//! `MODE` is `flat` or `instanced`; `COUNT` copies of a 20 000-triangle bumpy sheet (a
+//! `MODE` is `flat` or `instanced`, or `gltf` to write the same scene (and its camera and a
+//! point light) as `FILE.gltf` plus `FILE.bin` for `bvhrender --instancing on|off`
+//! (`docs/instancing.md`'s renderer table); `COUNT` copies of a 20 000-triangle bumpy sheet (a
 //! 100 × 100 grid, two triangles per cell), each rotated about the vertical, scaled and
 //! placed on a square lattice, plus a ground quad. A 320 × 240 pinhole view from above and
 //! to the side, primary rays and one shadow ray per hit towards a point light, traced on
@@ -82,7 +85,7 @@ fn ground() -> Vec<Triangle> {
 
 fn camera_rays(extent: f32) -> Vec<Ray> {
     let (w, h) = (320, 240);
-    let eye = Vec3::new(0.7, 0.45, 0.7) * extent + Vec3::Y * 2.0;
+    let eye = eye(extent);
     let at = Vec3::ZERO;
     let fwd = (at - eye).normalize();
     let right = fwd.cross(Vec3::Y).normalize();
@@ -99,10 +102,138 @@ fn camera_rays(extent: f32) -> Vec<Ray> {
         .collect()
 }
 
+/// The eye of [`camera_rays`], for a scene of side `extent`.
+fn eye(extent: f32) -> Vec3 {
+    Vec3::new(0.7, 0.45, 0.7) * extent + Vec3::Y * 2.0
+}
+
+/// Writes the scene of `count` instances as `path` (glTF 2.0) and its buffer beside it: the
+/// sheet and the ground quad as two meshes (positions and indices), one node per placement,
+/// the camera of [`camera_rays`] (50° vertical field of view) and a point light.
+fn write_gltf(count: usize, path: &std::path::Path) -> std::io::Result<()> {
+    let n = 100u32;
+    let mut bin: Vec<u8> = Vec::new();
+    let mut put = |v: &[f32]| {
+        v.iter()
+            .for_each(|x| bin.extend_from_slice(&x.to_le_bytes()))
+    };
+    let p = |i: u32, j: u32| {
+        let (x, z) = (i as f32 / n as f32 - 0.5, j as f32 / n as f32 - 0.5);
+        [x, 0.15 * (x * 19.0).sin() * (z * 23.0).cos(), z]
+    };
+    for i in 0..=n {
+        for j in 0..=n {
+            put(&p(i, j));
+        }
+    }
+    let ground = [
+        -0.6f32, 0.0, -0.6, 0.6, 0.0, -0.6, 0.6, 0.0, 0.6, -0.6, 0.0, 0.6,
+    ];
+    put(&ground);
+    let positions_len = bin.len();
+    let v = |i: u32, j: u32| i * (n + 1) + j;
+    for i in 0..n {
+        for j in 0..n {
+            // The triangles of `sheet`, in its order and winding.
+            for k in [
+                v(i, j),
+                v(i, j + 1),
+                v(i + 1, j + 1),
+                v(i, j),
+                v(i + 1, j + 1),
+                v(i + 1, j),
+            ] {
+                bin.extend_from_slice(&k.to_le_bytes());
+            }
+        }
+    }
+    let sheet_index_len = bin.len() - positions_len;
+    for k in [0u32, 3, 2, 0, 2, 1] {
+        bin.extend_from_slice(&k.to_le_bytes());
+    }
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("instances");
+    let bin_name = format!("{stem}.bin");
+    std::fs::write(path.with_file_name(&bin_name), &bin)?;
+    let (placed, extent) = placements(count);
+    let matrix = |m: glam::Mat4| {
+        let c: Vec<String> = m.to_cols_array().iter().map(|x| x.to_string()).collect();
+        c.join(",")
+    };
+    let mut nodes: Vec<String> = placed
+        .iter()
+        .map(|i| {
+            format!(
+                r#"{{"mesh":{},"matrix":[{}]}}"#,
+                i.blas,
+                matrix(glam::Mat4::from(i.transform))
+            )
+        })
+        .collect();
+    // The camera's node: x right, y up, looking down −z, at the eye.
+    let forward = (Vec3::ZERO - eye(extent)).normalize();
+    let right = forward.cross(Vec3::Y).normalize();
+    let up = right.cross(forward);
+    let camera = glam::Mat4::from_cols(
+        right.extend(0.0),
+        up.extend(0.0),
+        (-forward).extend(0.0),
+        eye(extent).extend(1.0),
+    );
+    nodes.push(format!(r#"{{"camera":0,"matrix":[{}]}}"#, matrix(camera)));
+    let light = glam::Mat4::from_translation(Vec3::new(-0.3, 1.0, 0.2) * extent);
+    nodes.push(format!(
+        r#"{{"extensions":{{"KHR_lights_punctual":{{"light":0}}}},"matrix":[{}]}}"#,
+        matrix(light)
+    ));
+    let roots: Vec<String> = (0..nodes.len()).map(|i| i.to_string()).collect();
+    let verts = (n + 1) * (n + 1);
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},
+"extensionsUsed":["KHR_lights_punctual"],
+"extensions":{{"KHR_lights_punctual":{{"lights":[{{"type":"point","intensity":1.0}}]}}}},
+"buffers":[{{"uri":"{bin_name}","byteLength":{}}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{positions_len}}},
+{{"buffer":0,"byteOffset":{positions_len},"byteLength":{sheet_index_len}}},
+{{"buffer":0,"byteOffset":{},"byteLength":24}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":{verts},"type":"VEC3"}},
+{{"bufferView":0,"byteOffset":{},"componentType":5126,"count":4,"type":"VEC3"}},
+{{"bufferView":1,"componentType":5125,"count":{},"type":"SCALAR"}},
+{{"bufferView":2,"componentType":5125,"count":6,"type":"SCALAR"}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":2}}]}},
+{{"primitives":[{{"attributes":{{"POSITION":1}},"indices":3}}]}}],
+"cameras":[{{"type":"perspective","perspective":{{"yfov":{},"znear":0.1,"aspectRatio":1.3333334}}}}],
+"nodes":[{}],
+"scenes":[{{"nodes":[{}]}}],"scene":0}}"#,
+        bin.len(),
+        positions_len + sheet_index_len,
+        verts * 12,
+        sheet_index_len / 4,
+        50f32.to_radians(),
+        nodes.join(",\n"),
+        roots.join(",")
+    );
+    std::fs::write(path, json)
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let mode = args.next().unwrap_or_else(|| "instanced".into());
     let count: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(100);
+    if mode == "gltf" {
+        let Some(path) = args.next() else {
+            eprintln!("instances: gltf COUNT FILE.gltf");
+            std::process::exit(2);
+        };
+        if let Err(e) = write_gltf(count, std::path::Path::new(&path)) {
+            eprintln!("instances: cannot write {path}: {e}");
+            std::process::exit(1);
+        }
+        println!("wrote {path}: {count} instances of the sheet and the ground quad");
+        return;
+    }
     let mesh = sheet();
     let (instances, extent) = placements(count);
     let rays = camera_rays(extent);
