@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::shade::Surfaces;
 use super::stats::InstancingStats;
-use super::trace::{trace_shading, Job, Queries, Traced};
+use super::trace::{any_one_by_one, closest_one_by_one, trace_shading, Job, Queries, Traced};
 use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings, TreeFile};
 use crate::bvh::build::{BuildError, BuilderKind};
 use crate::bvh::instance::{Instance, TwoLevelBvh, WideBlas};
@@ -177,12 +177,10 @@ impl Queries for InstancedScene<'_> {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        packets.single_rays += rays.len() as u64;
         if C::ENABLED {
-            for (r, o) in rays.iter().zip(out) {
-                *o = self.closest_hit(r, counter);
-            }
+            closest_one_by_one(self, rays, out, counter, packets);
         } else {
+            packets.single_rays += rays.len() as u64;
             self.tree.closest_hits(rays, out);
             for o in out.iter_mut() {
                 *o = o.map(|h| self.flat_hit(h));
@@ -196,12 +194,10 @@ impl Queries for InstancedScene<'_> {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        packets.single_rays += rays.len() as u64;
         if C::ENABLED {
-            for (r, o) in rays.iter().zip(out) {
-                *o = self.any_hit(r, counter);
-            }
+            any_one_by_one(self, rays, out, counter, packets);
         } else {
+            packets.single_rays += rays.len() as u64;
             self.tree.any_hits(rays, out);
         }
     }

@@ -91,6 +91,17 @@ pub fn nlogn(n: usize) -> f64 {
     n * n.ln()
 }
 
+/// `$f::<Aabb, T, Shape>(args)` with `T` the box-tree traversal that `$kind` names.
+macro_rules! with_traversal {
+    ($kind:expr, $f:ident($($arg:expr),*)) => {
+        match $kind {
+            TraversalKind::Dfs => $f::<Aabb, Dfs, Shape>($($arg),*),
+            TraversalKind::Ordered => $f::<Aabb, Ordered, Shape>($($arg),*),
+            TraversalKind::PriorityQueue => $f::<Aabb, PriorityQueue, Shape>($($arg),*),
+        }
+    };
+}
+
 /// Seconds to trace `sample` through a box tree with `traversal`, the fastest of `repeats`.
 pub(crate) fn time_trace(
     traversal: TraversalKind,
@@ -99,13 +110,7 @@ pub(crate) fn time_trace(
     sample: &RaySample,
     repeats: usize,
 ) -> f64 {
-    match traversal {
-        TraversalKind::Dfs => trace_time::<Aabb, Dfs, Shape>(bvh, prims, sample, repeats),
-        TraversalKind::Ordered => trace_time::<Aabb, Ordered, Shape>(bvh, prims, sample, repeats),
-        TraversalKind::PriorityQueue => {
-            trace_time::<Aabb, PriorityQueue, Shape>(bvh, prims, sample, repeats)
-        }
-    }
+    with_traversal!(traversal, trace_time(bvh, prims, sample, repeats))
 }
 
 /// [`measure_tree`] for a box tree already built, with a run-time traversal.
@@ -118,22 +123,10 @@ pub(crate) fn measure_aabb(
     params: &BuildParams,
     timing: &Timing,
 ) -> Measured {
-    match traversal {
-        TraversalKind::Dfs => {
-            measure_tree::<Aabb, Dfs, Shape>(&bvh, build_seconds, prims, sample, params, timing)
-        }
-        TraversalKind::Ordered => {
-            measure_tree::<Aabb, Ordered, Shape>(&bvh, build_seconds, prims, sample, params, timing)
-        }
-        TraversalKind::PriorityQueue => measure_tree::<Aabb, PriorityQueue, Shape>(
-            &bvh,
-            build_seconds,
-            prims,
-            sample,
-            params,
-            timing,
-        ),
-    }
+    with_traversal!(
+        traversal,
+        measure_tree(&bvh, build_seconds, prims, sample, params, timing)
+    )
 }
 
 /// At most `cap` of `prims`, evenly spread over the slice (all of them when they fit).

@@ -99,10 +99,7 @@ pub(crate) trait Queries: Sync {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        packets.single_rays += rays.len() as u64;
-        for (r, o) in rays.iter().zip(out) {
-            *o = self.closest_hit(r, counter);
-        }
+        closest_one_by_one(self, rays, out, counter, packets);
     }
     /// Whether each ray hits anything within its range.
     fn any_hits<C: Counter>(
@@ -112,10 +109,36 @@ pub(crate) trait Queries: Sync {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        packets.single_rays += rays.len() as u64;
-        for (r, o) in rays.iter().zip(out) {
-            *o = self.any_hit(r, counter);
-        }
+        any_one_by_one(self, rays, out, counter, packets);
+    }
+}
+
+/// [`Queries::closest_hits`] ray by ray: the default, and what a tree without packets (or a
+/// counted pass through one whose packets take no counter) does.
+pub(crate) fn closest_one_by_one<Q: Queries + ?Sized, C: Counter>(
+    q: &Q,
+    rays: &[Ray],
+    out: &mut [Option<Hit>],
+    counter: &mut C,
+    packets: &mut PacketCounts,
+) {
+    packets.single_rays += rays.len() as u64;
+    for (r, o) in rays.iter().zip(out) {
+        *o = q.closest_hit(r, counter);
+    }
+}
+
+/// [`Queries::any_hits`] ray by ray (see [`closest_one_by_one`]).
+pub(crate) fn any_one_by_one<Q: Queries + ?Sized, C: Counter>(
+    q: &Q,
+    rays: &[Ray],
+    out: &mut [bool],
+    counter: &mut C,
+    packets: &mut PacketCounts,
+) {
+    packets.single_rays += rays.len() as u64;
+    for (r, o) in rays.iter().zip(out) {
+        *o = q.any_hit(r, counter);
     }
 }
 

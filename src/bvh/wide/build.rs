@@ -216,34 +216,39 @@ impl<const W: usize, S: LeafPrims + ?Sized> Compiler<'_, W, S> {
 /// scene's shapes (any mix of triangles, spheres and cones), so that the renderer needs no
 /// copy of them.
 pub(crate) trait LeafPrims: Sync {
+    /// The primitive type.
+    type Prim: Primitive;
+    /// The primitives, in index order.
+    fn prims(&self) -> &[Self::Prim];
     /// How many.
-    fn count(&self) -> usize;
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.prims().len()
+    }
     /// Whether primitive `i` is finite (the build rejects the first that is not).
-    fn is_finite(&self, i: usize) -> bool;
+    #[inline(always)]
+    fn is_finite(&self, i: usize) -> bool {
+        self.prims()[i].is_finite()
+    }
     /// Primitive `i`'s box.
-    fn bounds(&self, i: usize) -> Aabb;
+    #[inline(always)]
+    fn bounds(&self, i: usize) -> Aabb {
+        self.prims()[i].bounds()
+    }
     /// Asks for primitive `i`'s cache lines ahead of their use.
-    fn prefetch(&self, i: usize);
+    #[inline(always)]
+    fn prefetch(&self, i: usize) {
+        prefetch(&self.prims()[i]);
+    }
     /// Appends the blocks of the leaf over the primitives `indices` and returns its code.
     fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32;
 }
 
 impl LeafPrims for [Triangle] {
+    type Prim = Triangle;
     #[inline(always)]
-    fn count(&self) -> usize {
-        self.len()
-    }
-    #[inline(always)]
-    fn is_finite(&self, i: usize) -> bool {
-        self[i].is_finite()
-    }
-    #[inline(always)]
-    fn bounds(&self, i: usize) -> Aabb {
-        self[i].bounds()
-    }
-    #[inline(always)]
-    fn prefetch(&self, i: usize) {
-        prefetch(&self[i]);
+    fn prims(&self) -> &[Triangle] {
+        self
     }
     fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, _: &mut Shapes) -> u32 {
         triangle_leaf(indices, blocks, |i| self[i])
@@ -251,21 +256,10 @@ impl LeafPrims for [Triangle] {
 }
 
 impl LeafPrims for [Shape] {
+    type Prim = Shape;
     #[inline(always)]
-    fn count(&self) -> usize {
-        self.len()
-    }
-    #[inline(always)]
-    fn is_finite(&self, i: usize) -> bool {
-        self[i].is_finite()
-    }
-    #[inline(always)]
-    fn bounds(&self, i: usize) -> Aabb {
-        self[i].bounds()
-    }
-    #[inline(always)]
-    fn prefetch(&self, i: usize) {
-        prefetch(&self[i]);
+    fn prims(&self) -> &[Shape] {
+        self
     }
     fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32 {
         // A leaf of triangles only (every leaf of a mesh) is laid out as over a slice of

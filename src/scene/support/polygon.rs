@@ -147,17 +147,19 @@ mod tests {
         assert_eq!(out, vec![[0, 1, 2], [0, 2, 3]]);
     }
 
+    /// An L of area 3, counter-clockwise, whose fan from vertex 0 would stick out of it.
+    const L_SHAPE: [Vec3; 6] = [
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(1.0, 2.0, 0.0),
+        Vec3::new(0.0, 2.0, 0.0),
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(2.0, 0.0, 0.0),
+        Vec3::new(2.0, 1.0, 0.0),
+    ];
+
     #[test]
     fn concave_l_shape_keeps_its_area_and_winding() {
-        // An L of area 3, whose fan from vertex 0 would stick out of the shape.
-        let l = [
-            Vec3::new(1.0, 1.0, 0.0),
-            Vec3::new(1.0, 2.0, 0.0),
-            Vec3::new(0.0, 2.0, 0.0),
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(2.0, 0.0, 0.0),
-            Vec3::new(2.0, 1.0, 0.0),
-        ];
+        let l = L_SHAPE;
         let mut out = Vec::new();
         triangulate(&l, &mut out);
         assert_eq!(out.len(), 4);
@@ -169,14 +171,7 @@ mod tests {
 
     #[test]
     fn clockwise_concave_polygon_stays_clockwise() {
-        let mut l = [
-            Vec3::new(1.0, 1.0, 0.0),
-            Vec3::new(1.0, 2.0, 0.0),
-            Vec3::new(0.0, 2.0, 0.0),
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(2.0, 0.0, 0.0),
-            Vec3::new(2.0, 1.0, 0.0),
-        ];
+        let mut l = L_SHAPE;
         l.reverse();
         let mut out = Vec::new();
         triangulate(&l, &mut out);
