@@ -171,6 +171,19 @@ pub(super) fn check_tree<const W: usize>(
         if let Some(o) = n.order.iter().find(|&&o| o >> (8 * bits) != 0) {
             return Err(bad_node(i, format!("order word {o:#x} has unknown bits")));
         }
+        // The blocks this node's leaves name were read long before (the whole section lies
+        // between): ask for them all now, so that their misses overlap.
+        for &code in &n.child {
+            if code & (LEAF_BIT | MIXED_BIT) == LEAF_BIT {
+                let r = leaf_blocks(code);
+                blocks
+                    .get(r)
+                    .unwrap_or(&[])
+                    .iter()
+                    .take(4)
+                    .for_each(prefetch);
+            }
+        }
         let mut occupied = 0;
         for k in 0..W {
             let code = n.child[k];
@@ -250,6 +263,23 @@ pub(super) fn check_tree<const W: usize>(
         )));
     }
     Ok(())
+}
+
+/// Asks for the cache lines of a block (nothing where the platform has no hint).
+#[inline(always)]
+fn prefetch(b: &TriBlock) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = (b as *const TriBlock).cast::<i8>();
+        for line in (0..std::mem::size_of::<TriBlock>()).step_by(64) {
+            // SAFETY: a prefetch is a hint: it reads nothing architecturally and cannot
+            // fault; `line` stays inside the live block anyway.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(line)) }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = b;
 }
 
 /// A leaf code under a slot of box `bv`: its blocks (and, for a mixed leaf, its entry of

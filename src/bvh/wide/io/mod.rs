@@ -134,18 +134,6 @@ impl WideBvh {
     }
 }
 
-/// Runs `a` and `b`: on two threads with the `parallel` feature, one after the other without.
-fn both<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
-    #[cfg(feature = "parallel")]
-    {
-        rayon::join(a, b)
-    }
-    #[cfg(not(feature = "parallel"))]
-    {
-        (a(), b())
-    }
-}
-
 /// The longest header: the common part with two names of 64 bytes, and the wide part.
 const MAX_HEADER: usize = 8 + 4 + 4 + 2 * (2 + 64) + 4 + 56 + 8 + 8 + 48;
 
@@ -155,6 +143,9 @@ struct Source<'a, R> {
     input: R,
     /// Bytes taken so far, for messages.
     taken: u64,
+    /// The checksum of every byte before the records still to come (the header's
+    /// included): each piece is summed as soon as it is read, while it is in cache.
+    sum: StreamSum,
 }
 
 impl<R: Read> Source<'_, R> {
@@ -187,9 +178,12 @@ impl<R: Read> Source<'_, R> {
         Ok(())
     }
 
-    /// `count` records, read straight into their vector. It grows by at most the bytes
-    /// already read (and 1 MiB to start), so a hostile count fails at the end of the input
-    /// having allocated no more than about twice the input's size.
+    /// `count` records, read straight into their vector and summed as they arrive. It grows
+    /// by at most the bytes already read (and 1 MiB to start), so a hostile count fails at the
+    /// end of the input having allocated no more than about twice the input's size. Each
+    /// growth is backed by huge pages where the platform allows ([`advise_huge_pages`]), and
+    /// filled a [`PIECE`] at a time: the zeroing, the copy and the checksum of a piece all
+    /// touch it while it is in cache.
     fn records<T: Words>(
         &mut self,
         count: u64,
@@ -197,14 +191,23 @@ impl<R: Read> Source<'_, R> {
     ) -> Result<Vec<T>, LoadError> {
         let size = std::mem::size_of::<T>();
         let needed = count.saturating_mul(size as u64);
+        let per_piece = (PIECE / size).max(1);
         let mut out: Vec<T> = Vec::new();
         while (out.len() as u64) < count {
             let room = ((1 << 20) / size).max(out.len());
-            let chunk = (count - out.len() as u64).min(room as u64) as usize;
-            let old = out.len();
-            // SAFETY: all-zero bytes are a valid `T` (`Words`).
-            out.resize(old + chunk, unsafe { std::mem::zeroed() });
-            self.fill(as_bytes_mut(&mut out[old..]), section, needed)?;
+            let end = out.len() + (count - out.len() as u64).min(room as u64) as usize;
+            out.reserve_exact(end - out.len());
+            advise_huge_pages(&out);
+            while out.len() < end {
+                let old = out.len();
+                // SAFETY: all-zero bytes are a valid `T` (`Words`).
+                out.resize(old + per_piece.min(end - old), unsafe {
+                    std::mem::zeroed()
+                });
+                let piece = as_bytes_mut(&mut out[old..]);
+                self.fill(piece, section, needed)?;
+                self.sum.update(piece);
+            }
         }
         Ok(out)
     }
@@ -226,16 +229,49 @@ impl<R: Read> Source<'_, R> {
     }
 }
 
-/// The bytes of records (`Words`: no padding).
-fn as_bytes<T: Words>(v: &[T]) -> &[u8] {
-    // SAFETY: `T: Words` has no padding, so all `size_of_val(v)` bytes are initialised.
-    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
+/// Bytes read into a record vector at a time: small enough to stay in the L2 cache between
+/// the zeroing, the copy and the checksum.
+const PIECE: usize = 128 << 10;
+
+/// Asks the kernel to back the allocation of `v` with transparent huge pages. A load's time
+/// was mostly the page faults of the tree's own memory (`docs/queries.md`): one per 4 KiB,
+/// against one per 2 MiB with this advice. The range is rounded out to whole pages, so that
+/// the advice covers a large allocation's whole mapping: advising only part of it would split
+/// the mapping, and the allocator's next growth (`mremap`, which needs one mapping) would fall
+/// back to copying into fresh 4 KiB pages. Linux with the `render` feature (which brings
+/// `libc`) only; elsewhere, and on a kernel that refuses, nothing changes but speed.
+fn advise_huge_pages<T>(v: &Vec<T>) {
+    #[cfg(all(feature = "render", target_os = "linux"))]
+    {
+        const PAGE: usize = 4096;
+        const HUGE: usize = 2 << 20;
+        let start = v.as_ptr() as usize;
+        let end = start + v.capacity() * std::mem::size_of::<T>();
+        let (first, last) = (start / PAGE * PAGE, end.next_multiple_of(PAGE));
+        if last >= first + HUGE {
+            // SAFETY: `madvise` reads and writes no memory of ours: `MADV_HUGEPAGE` changes
+            // only how the kernel backs the pages of the range, never their contents, their
+            // protection or whether they are mapped, so it cannot break `v` or whatever
+            // shares its first and last page. A page of the range that is not mapped makes
+            // the call fail (`ENOMEM`), which is ignored on purpose: the advice is optional.
+            unsafe {
+                libc::madvise(
+                    first as *mut libc::c_void,
+                    last - first,
+                    libc::MADV_HUGEPAGE,
+                );
+            }
+        }
+    }
+    #[cfg(not(all(feature = "render", target_os = "linux")))]
+    let _ = v;
 }
 
 /// The bytes of records, writable (`Words`: every byte pattern is a value).
 fn as_bytes_mut<T: Words>(v: &mut [T]) -> &mut [u8] {
     let len = std::mem::size_of_val(v);
-    // SAFETY: as in `as_bytes`, and any bytes written leave a valid `T` (`Words`).
+    // SAFETY: `T: Words` has no padding, so all `len` bytes are initialised, and any bytes
+    // written leave a valid `T`.
     unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<u8>(), len) }
 }
 
@@ -251,9 +287,8 @@ fn from_le<T: Words>(v: &mut [T]) {
 }
 
 /// A whole file: the header and its counts (checked before anything is allocated from them),
-/// the sections read straight into the tree's vectors, then the checksum and the structure —
-/// on two threads with the `parallel` feature: the checks are what makes the tree safe to
-/// trace, so they need not wait for the checksum; a damaged file still reports the checksum.
+/// the sections read straight into the tree's vectors and summed as they arrive, the
+/// checksum (so a damaged file reports it first), then the structure.
 fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     let mut head = Vec::with_capacity(MAX_HEADER);
     (&mut input)
@@ -278,10 +313,13 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     }
     check_counts(&counts)?;
     let header_len = head.len() - r.remaining();
+    let mut sum = StreamSum::new();
+    sum.update(&head[..header_len]);
     let mut src = Source {
         prefix: &head[header_len..],
         input,
         taken: header_len as u64,
+        sum,
     };
     let prims = counts.prims as usize;
     let depth = counts.depth as usize;
@@ -294,47 +332,27 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     let raw_spheres: Vec<[u32; SPHERE_WORDS]> = src.records(counts.spheres, "sphere blocks")?;
     let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks")?;
     let raw_leaves: Vec<[u32; 6]> = src.records(counts.leaves, "mixed leaves")?;
+    let computed = src.sum.finish();
     let stored = src.checksum()?;
-    let sum = |nodes: &Nodes, blocks: &[TriBlock]| {
-        let mut h = StreamSum::new();
-        h.update(&head[..header_len]);
-        match nodes {
-            Nodes::Four(n) => h.update(as_bytes(n)),
-            Nodes::Eight(n) => h.update(as_bytes(n)),
-        }
-        h.update(as_bytes(blocks));
-        h.update(as_bytes(&raw_spheres));
-        h.update(as_bytes(&raw_cones));
-        h.update(as_bytes(&raw_leaves));
-        h.finish()
-    };
-    let check = |nodes: &Nodes, blocks: &[TriBlock]| {
-        let shapes = Shapes {
-            spheres: raw_spheres.iter().map(sphere_block).collect(),
-            cones: raw_cones.iter().map(cone_block).collect(),
-            leaves: raw_leaves.iter().map(mixed_leaf).collect(),
-        };
-        match nodes {
-            Nodes::Four(n) => check_tree(n, blocks, &shapes, prims, depth)?,
-            Nodes::Eight(n) => check_tree(n, blocks, &shapes, prims, depth)?,
-        }
-        Ok::<_, LoadError>(shapes)
-    };
-    let (computed, tree) = if cfg!(target_endian = "little") {
-        both(|| sum(&nodes, &blocks), || check(&nodes, &blocks))
-    } else {
-        let computed = sum(&nodes, &blocks);
+    if computed != stored {
+        return Err(LoadError::ChecksumMismatch { stored, computed });
+    }
+    if cfg!(target_endian = "big") {
         match &mut nodes {
             Nodes::Four(n) => from_le(n),
             Nodes::Eight(n) => from_le(n),
         }
         from_le(&mut blocks);
-        (computed, check(&nodes, &blocks))
-    };
-    if computed != stored {
-        return Err(LoadError::ChecksumMismatch { stored, computed });
     }
-    let shapes = tree?;
+    let shapes = Shapes {
+        spheres: raw_spheres.iter().map(sphere_block).collect(),
+        cones: raw_cones.iter().map(cone_block).collect(),
+        leaves: raw_leaves.iter().map(mixed_leaf).collect(),
+    };
+    match &nodes {
+        Nodes::Four(n) => check_tree(n, &blocks, &shapes, prims, depth)?,
+        Nodes::Eight(n) => check_tree(n, &blocks, &shapes, prims, depth)?,
+    }
     let wide = WideBvh {
         nodes,
         blocks,
