@@ -16,13 +16,14 @@
 //! (`CompositeShapeRef::project_local_point`). Before anything is timed, every answer is
 //! compared with brute force (on a sample) and with ours (on all queries): the same sorted
 //! index lists for boxes; for points the same triangle, or a tie (the other triangle's
-//! distance equal to ours within 1e-5 relative), and the distance within 1e-5 relative.
+//! distance equal to ours), and the same distance, "equal" meaning within 1e-5 relative or
+//! 8 ulps of the point's largest coordinate (`close`).
 //!
 //! Queries: 2,000 boxes centred on random triangles' centroids, each side a random 0.2–5 % of
 //! the mesh's diagonal, and 2,000 points, half near the surface (a centroid moved up to 1 %
 //! of the diagonal) and half anywhere in the mesh's box grown by 20 %. Times are the best of
 //! three rounds of all queries, on one thread (no library is given threads); brute force runs
-//! 20 of each and is scaled per query. Build times are one build each.
+//! 20 of each and is scaled per query. Build times are one build each, on one thread.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -34,6 +35,7 @@ use bvhrender::bvh::Bvh;
 use bvhrender::geometry::distance::point_triangle;
 use bvhrender::geometry::overlap::triangle_box;
 use bvhrender::geometry::{Primitive, Triangle};
+use bvhrender::render::measure::on_one_thread;
 use glam::Vec3;
 
 const QUERIES: usize = 2000;
@@ -125,15 +127,20 @@ fn queries(tris: &[Triangle]) -> Queries {
     Queries { boxes, points }
 }
 
-fn close(a: f32, b: f32) -> bool {
-    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(f32::MIN_POSITIVE)
+/// Two distances to the point `p` agree: within 1e-5 relative, or within 8 ulps of `p`'s
+/// largest coordinate. The second term is the rounding of a distance computed as
+/// `|projection − p|` (parry3d's way), which is absolute in the coordinates' size, not in the
+/// distance's: for a point 1e-3 off a surface at 0.3 it is ~1e-5 relative.
+fn close(a: f32, b: f32, p: Vec3) -> bool {
+    let scale = p.abs().max_element();
+    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()) + 8.0 * f32::EPSILON * scale
 }
 
 /// Panics unless `got` answers the nearest query as `want` does (a tie may pick another).
 fn same_nearest(tris: &[Triangle], p: Vec3, want: (u32, f32), got: (u32, f32), who: &str) {
-    let tie = close(tris[got.0 as usize].distance_to(p), want.1);
+    let tie = close(tris[got.0 as usize].distance_to(p), want.1, p);
     assert!(
-        (got.0 == want.0 || tie) && close(got.1, want.1),
+        (got.0 == want.0 || tie) && close(got.1, want.1, p),
         "{who}: nearest to {p:?} is {got:?}, ours {want:?}"
     );
 }
@@ -163,7 +170,10 @@ fn main() {
         println!("\n## {} ({} triangles)\n", path.display(), tris.len());
 
         let t = Instant::now();
-        let ours = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap();
+        // On one thread, as the peers' builds run.
+        let ours = on_one_thread(|| {
+            Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap()
+        });
         let ours_build = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let mut shapes: Vec<PeerTri> = tris.iter().map(|&tri| PeerTri { tri, node: 0 }).collect();
@@ -293,8 +303,9 @@ fn main() {
             sample
                 .points
                 .iter()
-                .map(|&p| brute::nearest(&tris, p))
-                .count()
+                .filter_map(|&p| brute::nearest(&tris, p))
+                .map(|(_, d)| d)
+                .sum::<f32>()
         });
         let (o_box, _) = best_of(3, || ours_boxes(&q));
         let (s_box, _) = best_of(3, || svenstaro_boxes(&q));
