@@ -110,22 +110,25 @@ impl WideBvh {
     /// the file recorded one.
     ///
     /// With the `parallel` feature the primitives are hashed on another thread while the file
-    /// is checked.
+    /// is checked; without it, only once the file has loaded and only if it records a hash.
     pub fn read_for<P: Primitive>(r: impl Read, prims: &[P]) -> Result<WideBvh, LoadError> {
-        let mut hash = 0;
         #[cfg(feature = "parallel")]
-        let loaded = rayon::in_place_scope(|s| {
-            s.spawn(|_| hash = scene_hash(prims));
-            parse(r)
-        });
+        {
+            let mut hash = 0;
+            let loaded = rayon::in_place_scope(|s| {
+                s.spawn(|_| hash = scene_hash(prims));
+                parse(r)
+            });
+            let (wide, provenance) = loaded?;
+            check_scene_hash(&provenance, prims.len(), || hash)?;
+            Ok(wide)
+        }
         #[cfg(not(feature = "parallel"))]
-        let loaded = {
-            hash = scene_hash(prims);
-            parse(r)
-        };
-        let (wide, provenance) = loaded?;
-        check_scene_hash(&provenance, prims.len(), || hash)?;
-        Ok(wide)
+        {
+            let (wide, provenance) = parse(r)?;
+            check_scene_hash(&provenance, prims.len(), || scene_hash(prims))?;
+            Ok(wide)
+        }
     }
 
     /// [`WideBvh::read_from`] with what the file records about the tree's origin.
