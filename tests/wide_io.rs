@@ -546,3 +546,59 @@ fn mixed_leaf_count(_wide: &WideBvh, file: &[u8]) -> usize {
     let header = 16 + 2 + 4 + 2 + BuilderKind::BinnedSah.name().len() + 4 + 56 + 16 + 48;
     u64::from_le_bytes(file[header - 8..header].try_into().unwrap()) as usize
 }
+
+/// A tree whose nodes are all valid and all reached once, but with a child stored before its
+/// parent (two nodes' records swapped, every code renamed to match): traversal would cope,
+/// `WideBvh::refit` (reverse node order) would not, so the loader refuses it.
+#[test]
+fn a_child_stored_before_its_parent_is_refused() {
+    let tris = soup(3000);
+    for width in widths() {
+        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+        let file = save(&wide, &tris);
+        let at = Offsets::of(&wide, &file);
+        let inner = |f: &[u8], n: usize| -> Vec<usize> {
+            (0..wide.arity())
+                .map(|k| get(f, at.node(n, 6, k)))
+                .filter(|&c| c != 0 && c & 1 << 31 == 0)
+                .map(|c| c as usize)
+                .collect()
+        };
+        // A child `c` of the root and a child `g` of `c` (so `c < g`).
+        let Some((c, g)) = inner(&file, 0)
+            .into_iter()
+            .find_map(|c| inner(&file, c).first().map(|&g| (c, g)))
+        else {
+            panic!("{width:?}: the test needs three levels of inner nodes");
+        };
+        let mut f = file.clone();
+        let record = |i: usize| at.node(i, 0, 0)..at.node(i, 0, 0) + at.node_size;
+        let (rc, rg) = (record(c), record(g));
+        let (bc, bg) = (file[rc.clone()].to_vec(), file[rg.clone()].to_vec());
+        f[rc].copy_from_slice(&bg);
+        f[rg].copy_from_slice(&bc);
+        let rename = |x: usize| {
+            if x == c {
+                g
+            } else if x == g {
+                c
+            } else {
+                x
+            }
+        };
+        for n in 0..wide.node_count() {
+            for k in 0..wide.arity() {
+                let code = get(&f, at.node(n, 6, k));
+                if code != 0 && code & 1 << 31 == 0 {
+                    put(&mut f, at.node(n, 6, k), rename(code as usize) as u32);
+                }
+            }
+        }
+        match WideBvh::read_from(&reseal(f)[..]) {
+            Err(LoadError::BadNode { reason, .. }) => {
+                assert!(reason.contains("before its parent"), "{width:?}: {reason}")
+            }
+            other => panic!("{width:?}: {other:?}"),
+        }
+    }
+}

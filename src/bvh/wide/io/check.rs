@@ -224,6 +224,15 @@ pub(super) fn check_tree<const W: usize>(
                         ),
                     ));
                 }
+                // `WideBvh::refit` recomputes boxes in reverse node order, so every child
+                // must come after its parent (as the compile lays nodes out); a file breaking
+                // that would refit to stale boxes and lose hits.
+                if c <= i {
+                    return Err(bad_node(
+                        i,
+                        format!("slot {k} names node {c}, which comes before its parent"),
+                    ));
+                }
                 node_seen[c] = true;
                 stack.push((c, level + 1, Some(b)));
                 continue;
