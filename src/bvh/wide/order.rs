@@ -84,7 +84,7 @@ impl StackSpace {
 
 impl Stack<'_> {
     #[inline(always)]
-    fn push(&mut self, code: u32, near: f32) {
+    pub(crate) fn push(&mut self, code: u32, near: f32) {
         // No path exceeds the capacity (see `StackSpace::stack`); the check stays as a
         // cheap, well-predicted guard against a broken invariant.
         assert!(self.len < self.codes.len());

@@ -216,8 +216,23 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             let t_max = unsafe { L::splat(best.t) };
             let (mask, near) = intersect_node::<W, L, C, NONNEG_T_MIN>(node, &r, t_max, counter);
             if mask != 0 {
-                cur = if mask & (mask - 1) == 0 {
+                let rest = mask & (mask - 1);
+                cur = if rest == 0 {
                     node.child[mask.trailing_zeros() as usize]
+                } else if rest & (rest - 1) == 0 {
+                    // Two children hit: the nearer entry first, the other pushed, without the
+                    // octant-order permute and compress. Measured (session 6, Zen 3, closest
+                    // hits, two alternations against the octant push): +8 % on samurai-close,
+                    // +3 % on armadillo-back, +0.6 % on the framed bunny, as ratios to Embree
+                    // in the same runs. Which child goes first never changes a hit.
+                    let (i, j) = (
+                        mask.trailing_zeros() as usize,
+                        rest.trailing_zeros() as usize,
+                    );
+                    let n = near.to_array();
+                    let (first, second) = if n[j] < n[i] { (j, i) } else { (i, j) };
+                    stack.push(node.child[second], n[second]);
+                    node.child[first]
                 } else {
                     L::descend(node, mask, near, r.order_shift, &mut stack)
                 };
