@@ -11,7 +11,7 @@ use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::{Aabb, Obb};
 use bvhrender::bvh::wide::DEFAULT_PARAMS;
 use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Triangle};
-use common::Rng;
+use common::{bumpy_grid, Rng};
 use glam::{Affine3A, DVec3, Quat, Vec3};
 
 /// A closed sphere mesh: an octahedron subdivided `levels` times, vertices on the sphere,
@@ -55,21 +55,7 @@ fn sphere_mesh(levels: u32) -> Vec<Triangle> {
 
 /// A bumpy open grid (shared edges, not closed).
 fn grid(n: usize) -> Vec<Triangle> {
-    let p = |i: usize, j: usize| {
-        let (x, y) = (
-            i as f32 / n as f32 * 2.0 - 1.0,
-            j as f32 / n as f32 * 2.0 - 1.0,
-        );
-        Vec3::new(x, y, 0.2 * (4.0 * x).sin() * (3.0 * y).cos())
-    };
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            tris.push(Triangle::new(p(i, j), p(i + 1, j), p(i + 1, j + 1)));
-            tris.push(Triangle::new(p(i, j), p(i + 1, j + 1), p(i, j + 1)));
-        }
-    }
-    tris
+    bumpy_grid(n, 1.0, |x, y| 0.2 * (4.0 * x).sin() * (3.0 * y).cos())
 }
 
 /// Rotated, non-uniformly scaled, mirrored and translated placements of two meshes.

@@ -9,32 +9,13 @@ use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind};
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
 use bvhrender::bvh::{sah_growth, Bvh, RefitError};
-use bvhrender::geometry::{Hit, Primitive, Ray, Triangle};
-use common::{rays_at, Rng};
+use bvhrender::geometry::{Primitive, Ray, Triangle};
+use common::{bumpy_grid, key, rays_at, Rng};
 use glam::Vec3;
-
-/// The hit as compared: exact `t` bits and primitive.
-fn key(h: Option<Hit>) -> Option<(u32, u32)> {
-    h.map(|h| (h.t.to_bits(), h.prim))
-}
 
 /// A bumpy grid of `n × n` quads (two triangles each), shared edges and all.
 fn grid(n: usize) -> Vec<Triangle> {
-    let p = |i: usize, j: usize| {
-        let (x, y) = (
-            i as f32 / n as f32 * 4.0 - 2.0,
-            j as f32 / n as f32 * 4.0 - 2.0,
-        );
-        Vec3::new(x, y, 0.3 * (3.0 * x).sin() * (2.0 * y).cos())
-    };
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            tris.push(Triangle::new(p(i, j), p(i + 1, j), p(i + 1, j + 1)));
-            tris.push(Triangle::new(p(i, j), p(i + 1, j + 1), p(i, j + 1)));
-        }
-    }
-    tris
+    bumpy_grid(n, 2.0, |x, y| 0.3 * (3.0 * x).sin() * (2.0 * y).cos())
 }
 
 /// The triangles moved: a twist about z growing with `s`, a wave, and a few triangles thrown

@@ -139,20 +139,7 @@ impl MixedScene {
     /// The closest hit `(t, shape index)` in `[t_min, t_max]`, Embree's own tests.
     #[inline]
     pub fn closest_hit(&self, r: &Ray) -> Option<(f32, u32)> {
-        let mut rh = RTCRayHit {
-            ray: rtc_ray(r),
-            hit: RTCHit {
-                ng: [0.0; 3],
-                u: 0.0,
-                v: 0.0,
-                prim_id: RTC_INVALID_GEOMETRY_ID,
-                geom_id: RTC_INVALID_GEOMETRY_ID,
-                inst_id: [RTC_INVALID_GEOMETRY_ID],
-            },
-        };
-        let mut ctx = init_context();
-        // SAFETY: valid scene, context and ray-hit structures.
-        unsafe { rtcIntersect1(self.scene.0, &mut ctx, &mut rh) };
+        let rh = self.scene.intersect1(r);
         let geom = rh.hit.geom_id as usize;
         (rh.hit.geom_id != RTC_INVALID_GEOMETRY_ID)
             .then(|| (rh.ray.tfar, self.shape_of[geom][rh.hit.prim_id as usize]))

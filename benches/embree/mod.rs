@@ -311,6 +311,13 @@ impl Scene {
     /// triangle test, both faces.
     #[inline]
     pub fn closest_hit(&self, r: &Ray) -> Option<(f32, u32)> {
+        let rh = self.intersect1(r);
+        (rh.hit.geom_id != RTC_INVALID_GEOMETRY_ID).then_some((rh.ray.tfar, rh.hit.prim_id))
+    }
+
+    /// `rtcIntersect1` of one ray: Embree's ray-hit record (`geom_id` invalid on a miss).
+    #[inline]
+    fn intersect1(&self, r: &Ray) -> RTCRayHit {
         let mut rh = RTCRayHit {
             ray: rtc_ray(r),
             hit: RTCHit {
@@ -325,7 +332,7 @@ impl Scene {
         let mut ctx = init_context();
         // SAFETY: valid scene, context and ray-hit structures.
         unsafe { rtcIntersect1(self.0, &mut ctx, &mut rh) };
-        (rh.hit.geom_id != RTC_INVALID_GEOMETRY_ID).then_some((rh.ray.tfar, rh.hit.prim_id))
+        rh
     }
 
     /// Whether anything is hit in `[t_min, t_max]`.

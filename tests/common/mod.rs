@@ -97,6 +97,26 @@ pub fn rays_at<P: Primitive>(prims: &[P], n: usize, rng: &mut Rng) -> Vec<Ray> {
     rays
 }
 
+/// A bumpy open grid of `n × n` quads (two triangles each, shared edges, not closed) over
+/// `[−half, half]²`, at the height `z(x, y)`.
+pub fn bumpy_grid(n: usize, half: f32, z: impl Fn(f32, f32) -> f32) -> Vec<Triangle> {
+    let p = |i: usize, j: usize| {
+        let (x, y) = (
+            (i as f32 / n as f32 * 2.0 - 1.0) * half,
+            (j as f32 / n as f32 * 2.0 - 1.0) * half,
+        );
+        Vec3::new(x, y, z(x, y))
+    };
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            tris.push(Triangle::new(p(i, j), p(i + 1, j), p(i + 1, j + 1)));
+            tris.push(Triangle::new(p(i, j), p(i + 1, j + 1), p(i, j + 1)));
+        }
+    }
+    tris
+}
+
 /// The hit as tests compare it: exact `t` bits and primitive.
 pub fn key(h: Option<Hit>) -> Option<(u32, u32)> {
     h.map(|h| (h.t.to_bits(), h.prim))

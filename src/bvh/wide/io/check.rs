@@ -397,19 +397,7 @@ fn same_sphere(b: &SphereBlock, lane: usize) -> bool {
 }
 
 fn same_cone(b: &ConeBlock, lane: usize) -> bool {
-    let bits = |c: &crate::geometry::Cone| {
-        [
-            c.base.x,
-            c.base.y,
-            c.base.z,
-            c.base_radius,
-            c.apex.x,
-            c.apex.y,
-            c.apex.z,
-            c.apex_radius,
-        ]
-        .map(f32::to_bits)
-    };
+    let bits = |c: &crate::geometry::Cone| super::cone_floats(c).map(f32::to_bits);
     bits(&b.cones[lane]) == bits(&b.cones[0])
 }
 

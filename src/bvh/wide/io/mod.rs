@@ -400,19 +400,25 @@ fn cone_block(w: &[u32; CONE_WORDS]) -> ConeBlock {
     }
 }
 
+/// A cone's floats in their stored order: base, base radius, apex, apex radius.
+pub(super) fn cone_floats(c: &Cone) -> [f32; 8] {
+    [
+        c.base.x,
+        c.base.y,
+        c.base.z,
+        c.base_radius,
+        c.apex.x,
+        c.apex.y,
+        c.apex.z,
+        c.apex_radius,
+    ]
+}
+
 fn put_cone_block(out: &mut Vec<u8>, b: &ConeBlock) {
     for c in &b.cones {
-        let floats = [
-            c.base.x,
-            c.base.y,
-            c.base.z,
-            c.base_radius,
-            c.apex.x,
-            c.apex.y,
-            c.apex.z,
-            c.apex_radius,
-        ];
-        floats.iter().for_each(|x| put_u32(out, x.to_bits()));
+        cone_floats(c)
+            .iter()
+            .for_each(|x| put_u32(out, x.to_bits()));
     }
     b.prim.iter().for_each(|&p| put_u32(out, p));
 }
