@@ -285,23 +285,51 @@ fn forged_structures_are_rejected() {
 /// The file checksum, recomputed by the format's own published definition
 /// (docs/bvh-format.md) — so the test also pins the definition down.
 fn forge_checksum(data: &[u8]) -> u64 {
+    // Written from `docs/bvh-format.md` ("Hashes"), not from the crate's code.
     const K: u64 = 0x9E37_79B9_7F4A_7C15;
-    let mut h: u64 = 1 ^ 0x243F_6A88_85A3_08D3;
-    let mut words = 0u64;
-    let mut word = |h: &mut u64, w: u64| {
-        *h = (*h ^ w).wrapping_mul(K).rotate_left(31);
-        words += 1;
-    };
-    let mut chunks = data.chunks_exact(8);
-    for c in &mut chunks {
-        word(&mut h, u64::from_le_bytes(c.try_into().unwrap()));
+    let step = |h: u64, w: u64| (h ^ w).wrapping_mul(K).rotate_left(31);
+    let seed = 1u64;
+    let z = seed ^ 0x243F_6A88_85A3_08D3;
+    let mut lanes = [0u64; 4];
+    for (i, lane) in lanes.iter_mut().enumerate() {
+        *lane = z.wrapping_add((i as u64).wrapping_mul(K));
     }
-    let mut tail = [0u8; 8];
-    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
-    word(&mut h, u64::from_le_bytes(tail));
-    word(&mut h, data.len() as u64);
-    let mut z = h ^ words;
+    let mut words: Vec<u64> = data
+        .chunks(8)
+        .map(|c| {
+            let mut w = [0u8; 8];
+            w[..c.len()].copy_from_slice(c);
+            u64::from_le_bytes(w)
+        })
+        .collect();
+    if data.len() % 8 == 0 {
+        words.push(0); // the zero-padded last word is there even when nothing is left
+    }
+    words.push(data.len() as u64);
+    for (j, &w) in words.iter().enumerate() {
+        lanes[j % 4] = step(lanes[j % 4], w);
+    }
+    let mut g = seed ^ 0x1319_8A2E_0370_7344;
+    for h in lanes {
+        g = step(g, h);
+    }
+    let mut z = step(g, words.len() as u64);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// The `load_bvh` fuzz seeds load as the kinds their names say, so that they reach the
+/// structural checks rather than stopping at the version (they were upgraded to version 2 by
+/// patching the version and re-sealing: the scene hashes they record are version 1's).
+#[test]
+fn fuzz_seeds_load() {
+    use bvhrender::bvh::volume::{Intersection, Kdop18};
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz/load_bvh");
+    let read = |name: &str| std::fs::read(dir.join(name)).unwrap();
+    assert!(Bvh::<Aabb>::read_from(&read("seed-aabb-sah")[..]).is_ok());
+    assert!(Bvh::<Hull>::read_from(&read("seed-hull-insertion")[..]).is_ok());
+    let plain = read("seed-kdop18-sphere-plain");
+    assert!(Bvh::<Intersection<Kdop18, Sphere>>::read_from(&plain[..]).is_ok());
+    assert!(Bvh::<Sphere>::read_from(&read("seed-sphere-empty")[..]).is_ok());
 }

@@ -109,7 +109,8 @@ impl fmt::Display for LoadError {
             LoadError::BadMagic => write!(f, "not a bvhrender tree file (bad magic number)"),
             LoadError::UnsupportedVersion { found } => write!(
                 f,
-                "tree file format version {found}; this build reads version {VERSION}"
+                "tree file format version {found}; this build reads version {VERSION} \
+                 (save the tree again with this build)"
             ),
             LoadError::WrongLayout { found, expected } => write!(
                 f,

@@ -1,9 +1,13 @@
-//! The 64-bit hashes of the tree format: the file's checksum and the scene fingerprint.
+//! The 64-bit hashes of the tree format (version 2): the file's checksum and the scene
+//! fingerprint.
 //!
-//! Not cryptographic — they detect damage and mix-ups, not forgery. Each step is a bijection
-//! of the state for a fixed input word (`(h ⊕ w)·K`, then a rotation), so changing any single
-//! 8-byte word of the input always changes the result; one multiply per word keeps them at
-//! several GB/s, which the ≤ 0.1× build-time load needs (a 1.4M-triangle tree is ~50 MB).
+//! Not cryptographic — they detect damage and mix-ups, not forgery. Both are one [`LaneHash`]:
+//! 8-byte words dealt in turn to four lanes, each lane a chain of `h = rotl((h ⊕ w)·K, 31)`
+//! steps. Each step is a bijection of the lane's state for a fixed word, and the lanes are
+//! folded into one state by the same steps, so changing any single word always changes the
+//! result. Four lanes because one chain is bound by the multiply's latency: version 1 hashed
+//! in a single chain at about 5 GB/s (measured 0.0147 s for a 71 MB wide tree, 15–20 % of its
+//! load), four run at the multiplier's throughput instead (`docs/queries.md`).
 
 use glam::Vec3;
 
@@ -11,47 +15,95 @@ use crate::geometry::Primitive;
 
 const K: u64 = 0x9E37_79B9_7F4A_7C15;
 
-/// A streaming word hash.
+/// Independent multiply chains of a [`LaneHash`].
+const LANES: usize = 4;
+
+/// One step of a chain: a bijection of `h` for every fixed `w`, and of `w` for every fixed `h`.
+#[inline(always)]
+fn step(h: u64, w: u64) -> u64 {
+    (h ^ w).wrapping_mul(K).rotate_left(31)
+}
+
+/// SplitMix64's finaliser (a bijection), so nearby inputs give unrelated outputs.
+fn avalanche(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A streaming hash of 64-bit words: word `i` goes to lane `i mod 4`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct WordHash {
-    h: u64,
+pub(crate) struct LaneHash {
+    seed: u64,
+    lanes: [u64; LANES],
+    /// Words received but not yet stepped into their lanes (`held` of them, lanes `0..held`).
+    buf: [u64; LANES],
+    held: usize,
     words: u64,
 }
 
-impl WordHash {
+impl LaneHash {
     pub fn new(seed: u64) -> Self {
+        let start = seed ^ 0x243F_6A88_85A3_08D3;
         Self {
-            h: seed ^ 0x243F_6A88_85A3_08D3,
+            seed,
+            lanes: std::array::from_fn(|i| start.wrapping_add((i as u64).wrapping_mul(K))),
+            buf: [0; LANES],
+            held: 0,
             words: 0,
         }
     }
 
     #[inline(always)]
     pub fn word(&mut self, w: u64) {
-        self.h = (self.h ^ w).wrapping_mul(K).rotate_left(31);
-        self.words += 1;
-    }
-
-    /// Bytes, eight at a time; a short tail is zero-padded and the length mixed in by
-    /// [`WordHash::finish`]'s word count plus an explicit length word.
-    pub fn bytes(&mut self, data: &[u8]) {
-        let mut chunks = data.chunks_exact(8);
-        for c in &mut chunks {
-            self.word(u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
+        self.buf[self.held] = w;
+        self.held += 1;
+        if self.held == LANES {
+            let buf = self.buf;
+            self.four(buf);
         }
-        let rest = chunks.remainder();
-        let mut tail = [0u8; 8];
-        tail[..rest.len()].copy_from_slice(rest);
-        self.word(u64::from_le_bytes(tail));
-        self.word(data.len() as u64);
     }
 
-    /// The final avalanche (SplitMix64's finaliser), so nearby inputs give unrelated outputs.
-    pub fn finish(self) -> u64 {
-        let mut z = self.h ^ self.words;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+    /// Four words at once, when none is held: one step of every lane.
+    #[inline(always)]
+    fn four(&mut self, w: [u64; LANES]) {
+        for (h, w) in self.lanes.iter_mut().zip(w) {
+            *h = step(*h, w);
+        }
+        self.held = 0;
+        self.words += LANES as u64;
+    }
+
+    /// Little-endian words of `data` (a multiple of 8 bytes long).
+    fn aligned(&mut self, data: &[u8]) {
+        debug_assert!(data.len() % 8 == 0);
+        let word = |c: &[u8]| u64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+        let mut rest = data;
+        while self.held != 0 && !rest.is_empty() {
+            self.word(word(&rest[..8]));
+            rest = &rest[8..];
+        }
+        let mut chunks = rest.chunks_exact(8 * LANES);
+        for c in &mut chunks {
+            self.four(std::array::from_fn(|i| word(&c[8 * i..8 * i + 8])));
+        }
+        for c in chunks.remainder().chunks_exact(8) {
+            self.word(word(c));
+        }
+    }
+
+    /// The held words stepped into their lanes, the lanes folded in order into one chain
+    /// seeded again by the seed, then the word count, then [`avalanche`].
+    pub fn finish(mut self) -> u64 {
+        for i in 0..self.held {
+            self.lanes[i] = step(self.lanes[i], self.buf[i]);
+        }
+        let words = self.words + self.held as u64;
+        let mut g = self.seed ^ 0x1319_8A2E_0370_7344;
+        for h in self.lanes {
+            g = step(g, h);
+        }
+        avalanche(step(g, words))
     }
 }
 
@@ -59,7 +111,7 @@ impl WordHash {
 /// concatenating them.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct StreamSum {
-    h: WordHash,
+    h: LaneHash,
     pending: [u8; 8],
     held: usize,
     len: u64,
@@ -68,7 +120,7 @@ pub(crate) struct StreamSum {
 impl StreamSum {
     pub fn new() -> Self {
         Self {
-            h: WordHash::new(1),
+            h: LaneHash::new(1),
             pending: [0; 8],
             held: 0,
             len: 0,
@@ -88,16 +140,14 @@ impl StreamSum {
             self.h.word(u64::from_le_bytes(self.pending));
             self.held = 0;
         }
-        let mut chunks = data.chunks_exact(8);
-        for c in &mut chunks {
-            self.h
-                .word(u64::from_le_bytes(c.try_into().unwrap_or([0; 8])));
-        }
-        let rest = chunks.remainder();
+        let whole = data.len() / 8 * 8;
+        self.h.aligned(&data[..whole]);
+        let rest = &data[whole..];
         self.pending[..rest.len()].copy_from_slice(rest);
         self.held = rest.len();
     }
 
+    /// The bytes in 8-byte little-endian words, the last zero-padded, then the byte length.
     pub fn finish(mut self) -> u64 {
         self.pending[self.held..].fill(0);
         self.h.word(u64::from_le_bytes(self.pending));
@@ -108,9 +158,9 @@ impl StreamSum {
 
 /// The checksum of a byte string.
 pub(crate) fn checksum(data: &[u8]) -> u64 {
-    let mut h = WordHash::new(1);
-    h.bytes(data);
-    h.finish()
+    let mut s = StreamSum::new();
+    s.update(data);
+    s.finish()
 }
 
 /// The fingerprint of a primitive slice that a saved tree records and a load checks: the count
@@ -129,7 +179,7 @@ pub(crate) fn checksum(data: &[u8]) -> u64 {
 /// assert_ne!(scene_hash(&a), scene_hash(&b));
 /// ```
 pub fn scene_hash<P: Primitive>(prims: &[P]) -> u64 {
-    let mut h = WordHash::new(2);
+    let mut h = LaneHash::new(2);
     h.word(prims.len() as u64);
     let mut points: Vec<Vec3> = Vec::with_capacity(16);
     let pair = |a: f32, b: f32| u64::from(a.to_bits()) | (u64::from(b.to_bits()) << 32);
@@ -163,6 +213,10 @@ mod tests {
             [8, 16],
             [3, 200],
             [100, 203],
+            [5, 37],
+            [31, 33],
+            [33, 101],
+            [0, 203],
             [203, 203],
         ] {
             let mut s = StreamSum::new();

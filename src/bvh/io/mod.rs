@@ -47,7 +47,7 @@ use crate::geometry::Primitive;
 /// The first eight bytes of every tree file.
 pub const MAGIC: [u8; 8] = *b"BVHRTREE";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// The layout code of a [`Bvh`] (the generic node array).
 pub const LAYOUT_BVH: u32 = 1;
 /// The layout code of a [`WideBvh`](crate::bvh::wide::WideBvh) (4- or 8-wide nodes and leaf
