@@ -9,7 +9,9 @@
 //! `Bvh::read_for` — checksum, every range, `Bvh::validate` and the scene hash of the
 //! primitives included — so it is what `--load-bvh` pays besides reading the file. The `wide`
 //! rows are the renderer's default wide tree (`WideBvh::build`, `DEFAULT_PARAMS`, the widest
-//! nodes this CPU runs) against `WideBvh::read_for`, with the same checks.
+//! nodes this CPU runs) against `WideBvh::read_sized_for` (what `--load-bvh` calls, with the
+//! file's length), with the same checks; `TREE_FILES_PARTS=1` adds the parts and the reader
+//! of an input of unknown length, `WideBvh::read_for`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -64,14 +66,19 @@ fn wide_row(tris: &[Triangle]) {
         file.clear();
         wide.write_with(&mut file, &provenance).unwrap();
     });
-    let (load, back) = best_of(5, || WideBvh::read_for(&file[..], tris).unwrap());
+    let len = file.len() as u64;
+    let (load, back) = best_of(5, || WideBvh::read_sized_for(&file[..], len, tris).unwrap());
     assert!(back == wide, "the loaded tree differs");
     if std::env::var_os("TREE_FILES_PARTS").is_some() {
         let (copy, _) = best_of(5, || file.to_vec());
         let (sum, _) = best_of(5, || bvhrender::bvh::io::checksum_for_fuzzing(&file));
         let (hash, _) = best_of(5, || bvhrender::bvh::io::scene_hash(tris));
-        let (bare, _) = best_of(5, || WideBvh::read_from(&file[..]).unwrap());
-        eprintln!("copy {copy:.4} checksum {sum:.4} scene hash {hash:.4} read_from {bare:.4}");
+        let (bare, _) = best_of(5, || WideBvh::read_sized(&file[..], len).unwrap());
+        let (streamed, _) = best_of(5, || WideBvh::read_for(&file[..], tris).unwrap());
+        eprintln!(
+            "copy {copy:.4} checksum {sum:.4} scene hash {hash:.4} read_sized {bare:.4} \
+             read_for (length unknown) {streamed:.4}"
+        );
     }
     println!(
         "| wide{} | binned | {:.3} | {:.4} | {:.4} | {:.3} | {:.1} |",

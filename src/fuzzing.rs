@@ -181,14 +181,32 @@ pub fn load_wide_bytes(data: &[u8]) {
         sealed[n..].copy_from_slice(&sum.to_le_bytes());
     }
     for bytes in [data, &sealed[..]] {
-        let Ok((wide, provenance)) = crate::bvh::wide::WideBvh::read_with_provenance(bytes) else {
+        use crate::bvh::wide::WideBvh;
+        // The two readers check the same things in the same order: one once each section is
+        // in, the other piece by piece with the length known up front.
+        let streamed = WideBvh::read_with_provenance(bytes);
+        let sized = WideBvh::read_sized(bytes, bytes.len() as u64);
+        match (&streamed, &sized) {
+            (Ok((a, _)), Ok(b)) => assert!(a == b, "the sized load gave another tree"),
+            (Err(a), Err(b)) => assert_eq!(
+                std::mem::discriminant(a),
+                std::mem::discriminant(b),
+                "the streamed and the sized load fail differently: {a:?} against {b:?}"
+            ),
+            (a, b) => panic!(
+                "the streamed and the sized load disagree: {:?} against {:?}",
+                a.as_ref().err(),
+                b.as_ref().err()
+            ),
+        }
+        let Ok((wide, provenance)) = streamed else {
             continue;
         };
         check_wide_against_brute(&wide);
         let mut again = Vec::new();
         wide.write_with(&mut again, &provenance)
             .expect("writing to memory succeeds");
-        let back = crate::bvh::wide::WideBvh::read_from(&again[..]).expect("a written tree loads");
+        let back = WideBvh::read_from(&again[..]).expect("a written tree loads");
         assert!(back == wide, "the round trip changed the tree");
     }
 }

@@ -239,7 +239,22 @@ fn damaged_files_are_refused_with_their_own_error() {
         );
         let file = save(&wide, &tris);
         let at = Offsets::of(&wide, &file);
-        let load = |f: Vec<u8>| WideBvh::read_from(&reseal(f)[..]);
+        // Both readers, which must fail alike: the streamed one checks each section once it
+        // is in, the sized one each piece as it arrives.
+        let load = |f: Vec<u8>| {
+            let f = reseal(f);
+            let streamed = WideBvh::read_from(&f[..]);
+            let sized = WideBvh::read_sized(&f[..], f.len() as u64);
+            let kind = |r: &Result<WideBvh, LoadError>| {
+                r.as_ref().map(|_| ()).map_err(std::mem::discriminant)
+            };
+            assert_eq!(
+                kind(&streamed),
+                kind(&sized),
+                "{streamed:?} against {sized:?}"
+            );
+            streamed
+        };
         let node_err = |r: Result<WideBvh, LoadError>, what: &str| match r {
             Err(
                 LoadError::BadNode { .. } | LoadError::InvalidTree(_) | LoadError::BadHeader { .. },
@@ -347,10 +362,33 @@ fn truncated_and_bit_flipped_files_never_panic() {
         let file = save(&wide, &tris);
         for len in 0..file.len() {
             assert!(WideBvh::read_from(&file[..len]).is_err(), "length {len}");
+            let short = &file[..len];
+            assert!(
+                WideBvh::read_sized(short, len as u64).is_err(),
+                "length {len}"
+            );
+            // A length that says more or less than the input holds.
+            assert!(
+                WideBvh::read_sized(short, file.len() as u64).is_err(),
+                "length {len}"
+            );
+            assert!(
+                WideBvh::read_sized(&file[..], len as u64).is_err(),
+                "length {len}"
+            );
         }
         let mut longer = file.clone();
         longer.push(0);
         assert!(WideBvh::read_from(&longer[..]).is_err());
+        let n = longer.len() as u64;
+        assert_eq!(
+            WideBvh::read_sized(&longer[..], n),
+            Err(LoadError::TrailingBytes { extra: 1 })
+        );
+        assert_eq!(
+            WideBvh::read_sized(&file[..], file.len() as u64).unwrap(),
+            wide
+        );
         for bit in 0..file.len() * 8 {
             let mut f = file.clone();
             f[bit / 8] ^= 1 << (bit % 8);
@@ -596,7 +634,12 @@ fn a_child_stored_before_its_parent_is_refused() {
         }
         match WideBvh::read_from(&reseal(f)[..]) {
             Err(LoadError::BadNode { reason, .. }) => {
-                assert!(reason.contains("before its parent"), "{width:?}: {reason}")
+                // The loader checks nodes in storage order, so it meets either the child
+                // before anything has named it, or the parent naming an earlier node.
+                assert!(
+                    reason.contains("before its parent") || reason.contains("after its parent"),
+                    "{width:?}: {reason}"
+                )
             }
             other => panic!("{width:?}: {other:?}"),
         }

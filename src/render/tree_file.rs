@@ -83,8 +83,19 @@ pub(crate) fn load_bvh<V: StoredVolume>(
 }
 
 /// The wide tree saved in `path` for `shapes`.
+///
+/// Read with the file's length known ([`WideBvh::read_sized_for`]): each section is allocated
+/// once at its size and checked piece by piece as it arrives (`docs/queries.md` has the
+/// figures against [`WideBvh::read_for`]).
 pub(crate) fn load_wide(path: &Path, shapes: &[Shape]) -> Result<WideBvh, RenderError> {
-    loaded(path, WideBvh::read_for(open(path)?, shapes))
+    let file = open(path)?;
+    let meta = file.metadata().map_err(|e| failed(LOAD_FLAG, path, e))?;
+    // A pipe or device has no length to trust: read it as a stream.
+    if meta.is_file() {
+        loaded(path, WideBvh::read_sized_for(file, meta.len(), shapes))
+    } else {
+        loaded(path, WideBvh::read_for(file, shapes))
+    }
 }
 
 /// What a saved tree records: the scene's hash, the builder and its parameters.

@@ -16,9 +16,16 @@
 //! bounds), and every coordinate is finite and no radius negative. A loaded tree therefore
 //! answers every query exactly as brute force over its own shapes does, which the fuzz
 //! harness checks.
+//!
+//! Speed (the issue asks for a load within 0.1× the build): each section is read straight
+//! into the tree's own vector a cache-sized piece at a time, and each piece is summed and, for
+//! the triangle blocks, checked while it is in cache — the node pass runs as soon as the nodes
+//! are in, before the blocks arrive, so it can tell each block its leaf's box. With the
+//! input's length known ([`WideBvh::read_sized`]) each vector is allocated once, at its size.
 
 use std::io::{self, Read, Write};
 
+mod blocks;
 mod check;
 
 use super::node::{MAX_BLOCKS_PER_LEAF, WIDTH};
@@ -31,7 +38,8 @@ use crate::bvh::io::{
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::geometry::Cone;
 use crate::geometry::Primitive;
-use check::{check_counts, check_tree, Counts};
+use blocks::BlockChecks;
+use check::{check_counts, Counts, NodeChecks};
 
 /// Bytes of one stored triangle block: 36 coordinates and 4 indices.
 const BLOCK_BYTES: usize = 4 * (9 * WIDTH + WIDTH);
@@ -101,8 +109,23 @@ impl WideBvh {
     /// everything the module lists except the scene: use [`WideBvh::read_for`] to also
     /// reject a tree saved over other primitives. An 8-wide tree on a CPU without AVX2 is
     /// [`LoadError::UnsupportedWidth`].
+    ///
+    /// The input's length is not known in advance, so each section's vector grows with the
+    /// bytes that arrive (a hostile count cannot make it allocate more than about twice the
+    /// input); where the length is known, [`WideBvh::read_sized`] allocates each section once
+    /// and loads faster (measured in `docs/queries.md`).
     pub fn read_from(r: impl Read) -> Result<WideBvh, LoadError> {
-        Ok(Self::read_with_provenance(r)?.0)
+        Ok(parse(r, None)?.0)
+    }
+
+    /// [`WideBvh::read_from`] for an input of `len` bytes — a file's `metadata().len()`, a
+    /// slice's `len()`. The section sizes the header gives are checked against `len` before
+    /// anything is read past the header ([`LoadError::Truncated`],
+    /// [`LoadError::TrailingBytes`]), so each section's vector is allocated once at its size
+    /// (at most `len` bytes in all). An input that then ends early or goes on is the same
+    /// error, found while reading.
+    pub fn read_sized(r: impl Read, len: u64) -> Result<WideBvh, LoadError> {
+        Ok(parse(r, Some(len))?.0)
     }
 
     /// [`WideBvh::read_from`], also rejecting a tree saved over other primitives than `prims`:
@@ -112,28 +135,47 @@ impl WideBvh {
     /// With the `parallel` feature the primitives are hashed on another thread while the file
     /// is checked; without it, only once the file has loaded and only if it records a hash.
     pub fn read_for<P: Primitive>(r: impl Read, prims: &[P]) -> Result<WideBvh, LoadError> {
-        #[cfg(feature = "parallel")]
-        {
-            let mut hash = 0;
-            let loaded = rayon::in_place_scope(|s| {
-                s.spawn(|_| hash = scene_hash(prims));
-                parse(r)
-            });
-            let (wide, provenance) = loaded?;
-            check_scene_hash(&provenance, prims.len(), || hash)?;
-            Ok(wide)
-        }
-        #[cfg(not(feature = "parallel"))]
-        {
-            let (wide, provenance) = parse(r)?;
-            check_scene_hash(&provenance, prims.len(), || scene_hash(prims))?;
-            Ok(wide)
-        }
+        load_for(r, None, prims)
+    }
+
+    /// [`WideBvh::read_for`] for an input of `len` bytes, as [`WideBvh::read_sized`] reads it.
+    /// What the renderer's `--load-bvh` calls, with the file's length.
+    pub fn read_sized_for<P: Primitive>(
+        r: impl Read,
+        len: u64,
+        prims: &[P],
+    ) -> Result<WideBvh, LoadError> {
+        load_for(r, Some(len), prims)
     }
 
     /// [`WideBvh::read_from`] with what the file records about the tree's origin.
     pub fn read_with_provenance(r: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
-        parse(r)
+        parse(r, None)
+    }
+}
+
+/// [`WideBvh::read_for`] and [`WideBvh::read_sized_for`].
+fn load_for<P: Primitive>(
+    r: impl Read,
+    len: Option<u64>,
+    prims: &[P],
+) -> Result<WideBvh, LoadError> {
+    #[cfg(feature = "parallel")]
+    {
+        let mut hash = 0;
+        let loaded = rayon::in_place_scope(|s| {
+            s.spawn(|_| hash = scene_hash(prims));
+            parse(r, len)
+        });
+        let (wide, provenance) = loaded?;
+        check_scene_hash(&provenance, prims.len(), || hash)?;
+        Ok(wide)
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        let (wide, provenance) = parse(r, len)?;
+        check_scene_hash(&provenance, prims.len(), || scene_hash(prims))?;
+        Ok(wide)
     }
 }
 
@@ -149,6 +191,9 @@ struct Source<'a, R> {
     /// The checksum of every byte before the records still to come (the header's
     /// included): each piece is summed as soon as it is read, while it is in cache.
     sum: StreamSum,
+    /// Whether the sections' sizes were checked against the input's known length, so that
+    /// each may be allocated whole before it is read.
+    sized: bool,
 }
 
 impl<R: Read> Source<'_, R> {
@@ -181,35 +226,48 @@ impl<R: Read> Source<'_, R> {
         Ok(())
     }
 
-    /// `count` records, read straight into their vector and summed as they arrive. It grows
-    /// by at most the bytes already read (and 1 MiB to start), so a hostile count fails at the
-    /// end of the input having allocated no more than about twice the input's size. Each
-    /// growth is backed by huge pages where the platform allows ([`advise_huge_pages`]), and
-    /// filled a [`PIECE`] at a time: the zeroing, the copy and the checksum of a piece all
-    /// touch it while it is in cache.
+    /// `count` records, read straight into their vector and summed as they arrive, each
+    /// piece then handed to `each` (with the index of its first record) while it is in
+    /// cache. With the input's length checked ([`Source::sized`]) the vector is allocated
+    /// once; otherwise it grows by at most the bytes already read (and 1 MiB to start), so a
+    /// hostile count fails at the end of the input having allocated no more than about twice
+    /// the input's size. Each allocation is backed by huge pages where the platform allows
+    /// ([`advise_huge_pages`]), and filled a [`PIECE`] at a time: the zeroing, the copy, the
+    /// checksum and `each` all touch a piece while it is in cache.
     fn records<T: Words>(
         &mut self,
         count: u64,
         section: &'static str,
+        mut each: impl FnMut(usize, &[T]),
     ) -> Result<Vec<T>, LoadError> {
         let size = std::mem::size_of::<T>();
         let needed = count.saturating_mul(size as u64);
         let per_piece = (PIECE / size).max(1);
         let mut out: Vec<T> = Vec::new();
         while (out.len() as u64) < count {
-            let room = ((1 << 20) / size).max(out.len());
-            let end = out.len() + (count - out.len() as u64).min(room as u64) as usize;
-            out.reserve_exact(end - out.len());
+            let left = count - out.len() as u64;
+            let room = if self.sized {
+                left
+            } else {
+                left.min(((1 << 20) / size).max(out.len()) as u64)
+            };
+            let room = usize::try_from(room).map_err(|_| too_big(section, needed))?;
+            out.try_reserve_exact(room)
+                .map_err(|_| too_big(section, needed))?;
             advise_huge_pages(&out);
+            let end = out.len() + room;
             while out.len() < end {
                 let old = out.len();
                 // SAFETY: all-zero bytes are a valid `T` (`Words`).
                 out.resize(old + per_piece.min(end - old), unsafe {
                     std::mem::zeroed()
                 });
-                let piece = as_bytes_mut(&mut out[old..]);
-                self.fill(piece, section, needed)?;
-                self.sum.update(piece);
+                let piece = &mut out[old..];
+                let bytes = as_bytes_mut(piece);
+                self.fill(bytes, section, needed)?;
+                self.sum.update(bytes);
+                from_le(piece);
+                each(old, piece);
             }
         }
         Ok(out)
@@ -230,6 +288,34 @@ impl<R: Read> Source<'_, R> {
         }
         Ok(u64::from_le_bytes(sum))
     }
+}
+
+/// A section this machine cannot allocate (its size was checked against the input first).
+fn too_big(section: &'static str, bytes: u64) -> LoadError {
+    LoadError::Io {
+        kind: io::ErrorKind::OutOfMemory,
+        message: format!("cannot allocate the {bytes} bytes of the {section}"),
+    }
+}
+
+/// The sections' sizes (in file order, the checksum last) against an input of `len` bytes
+/// whose first `at` bytes were the header.
+fn check_length(len: u64, mut at: u64, sections: &[(&'static str, u64)]) -> Result<(), LoadError> {
+    for &(section, bytes) in sections {
+        let end = at.saturating_add(bytes);
+        if end > len {
+            return Err(LoadError::Truncated {
+                section,
+                needed: bytes,
+                available: len.saturating_sub(at),
+            });
+        }
+        at = end;
+    }
+    if len > at {
+        return Err(LoadError::TrailingBytes { extra: len - at });
+    }
+    Ok(())
 }
 
 /// Bytes read into a record vector at a time: small enough to stay in the L2 cache between
@@ -279,7 +365,7 @@ fn as_bytes_mut<T: Words>(v: &mut [T]) -> &mut [u8] {
 }
 
 /// Turns records read as little-endian words into this machine's order (a no-op on
-/// little-endian machines).
+/// little-endian machines). The records reach every other function already converted.
 fn from_le<T: Words>(v: &mut [T]) {
     if cfg!(target_endian = "big") {
         for w in as_bytes_mut(v).chunks_exact_mut(4) {
@@ -289,10 +375,9 @@ fn from_le<T: Words>(v: &mut [T]) {
     }
 }
 
-/// A whole file: the header and its counts (checked before anything is allocated from them),
-/// the sections read straight into the tree's vectors and summed as they arrive, the
-/// checksum (so a damaged file reports it first), then the structure.
-fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
+/// A whole file of `len` bytes if known: the header and its counts (checked before anything
+/// is allocated from them, and against `len`), then the sections ([`sections`]).
+fn parse(mut input: impl Read, len: Option<u64>) -> Result<(WideBvh, Provenance), LoadError> {
     let mut head = Vec::with_capacity(MAX_HEADER);
     (&mut input)
         .take(MAX_HEADER as u64)
@@ -316,6 +401,21 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
     }
     check_counts(&counts)?;
     let header_len = head.len() - r.remaining();
+    if let Some(len) = len {
+        let bytes = |count: u64, size: usize| count.saturating_mul(size as u64);
+        check_length(
+            len,
+            header_len as u64,
+            &[
+                ("nodes", bytes(counts.nodes, node_bytes(width as usize))),
+                ("triangle blocks", bytes(counts.tris, BLOCK_BYTES)),
+                ("sphere blocks", bytes(counts.spheres, 4 * SPHERE_WORDS)),
+                ("cone blocks", bytes(counts.cones, 4 * CONE_WORDS)),
+                ("mixed leaves", bytes(counts.leaves, 4 * 6)),
+                ("checksum", 8),
+            ],
+        )?;
+    }
     let mut sum = StreamSum::new();
     sum.update(&head[..header_len]);
     let mut src = Source {
@@ -323,47 +423,98 @@ fn parse(mut input: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
         input,
         taken: header_len as u64,
         sum,
+        sized: len.is_some(),
     };
-    let prims = counts.prims as usize;
-    let depth = counts.depth as usize;
-    let mut nodes = if width == 8 {
-        Nodes::Eight(src.records(counts.nodes, "nodes")?)
+    let (nodes, blocks, shapes) = if width == 8 {
+        let (n, b, s) = sections::<WIDTH8, _>(&mut src, &counts)?;
+        (Nodes::Eight(n), b, s)
     } else {
-        Nodes::Four(src.records(counts.nodes, "nodes")?)
+        let (n, b, s) = sections::<WIDTH, _>(&mut src, &counts)?;
+        (Nodes::Four(n), b, s)
     };
-    let mut blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks")?;
-    let raw_spheres: Vec<[u32; SPHERE_WORDS]> = src.records(counts.spheres, "sphere blocks")?;
-    let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks")?;
-    let raw_leaves: Vec<[u32; 6]> = src.records(counts.leaves, "mixed leaves")?;
+    let wide = WideBvh {
+        nodes,
+        blocks,
+        shapes,
+        depth: counts.depth as usize,
+        prims: counts.prims as usize,
+    };
+    Ok((wide, provenance))
+}
+
+/// The sections after the header, of `W`-wide nodes, each read straight into its vector and
+/// summed as it arrives, then checked: the node pass ([`NodeChecks`]), which tells each
+/// triangle block its leaf's box, then the blocks ([`BlockChecks`]). With the input's length
+/// checked ([`Source::sized`]) both run on each piece as it arrives, while it is in cache;
+/// otherwise once their section is in, because their state is allocated from the counts,
+/// which only the bytes that arrived vouch for. The checksum is compared before any check's
+/// verdict, so a damaged file reports the damage; the mixed leaves and their blocks are
+/// checked last.
+fn sections<const W: usize, R: Read>(
+    src: &mut Source<'_, R>,
+    counts: &Counts,
+) -> Result<(Vec<WideNode<W>>, Vec<TriBlock>, Shapes), LoadError> {
+    let streamed = src.sized;
+    let mut failed: Option<LoadError> = None;
+    let mut node_checks = streamed.then(|| NodeChecks::<W>::new(counts));
+    let nodes: Vec<WideNode<W>> = src.records(counts.nodes, "nodes", |first, piece| {
+        if let Some(c) = &mut node_checks {
+            if let Err(e) = c.nodes(first, piece) {
+                failed = Some(e);
+                node_checks = None;
+            }
+        }
+    })?;
+    if !streamed {
+        let mut c = NodeChecks::<W>::new(counts);
+        match c.nodes(0, &nodes) {
+            Ok(()) => node_checks = Some(c),
+            Err(e) => failed = Some(e),
+        }
+    }
+    let mut checks = match node_checks.map(NodeChecks::finish) {
+        Some(Ok(plan)) => Some(BlockChecks::new(&nodes, plan, counts)),
+        Some(Err(e)) => {
+            failed = Some(e);
+            None
+        }
+        None => None,
+    };
+    let blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks", |first, piece| {
+        if let (true, Some(c)) = (streamed, &mut checks) {
+            if let Err(e) = c.tris(first, piece) {
+                failed = Some(e);
+                checks = None;
+            }
+        }
+    })?;
+    if let (false, Some(c)) = (streamed, &mut checks) {
+        if let Err(e) = c.tris(0, &blocks) {
+            failed = Some(e);
+            checks = None;
+        }
+    }
+    let raw_spheres: Vec<[u32; SPHERE_WORDS]> =
+        src.records(counts.spheres, "sphere blocks", |_, _| {})?;
+    let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks", |_, _| {})?;
+    let raw_leaves: Vec<[u32; 6]> = src.records(counts.leaves, "mixed leaves", |_, _| {})?;
     let computed = src.sum.finish();
     let stored = src.checksum()?;
     if computed != stored {
         return Err(LoadError::ChecksumMismatch { stored, computed });
     }
-    if cfg!(target_endian = "big") {
-        match &mut nodes {
-            Nodes::Four(n) => from_le(n),
-            Nodes::Eight(n) => from_le(n),
-        }
-        from_le(&mut blocks);
+    if let Some(e) = failed {
+        return Err(e);
     }
     let shapes = Shapes {
         spheres: raw_spheres.iter().map(sphere_block).collect(),
         cones: raw_cones.iter().map(cone_block).collect(),
         leaves: raw_leaves.iter().map(mixed_leaf).collect(),
     };
-    match &nodes {
-        Nodes::Four(n) => check_tree(n, &blocks, &shapes, prims, depth)?,
-        Nodes::Eight(n) => check_tree(n, &blocks, &shapes, prims, depth)?,
+    if let Some(c) = checks {
+        c.finish(&blocks, &shapes)?;
     }
-    let wide = WideBvh {
-        nodes,
-        blocks,
-        shapes,
-        depth,
-        prims,
-    };
-    Ok((wide, provenance))
+    Ok((nodes, blocks, shapes))
 }
 
 /// Words of a stored sphere block: centres `[axis][lane]`, radii, indices.
@@ -372,11 +523,11 @@ const SPHERE_WORDS: usize = 3 * WIDTH + WIDTH + WIDTH;
 const CONE_WORDS: usize = 8 * WIDTH + WIDTH;
 
 fn sphere_block(w: &[u32; SPHERE_WORDS]) -> SphereBlock {
-    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    let f = |i: usize| f32::from_bits(w[i]);
     SphereBlock {
         center: std::array::from_fn(|axis| std::array::from_fn(|lane| f(WIDTH * axis + lane))),
         radius: std::array::from_fn(|lane| f(3 * WIDTH + lane)),
-        prim: std::array::from_fn(|lane| u32::from_le(w[4 * WIDTH + lane])),
+        prim: std::array::from_fn(|lane| w[4 * WIDTH + lane]),
     }
 }
 
@@ -387,7 +538,7 @@ fn put_sphere_block(out: &mut Vec<u8>, b: &SphereBlock) {
 }
 
 fn cone_block(w: &[u32; CONE_WORDS]) -> ConeBlock {
-    let f = |i: usize| f32::from_bits(u32::from_le(w[i]));
+    let f = |i: usize| f32::from_bits(w[i]);
     let v = |i: usize| glam::Vec3::new(f(i), f(i + 1), f(i + 2));
     ConeBlock {
         cones: std::array::from_fn(|l| Cone {
@@ -396,7 +547,7 @@ fn cone_block(w: &[u32; CONE_WORDS]) -> ConeBlock {
             apex: v(8 * l + 4),
             apex_radius: f(8 * l + 7),
         }),
-        prim: std::array::from_fn(|lane| u32::from_le(w[8 * WIDTH + lane])),
+        prim: std::array::from_fn(|lane| w[8 * WIDTH + lane]),
     }
 }
 
@@ -424,7 +575,6 @@ fn put_cone_block(out: &mut Vec<u8>, b: &ConeBlock) {
 }
 
 fn mixed_leaf(w: &[u32; 6]) -> MixedLeaf {
-    let w = w.map(u32::from_le);
     MixedLeaf {
         tris: [w[0], w[1]],
         spheres: [w[2], w[3]],
