@@ -57,9 +57,12 @@
 //! instance, so they never hit their own surface at any scale.
 
 mod blas;
+mod check;
+mod io;
 mod traverse;
 
 pub use blas::{Blas, MeshBlas, WideBlas};
+pub use io::{two_level_scene_hash, TwoLevelProvenance};
 
 use std::fmt;
 
@@ -165,7 +168,7 @@ pub(crate) struct Placed {
 }
 
 /// A two-level BVH over instances of meshes (see the [module documentation](self)).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct TwoLevelBvh<B = WideBlas> {
     blases: Vec<B>,
     placed: Vec<Placed>,
@@ -247,41 +250,19 @@ impl<B: Blas> TwoLevelBvh<B> {
         builder: BuilderKind,
         params: &BuildParams,
     ) -> Result<Self, InstanceError> {
-        let mut placed = Vec::with_capacity(instances.len());
-        let mut first: u64 = 0;
-        for (i, inst) in instances.iter().enumerate() {
-            let Some(blas) = blases.get(inst.blas as usize) else {
-                return Err(InstanceError::BlasOutOfRange {
-                    instance: i,
-                    blas: inst.blas,
-                    blases: blases.len(),
-                });
-            };
-            let p = place(inst, blas, first as u32, i)?;
-            first += blas.len() as u64;
-            if first >= u32::MAX as u64 {
-                return Err(InstanceError::TooManyPrimitives(first));
-            }
-            placed.push(p);
-        }
+        let (placed, flat_len) = place_all(&blases, instances)?;
         let boxes: Vec<WorldBox> = placed.iter().map(|p| WorldBox(p.world)).collect();
         let tlas = Bvh::<Aabb>::build(&boxes, builder, params)?;
+        Ok(Self::assemble(blases, placed, tlas, flat_len))
+    }
+
+    /// The tree of placed instances and a TLAS over their world boxes (its primitive `i`
+    /// instance `i`): the per-node part of the rounding bound, the largest `relative` below
+    /// each node, computed bottom-up. A build and a load both end here, so a loaded tree is
+    /// the built one field for field.
+    fn assemble(blases: Vec<B>, placed: Vec<Placed>, tlas: Bvh<Aabb>, flat_len: u32) -> Self {
         let mut node_relative = vec![0.0f32; tlas.nodes().len()];
-        // Bottom-up maximum (pre-order reversed: children before parents).
-        let mut order = Vec::with_capacity(tlas.nodes().len());
-        let mut stack = if tlas.nodes().is_empty() {
-            vec![]
-        } else {
-            vec![0usize]
-        };
-        while let Some(n) = stack.pop() {
-            order.push(n);
-            let node = &tlas.nodes()[n];
-            if !node.is_leaf {
-                stack.extend(node.range());
-            }
-        }
-        for &n in order.iter().rev() {
+        for &n in post_order(&tlas).iter() {
             let node = &tlas.nodes()[n];
             node_relative[n] = if node.is_leaf {
                 tlas.leaf_prims(node)
@@ -292,13 +273,13 @@ impl<B: Blas> TwoLevelBvh<B> {
                 node.range().map(|c| node_relative[c]).fold(0.0, f32::max)
             };
         }
-        Ok(Self {
+        Self {
             blases,
             placed,
             tlas,
             node_relative,
-            flat_len: first as u32,
-        })
+            flat_len,
+        }
     }
 
     /// The BLASes, in the order instances name them.
@@ -378,6 +359,53 @@ impl<B: Blas> TwoLevelBvh<B> {
         let reach = ray.origin.abs().max_element() + t.abs() * ray.dir.abs().max_element();
         SQRT3 * (p.fixed + p.relative * reach)
     }
+}
+
+/// Every instance placed in order ([`place`]), and the flattened primitive count; fails
+/// naming the instance on a BLAS index out of range, a transform that cannot be placed, or a
+/// flattened count past what a `u32` id can name.
+fn place_all<B: Blas>(
+    blases: &[B],
+    instances: &[Instance],
+) -> Result<(Vec<Placed>, u32), InstanceError> {
+    let mut placed = Vec::with_capacity(instances.len());
+    let mut first: u64 = 0;
+    for (i, inst) in instances.iter().enumerate() {
+        let Some(blas) = blases.get(inst.blas as usize) else {
+            return Err(InstanceError::BlasOutOfRange {
+                instance: i,
+                blas: inst.blas,
+                blases: blases.len(),
+            });
+        };
+        let p = place(inst, blas, first as u32, i)?;
+        first += blas.len() as u64;
+        if first >= u32::MAX as u64 {
+            return Err(InstanceError::TooManyPrimitives(first));
+        }
+        placed.push(p);
+    }
+    Ok((placed, first as u32))
+}
+
+/// The TLAS's nodes children before parents (a pre-order from the root, reversed); only the
+/// nodes reached from the root.
+fn post_order(tlas: &Bvh<Aabb>) -> Vec<usize> {
+    let mut order = Vec::with_capacity(tlas.nodes().len());
+    let mut stack = if tlas.nodes().is_empty() {
+        vec![]
+    } else {
+        vec![0usize]
+    };
+    while let Some(n) = stack.pop() {
+        order.push(n);
+        let node = &tlas.nodes()[n];
+        if !node.is_leaf {
+            stack.extend(node.range());
+        }
+    }
+    order.reverse();
+    order
 }
 
 /// The traversal's data of one instance.

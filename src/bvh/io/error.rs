@@ -100,6 +100,43 @@ pub enum LoadError {
         /// The given primitives' hash.
         given: u64,
     },
+    /// A two-level tree file's top-level tree (its nested [`Bvh`](crate::bvh::Bvh) file) is
+    /// rejected, for the reason inside.
+    InTlas(Box<LoadError>),
+    /// A two-level tree file's BLAS `blas` (its nested wide tree file) is rejected, for the
+    /// reason inside.
+    InBlas {
+        /// The BLAS's index.
+        blas: u64,
+        /// Why it was rejected.
+        error: Box<LoadError>,
+    },
+    /// An instance of a two-level tree file cannot be placed, or lies outside the top-level
+    /// boxes that must contain it.
+    BadInstance {
+        /// The instance's index.
+        instance: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A two-level tree file was built over another number of meshes than those given.
+    WrongMeshCount {
+        /// The file's count of meshes (BLASes).
+        file: u64,
+        /// The count given.
+        given: u64,
+    },
+}
+
+impl LoadError {
+    /// The error inside any [`LoadError::InTlas`] / [`LoadError::InBlas`] wrapping: what is
+    /// wrong, without where.
+    pub fn innermost(&self) -> &LoadError {
+        match self {
+            LoadError::InTlas(e) | LoadError::InBlas { error: e, .. } => e.innermost(),
+            e => e,
+        }
+    }
 }
 
 impl fmt::Display for LoadError {
@@ -161,6 +198,17 @@ impl fmt::Display for LoadError {
                 "tree file was built over another scene (scene hash {file:016x}, this scene's \
                  {given:016x})"
             ),
+            LoadError::InTlas(e) => write!(f, "two-level tree file, its top-level tree: {e}"),
+            LoadError::InBlas { blas, error } => {
+                write!(f, "two-level tree file, its BLAS {blas}: {error}")
+            }
+            LoadError::BadInstance { instance, reason } => {
+                write!(f, "two-level tree file, instance {instance}: {reason}")
+            }
+            LoadError::WrongMeshCount { file, given } => write!(
+                f,
+                "two-level tree file was built over {file} meshes, but the scene has {given}"
+            ),
         }
     }
 }
@@ -181,6 +229,7 @@ fn layout_name(code: u32) -> &'static str {
     match code {
         super::LAYOUT_BVH => "a generic tree",
         super::LAYOUT_WIDE => "a wide tree",
+        super::LAYOUT_TWO_LEVEL => "a two-level tree",
         _ => "an unknown layout",
     }
 }

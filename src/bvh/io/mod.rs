@@ -53,6 +53,8 @@ pub const LAYOUT_BVH: u32 = 1;
 /// The layout code of a [`WideBvh`](crate::bvh::wide::WideBvh) (4- or 8-wide nodes and leaf
 /// blocks; `WideBvh::write_to`).
 pub const LAYOUT_WIDE: u32 = 2;
+/// The layout code of a [`TwoLevelBvh`](crate::bvh::instance::TwoLevelBvh) (`TwoLevelBvh::write_to`).
+pub const LAYOUT_TWO_LEVEL: u32 = 3;
 /// The longest kind or builder name a file may hold.
 const MAX_NAME: usize = 64;
 /// The bit of a stored node's count that marks a leaf.
