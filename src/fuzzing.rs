@@ -242,3 +242,85 @@ pub fn check_wide_against_brute(wide: &crate::bvh::wide::WideBvh) {
         assert_eq!(wide.any_hit(ray), occluded, "any hit: {ray:?}");
     }
 }
+
+/// Loads arbitrary bytes as a saved two-level tree
+/// ([`TwoLevelBvh`](crate::bvh::instance::TwoLevelBvh) of [`WideBlas`](crate::bvh::instance::WideBlas)es),
+/// as given and re-sealed with a correct checksum. A load may fail; a panic is the bug. A
+/// tree that loads must answer closest-hit and any-hit queries exactly as brute force over
+/// its instances' own triangles, each tested in its instance's coordinates as the two-level
+/// traversal tests it, with no instance culled ([`check_two_level_against_brute`]: loading
+/// proves every top-level box contains what is below it), and survive another round trip
+/// unchanged.
+pub fn load_two_level_bytes(data: &[u8]) {
+    use crate::bvh::instance::TwoLevelBvh;
+    let mut sealed = data.to_vec();
+    if sealed.len() >= 8 {
+        let n = sealed.len() - 8;
+        let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
+        sealed[n..].copy_from_slice(&sum.to_le_bytes());
+    }
+    for bytes in [data, &sealed[..]] {
+        let Ok((tree, provenance)) = TwoLevelBvh::read_with_provenance(bytes) else {
+            continue;
+        };
+        check_two_level_against_brute(&tree);
+        let mut again = Vec::new();
+        tree.write_with(&mut again, &provenance)
+            .expect("writing to memory succeeds");
+        let back = TwoLevelBvh::read_from(&again[..]).expect("a written tree loads");
+        assert!(back == tree, "the round trip changed the tree");
+        let mut twice = Vec::new();
+        back.write_with(&mut twice, &provenance)
+            .expect("writing to memory succeeds");
+        assert!(twice == again, "a second save differs");
+    }
+}
+
+/// Rays at the first instances' world boxes and at their meshes' first triangles, from two
+/// origins, plus two stray rays: each answered by the two-level traversal exactly as brute
+/// force over every instance's mesh in its own coordinates
+/// ([`TwoLevelBvh::closest_hit_every_instance`](crate::bvh::instance::TwoLevelBvh::closest_hit_every_instance)),
+/// with the BLAS's triangles as its wide tree holds them ([`wide_shapes`]).
+pub fn check_two_level_against_brute(
+    tree: &crate::bvh::instance::TwoLevelBvh<crate::bvh::instance::WideBlas>,
+) {
+    let meshes: Vec<Vec<Shape>> = tree
+        .blases()
+        .iter()
+        .map(|b| wide_shapes(b.tree()))
+        .collect();
+    let key = |h: Option<crate::geometry::Hit>| h.map(|h| (h.t.to_bits(), h.prim));
+    let mut rays = vec![
+        Ray::new(Vec3::splat(-1.0), Vec3::ONE),
+        Ray::new(Vec3::new(0.5, 0.25, 10.0), -Vec3::Z),
+    ];
+    let mut targets = Vec::new();
+    for (i, inst) in tree.instances().enumerate().take(32) {
+        let world = tree.world_bounds(i);
+        if !world.is_empty() {
+            targets.push(world.center());
+        }
+        if let Some(s) = meshes[inst.blas as usize].first() {
+            targets.push(inst.transform.transform_point3(s.centroid()));
+        }
+    }
+    for c in targets {
+        for o in [Vec3::new(-3.0, 7.0, 11.0), Vec3::new(5.0, -2.0, -9.0)] {
+            rays.push(Ray::new(o, c - o));
+        }
+    }
+    for ray in &rays {
+        let want = tree.closest_hit_every_instance(ray, |j, l| {
+            BruteForce::closest(&meshes[j], l, &mut NoCount)
+        });
+        assert_eq!(
+            key(tree.closest_hit(ray)),
+            key(want),
+            "closest hit: {ray:?}"
+        );
+        let occluded = tree.any_hit_every_instance(ray, |j, l| {
+            BruteForce::occluded(&meshes[j], l, &mut NoCount)
+        });
+        assert_eq!(tree.any_hit(ray), occluded, "any hit: {ray:?}");
+    }
+}

@@ -44,6 +44,11 @@ fn load_wide_inputs() {
     replay("load_wide", bvhrender::fuzzing::load_wide_bytes);
 }
 
+#[test]
+fn load_two_level_inputs() {
+    replay("load_two_level", bvhrender::fuzzing::load_two_level_bytes);
+}
+
 #[cfg(feature = "render")]
 #[test]
 fn loader_inputs() {
