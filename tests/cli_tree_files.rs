@@ -1,6 +1,10 @@
 //! `--save-bvh` and `--load-bvh` (issue #16): a loaded tree traces the built tree's image bit
-//! for bit in every layout, its `build_seconds` is the load's, and a file for another scene,
-//! volume kind or layout is refused with one line naming the file and what differs.
+//! for bit in every layout, the two-level tree of an instanced scene included, its
+//! `build_seconds` is the load's, and a file for another scene, volume kind or layout (a flat
+//! tree for an instanced render, or the reverse) is refused with one line naming the file and
+//! what differs.
+
+mod common;
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -153,6 +157,7 @@ fn assert_load_matches_build(dir: &TempDir, scene: &Path, flags: &[&str], tag: &
         .into_iter()
         .filter(|f| !f.ends_with(".png") && !f.ends_with(".json") && !f.ends_with(".bvh"))
         .filter(|f| !f.ends_with(".obj") && !f.ends_with(".nff"))
+        .filter(|f| !f.ends_with(".gltf") && !f.ends_with(".bin"))
         .collect();
     assert!(strays.is_empty(), "{tag}: files left over: {strays:?}");
 }
@@ -289,4 +294,119 @@ fn a_file_for_another_scene_kind_or_layout_is_refused() {
         &["--save-bvh", "no/such/dir/t.bvh"],
     );
     assert_eq!(dir.files(), before);
+}
+
+/// The statistics of the instanced path that must not change when its tree is loaded.
+const INSTANCING_KEYS: [&str; 6] = [
+    "instances",
+    "meshes",
+    "unique_triangles",
+    "triangles",
+    "blas_bytes",
+    "tlas_bytes",
+];
+
+/// [`assert_load_matches_build`] for an instanced render, which must stay instanced with the
+/// same two-level statistics when loaded.
+fn assert_instanced_load_matches_build(dir: &TempDir, scene: &Path, flags: &[&str], tag: &str) {
+    let mut all = vec!["--instancing", "on"];
+    all.extend(flags);
+    assert_load_matches_build(dir, scene, &all, tag);
+    let json = |s: &str| fs::read_to_string(dir.path(&format!("{tag}-{s}.json"))).unwrap();
+    let (built, loaded) = (json("built"), json("loaded"));
+    for key in INSTANCING_KEYS {
+        let b = json_number(&built, key);
+        assert!(b.is_some_and(|n| n > 0.0), "{tag}: {key} in {built}");
+        assert_eq!(b, json_number(&loaded, key), "{tag}: {key}");
+    }
+}
+
+#[test]
+fn an_instanced_render_loads_its_two_level_tree_to_the_same_image() {
+    let dir = TempDir::new("two-level");
+    let synthetic = common::gltf::synthetic(&dir.0);
+    assert_instanced_load_matches_build(&dir, &synthetic, &[], "synthetic");
+    assert_instanced_load_matches_build(&dir, &synthetic, &["--builder", "sah"], "synthetic-sah");
+    let many = common::gltf::many(&dir.0, 300);
+    assert_instanced_load_matches_build(&dir, &many, &[], "many");
+    // `--instancing auto` keeps the scene instanced with a tree file too.
+    assert_load_matches_build(&dir, &synthetic, &[], "auto");
+    let j = fs::read_to_string(dir.path("auto-loaded.json")).unwrap();
+    assert_eq!(json_number(&j, "instances"), Some(8.0), "{j}");
+}
+
+#[test]
+fn the_2cylinder_engine_loads_its_two_level_tree_to_the_same_image() {
+    let engine =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/gltf/2CylinderEngine.glb");
+    if !engine.is_file() {
+        eprintln!("skipped: {} is absent", engine.display());
+        return;
+    }
+    let dir = TempDir::new("engine");
+    assert_instanced_load_matches_build(&dir, &engine, &[], "engine");
+}
+
+#[test]
+fn a_flat_tree_for_an_instanced_render_and_the_reverse_are_refused() {
+    let dir = TempDir::new("two-level-refused");
+    let synthetic = common::gltf::synthetic(&dir.0);
+    // The same scene with its first placement moved a quarter unit.
+    let text = fs::read_to_string(&synthetic).unwrap();
+    let moved_text = text.replacen("-3, 0, 0, 1]", "-3.25, 0, 0, 1]", 1);
+    assert_ne!(moved_text, text);
+    fs::write(dir.path("moved.gltf"), moved_text).unwrap();
+    let scene = synthetic.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let mut a = vec!["--size", "16x12", "--out", "x.png"];
+        a.extend(args);
+        bvhrender(&dir, &a)
+    };
+    assert_ok(&run(&[
+        scene,
+        "--instancing",
+        "on",
+        "--save-bvh",
+        "two.bvh",
+    ]));
+    assert_ok(&run(&[
+        scene,
+        "--instancing",
+        "off",
+        "--save-bvh",
+        "flat.bvh",
+    ]));
+    assert_error(
+        &run(&[scene, "--instancing", "on", "--load-bvh", "flat.bvh"]),
+        1,
+        &[
+            "--load-bvh flat.bvh",
+            "wide tree",
+            "two-level tree",
+            "--instancing off",
+        ],
+    );
+    assert_error(
+        &run(&[scene, "--instancing", "off", "--load-bvh", "two.bvh"]),
+        1,
+        &[
+            "--load-bvh two.bvh",
+            "two-level tree",
+            "wide tree",
+            "--instancing on",
+        ],
+    );
+    assert_error(
+        &run(&["moved.gltf", "--instancing", "on", "--load-bvh", "two.bvh"]),
+        1,
+        &["--load-bvh two.bvh", "another scene"],
+    );
+    let mut cut = fs::read(dir.path("two.bvh")).unwrap();
+    cut.truncate(cut.len() - 100);
+    fs::write(dir.path("cut.bvh"), cut).unwrap();
+    assert_error(
+        &run(&[scene, "--instancing", "on", "--load-bvh", "cut.bvh"]),
+        1,
+        &["--load-bvh cut.bvh", "truncated"],
+    );
 }

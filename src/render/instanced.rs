@@ -20,9 +20,10 @@ use rayon::prelude::*;
 use super::shade::Surfaces;
 use super::stats::InstancingStats;
 use super::trace::{any_one_by_one, closest_one_by_one, trace_shading, Job, Queries, Traced};
-use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings, TreeFile};
+use super::tree_file;
+use super::{BuilderChoice, IntersectKind, Layout, RenderError, RenderSettings};
 use crate::bvh::build::{BuildError, BuilderKind};
-use crate::bvh::instance::{Instance, TwoLevelBvh, WideBlas};
+use crate::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBlas};
 use crate::bvh::traverse::Counter;
 use crate::bvh::volume::BvKind;
 use crate::bvh::wide::{PacketCounts, WideBuilder, WideBvh};
@@ -31,7 +32,8 @@ use crate::geometry::{Hit, Ray};
 use crate::scene::{Material, MeshInstances, Scene};
 
 /// Why the instanced path cannot trace with `settings`, or `None` if it can: it traces one
-/// kind of tree, boxes in a wide bottom level, ordered and watertight, built (not loaded).
+/// kind of tree, boxes in a wide bottom level, ordered and watertight (built, or saved and
+/// loaded as a two-level tree file: `--save-bvh`, `--load-bvh`).
 pub fn instancing_obstacle(settings: &RenderSettings) -> Option<&'static str> {
     match settings.builder {
         BuilderChoice::BruteForce => return Some("--builder brute uses no tree"),
@@ -48,8 +50,6 @@ pub fn instancing_obstacle(settings: &RenderSettings) -> Option<&'static str> {
         Some("its traversal is ordered (--traverse ordered)")
     } else if settings.intersect != IntersectKind::Watertight {
         Some("its triangle test is the watertight one (--intersect watertight)")
-    } else if settings.tree_file != TreeFile::Build {
-        Some("--save-bvh and --load-bvh keep one flat tree, not two levels")
     } else {
         None
     }
@@ -86,30 +86,42 @@ fn build_blas(
     Ok(WideBlas::from_wide(wide).expect("a tree built over triangles holds only triangles"))
 }
 
+/// The placements as the two-level tree takes them.
+fn placements_of(instances: &MeshInstances) -> Vec<Instance> {
+    instances
+        .instances
+        .iter()
+        .map(|i| Instance {
+            blas: i.mesh,
+            transform: i.transform,
+        })
+        .collect()
+}
+
+/// The meshes' triangles, mesh by mesh (what a two-level tree file is checked against).
+fn mesh_triangles(instances: &MeshInstances) -> Vec<&[crate::geometry::Triangle]> {
+    instances.meshes.iter().map(|m| &m.triangles[..]).collect()
+}
+
+/// Builds one BLAS per mesh (in parallel, on the caller's pool) and the TLAS over the
+/// placements, both with `builder`.
+fn build_tree(
+    instances: &MeshInstances,
+    builder: BuilderKind,
+    settings: &RenderSettings,
+) -> Result<TwoLevelBvh<WideBlas>, RenderError> {
+    let blases = instances
+        .meshes
+        .par_iter()
+        .map(|m| build_blas(&m.triangles, builder, settings))
+        .collect::<Result<Vec<_>, _>>()?;
+    TwoLevelBvh::build(blases, &placements_of(instances), builder, &settings.params)
+        .map_err(|e| RenderError::Instancing(e.to_string()))
+}
+
 impl<'a> InstancedScene<'a> {
-    /// Builds one BLAS per mesh (in parallel, on the caller's pool) and the TLAS over the
-    /// placements, both with `builder`.
-    fn build(
-        scene: &'a Scene,
-        instances: &'a MeshInstances,
-        builder: BuilderKind,
-        settings: &RenderSettings,
-    ) -> Result<Self, RenderError> {
-        let blases = instances
-            .meshes
-            .par_iter()
-            .map(|m| build_blas(&m.triangles, builder, settings))
-            .collect::<Result<Vec<_>, _>>()?;
-        let placed: Vec<Instance> = instances
-            .instances
-            .iter()
-            .map(|i| Instance {
-                blas: i.mesh,
-                transform: i.transform,
-            })
-            .collect();
-        let tree = TwoLevelBvh::build(blases, &placed, builder, &settings.params)
-            .map_err(|e| RenderError::Instancing(e.to_string()))?;
+    /// The scene traced through `tree` (built or loaded over `instances`).
+    fn new(scene: &'a Scene, instances: &'a MeshInstances, tree: TwoLevelBvh<WideBlas>) -> Self {
         let placements = instances
             .instances
             .iter()
@@ -121,12 +133,12 @@ impl<'a> InstancedScene<'a> {
                 }
             })
             .collect();
-        Ok(Self {
+        Self {
             tree,
             scene,
             instances,
             placements,
-        })
+        }
     }
 
     /// The two-level hit as the flattened scene's (see the module documentation).
@@ -250,7 +262,9 @@ pub(crate) struct InstancedRun {
     pub stats: InstancingStats,
 }
 
-/// Builds the two-level tree over `instances` with `builder` and traces `job` through it.
+/// Builds the two-level tree over `instances` with `builder` (or loads it, `--load-bvh`,
+/// checked against the scene's meshes and placements), saves it if asked (`--save-bvh`),
+/// and traces `job` through it. `build_seconds` is the build's or the load's time.
 pub(crate) fn run(
     job: &Job<'_>,
     instances: &MeshInstances,
@@ -258,8 +272,21 @@ pub(crate) fn run(
     builder: BuilderKind,
 ) -> Result<InstancedRun, RenderError> {
     let start = Instant::now();
-    let scene = InstancedScene::build(job.scene, instances, builder, settings)?;
+    let tree = match settings.tree_file.load_path() {
+        Some(path) => {
+            tree_file::load_two_level(path, &mesh_triangles(instances), &placements_of(instances))?
+        }
+        None => build_tree(instances, builder, settings)?,
+    };
     let build_seconds = start.elapsed().as_secs_f64();
+    if let Some(path) = settings.tree_file.save_path() {
+        let provenance =
+            TwoLevelProvenance::new(&mesh_triangles(instances), &placements_of(instances))
+                .built_by(builder, &settings.params)
+                .blases_built_by(builder, &settings.wide_params.with_arity(2));
+        tree_file::save_two_level(path, &tree, &provenance)?;
+    }
+    let scene = InstancedScene::new(job.scene, instances, tree);
     let traced = trace_shading(job, &scene, &scene);
     Ok(InstancedRun {
         traced,

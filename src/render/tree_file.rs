@@ -2,10 +2,12 @@
 //! FILE` traces a saved one instead of building (issue #16).
 //!
 //! The file is the tree's own format (`docs/bvh-format.md`): a [`WideBvh`] when the render
-//! traces the wide layout, else the generic [`Bvh`] of the render's volume kind. It records
-//! the scene's [`scene_hash`](crate::bvh::io::scene_hash) (over the scene's shapes), so a load
-//! refuses a file saved for another scene, another volume kind or the other layout, with the
-//! loader's [`LoadError`] naming what differs. A loaded tree is bit for bit the saved one, so
+//! traces the wide layout, the generic [`Bvh`] of the render's volume kind for the generic
+//! layout, and a [`TwoLevelBvh`] (layout 3) when it traces an instanced scene. It records
+//! the scene's [`scene_hash`](crate::bvh::io::scene_hash) (over the scene's shapes; for a
+//! two-level tree over each mesh and the placements), so a load refuses a file saved for
+//! another scene, another volume kind or another layout — a flat tree for an instanced render
+//! or the reverse included — with the loader's [`LoadError`] naming what differs. A loaded tree is bit for bit the saved one, so
 //! the image is the built tree's; `build_seconds` is then the load's time (reading the file
 //! included).
 //!
@@ -18,10 +20,11 @@ use std::path::{Path, PathBuf};
 use super::output::OutputFile;
 use super::RenderError;
 use crate::bvh::build::{BuildParams, BuilderKind};
-use crate::bvh::io::{LoadError, Provenance, StoredVolume};
+use crate::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBlas};
+use crate::bvh::io::{LoadError, Provenance, StoredVolume, LAYOUT_TWO_LEVEL};
 use crate::bvh::wide::WideBvh;
 use crate::bvh::Bvh;
-use crate::geometry::Shape;
+use crate::geometry::{Shape, Triangle};
 
 /// Whether a render builds its tree, builds and saves it, or loads it.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -71,7 +74,20 @@ fn open(path: &Path) -> Result<File, RenderError> {
 }
 
 fn loaded<T>(path: &Path, r: Result<T, LoadError>) -> Result<T, RenderError> {
-    r.map_err(|e| failed(LOAD_FLAG, path, e))
+    r.map_err(|e| {
+        let hint = match e {
+            LoadError::WrongLayout {
+                found: LAYOUT_TWO_LEVEL,
+                ..
+            } => "; it was saved by an instanced render (load the scene with --instancing on)",
+            LoadError::WrongLayout {
+                expected: LAYOUT_TWO_LEVEL,
+                ..
+            } => "; the scene is instanced (load it flattened, --instancing off, to trace a flat tree)",
+            _ => "",
+        };
+        failed(LOAD_FLAG, path, format!("{e}{hint}"))
+    })
 }
 
 /// The generic tree saved in `path` for `shapes`.
@@ -85,6 +101,15 @@ pub(crate) fn load_bvh<V: StoredVolume>(
 /// The wide tree saved in `path` for `shapes`.
 pub(crate) fn load_wide(path: &Path, shapes: &[Shape]) -> Result<WideBvh, RenderError> {
     loaded(path, WideBvh::read_for(open(path)?, shapes))
+}
+
+/// The two-level tree saved in `path` for `instances` of `meshes`.
+pub(crate) fn load_two_level(
+    path: &Path,
+    meshes: &[&[Triangle]],
+    instances: &[Instance],
+) -> Result<TwoLevelBvh<WideBlas>, RenderError> {
+    loaded(path, TwoLevelBvh::read_for(open(path)?, meshes, instances))
 }
 
 /// What a saved tree records: the scene's hash, the builder and its parameters.
@@ -124,4 +149,13 @@ pub(crate) fn save_wide(
 ) -> Result<(), RenderError> {
     let p = provenance(shapes, builder, params);
     save(path, |w| wide.write_with(w, &p))
+}
+
+/// Saves a two-level tree with its provenance (the meshes', the placements', the builders').
+pub(crate) fn save_two_level(
+    path: &Path,
+    tree: &TwoLevelBvh<WideBlas>,
+    provenance: &TwoLevelProvenance,
+) -> Result<(), RenderError> {
+    save(path, |w| tree.write_with(w, provenance))
 }

@@ -11,15 +11,17 @@ use super::CliError;
 #[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
 pub struct TreeFileArgs {
     /// Also write the tree the render traced to FILE (replaced if it exists; written to a
-    /// temporary file beside it and moved into place): the wide tree when the render traces
-    /// the wide layout, else the generic tree of the --bv kind. It records the scene's hash,
-    /// the builder and its parameters (docs/bvh-format.md).
+    /// temporary file beside it and moved into place): the two-level tree when the scene is
+    /// instanced, the wide tree when the render traces the wide layout, else the generic tree
+    /// of the --bv kind. It records the scene's hash, the builder and its parameters
+    /// (docs/bvh-format.md).
     #[arg(long, value_name = "FILE", conflicts_with = "load_bvh")]
     pub save_bvh: Option<PathBuf>,
 
     /// Trace the tree saved in FILE by --save-bvh instead of building one: the image is the
     /// built tree's, bit for bit, and build_seconds is the load's time. A file saved for
-    /// another scene, another --bv kind or the other layout is refused, naming what differs.
+    /// another scene, another --bv kind or another layout (a flat tree for an instanced
+    /// scene, or the reverse) is refused, naming what differs.
     /// The builder flags then only label the statistics.
     #[arg(long, value_name = "FILE")]
     pub load_bvh: Option<PathBuf>,
