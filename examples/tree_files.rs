@@ -9,7 +9,10 @@
 //! `Bvh::read_for` — checksum, every range, `Bvh::validate` and the scene hash of the
 //! primitives included — so it is what `--load-bvh` pays besides reading the file. The `wide`
 //! rows are the renderer's default wide tree (`WideBvh::build`, `DEFAULT_PARAMS`, the widest
-//! nodes this CPU runs) against `WideBvh::read_for`, with the same checks.
+//! nodes this CPU runs) against `WideBvh::read_for`, with the same checks. A glTF scene whose
+//! meshes several nodes place (`--instancing auto` would instance it) gets one `two-level`
+//! row instead: the renderer's two-level tree (a `WideBlas` per mesh, a binned-SAH TLAS)
+//! built, saved with `TwoLevelBvh::write_with` and loaded with `TwoLevelBvh::read_for`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -84,6 +87,49 @@ fn wide_row(tris: &[Triangle]) {
     );
 }
 
+fn two_level_row(instances: &bvhrender::scene::MeshInstances) {
+    use bvhrender::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBlas};
+    let meshes: Vec<&[Triangle]> = instances.meshes.iter().map(|m| &m.triangles[..]).collect();
+    let placed: Vec<Instance> = instances
+        .instances
+        .iter()
+        .map(|i| Instance {
+            blas: i.mesh,
+            transform: i.transform,
+        })
+        .collect();
+    let params = BuildParams::new();
+    let (build, tree) = best_of(3, || {
+        let blases = meshes
+            .iter()
+            .map(|m| WideBlas::build(m, &DEFAULT_PARAMS).unwrap())
+            .collect();
+        TwoLevelBvh::build(blases, &placed, BuilderKind::BinnedSah, &params).unwrap()
+    });
+    let provenance = TwoLevelProvenance::new(&meshes, &placed)
+        .built_by(BuilderKind::BinnedSah, &params)
+        .blases_built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+    let mut file = Vec::new();
+    let (save, ()) = best_of(3, || {
+        file.clear();
+        tree.write_with(&mut file, &provenance).unwrap();
+    });
+    let (load, back) = best_of(5, || {
+        TwoLevelBvh::read_for(&file[..], &meshes, &placed).unwrap()
+    });
+    assert!(back == tree, "the loaded tree differs");
+    println!(
+        "| two-level ({} instances, {} meshes) | binned | {:.4} | {:.4} | {:.4} | {:.3} | {:.2} |",
+        placed.len(),
+        meshes.len(),
+        build,
+        save,
+        load,
+        load / build,
+        file.len() as f64 / 1e6
+    );
+}
+
 fn main() {
     let paths: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
     if paths.is_empty() {
@@ -91,7 +137,9 @@ fn main() {
         std::process::exit(2);
     }
     for path in &paths {
-        let scene = match bvhrender::scene::load(Path::new(path)) {
+        let scene =
+            bvhrender::scene::load_with(Path::new(path), bvhrender::scene::Instancing::Auto);
+        let scene = match scene {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("{e}");
@@ -102,6 +150,10 @@ fn main() {
         println!("\n## {} ({} triangles)\n", path.display(), tris.len());
         println!("| bv | builder | build s | save s | load s | load / build | file MB |");
         println!("| --- | --- | --- | --- | --- | --- | --- |");
+        if let Some(instances) = &scene.instances {
+            two_level_row(instances);
+            continue;
+        }
         wide_row(&tris);
         if std::env::var_os("TREE_FILES_WIDE_ONLY").is_some() {
             continue;

@@ -22,6 +22,8 @@ use common::{bumpy_grid, triangle_soup, Rng};
 use glam::{Affine3A, Quat, Vec3};
 
 type Tree = TwoLevelBvh<WideBlas>;
+/// A named set of meshes and their placements.
+type InstanceSet = (&'static str, Vec<Vec<Triangle>>, Vec<Instance>);
 
 /// Two meshes: a bumpy grid and a small soup.
 fn meshes() -> Vec<Vec<Triangle>> {
@@ -189,7 +191,7 @@ impl Layout {
 /// The instance sets of the round trips: several kinds of placement, one mesh placed many
 /// times, a single identity placement, and none at all. (A placed mesh of no triangles is
 /// not among them: the TLAS build refuses its empty world box.)
-fn instance_sets() -> Vec<(&'static str, Vec<Vec<Triangle>>, Vec<Instance>)> {
+fn instance_sets() -> Vec<InstanceSet> {
     let m = meshes();
     let mut rng = Rng(11);
     vec![
