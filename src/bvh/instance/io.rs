@@ -216,8 +216,11 @@ impl TwoLevelBvh<WideBlas> {
     }
 
     /// Reads a tree written by [`TwoLevelBvh::write_to`] or [`TwoLevelBvh::write_with`],
-    /// checking everything the module lists except the scene: use [`TwoLevelBvh::read_for`]
-    /// to also reject a tree saved over other meshes or instances.
+    /// checking everything layout 3 of `docs/bvh-format.md` lists (the lengths, the checksum,
+    /// each nested file, every instance and every TLAS box) except the scene: use
+    /// [`TwoLevelBvh::read_for`] to also reject a tree saved over other meshes or instances.
+    /// Any failure is a [`LoadError`] naming the part (instance `i`, BLAS `j`, the TLAS);
+    /// none is a panic.
     pub fn read_from(r: impl Read) -> Result<Self, LoadError> {
         Ok(Self::read_with_provenance(r)?.0)
     }

@@ -55,6 +55,17 @@
 //! between the triangles of one instance. Shadow rays start from
 //! [`TwoLevelBvh::hit_point`], whose error bound includes the trip back into the
 //! instance, so they never hit their own surface at any scale.
+//!
+//! # Saving and loading
+//!
+//! A `TwoLevelBvh<WideBlas>` is kept between runs with [`TwoLevelBvh::write_with`] and
+//! [`TwoLevelBvh::read_for`] (also `write_to`, `read_from`, `read_with_provenance`), in
+//! layout 3 of `docs/bvh-format.md`: the instance table, then the TLAS and each BLAS as
+//! complete files of their own layouts. Loading checks every part, every placement (through
+//! the build's own code, which recomputes everything derived) and that every TLAS box
+//! contains the instances below it; [`TwoLevelBvh::read_for`] also checks the meshes and the
+//! placements against the file's hashes ([`TwoLevelProvenance`], [`two_level_scene_hash`]).
+//! A loaded tree is `==` the saved one and answers bit for bit as it does.
 
 mod blas;
 mod check;
