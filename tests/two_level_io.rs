@@ -271,12 +271,23 @@ fn the_provenance_is_recorded_and_write_to_records_counts_only() {
         p.blases[1].scene_hash,
         Provenance::new(&meshes[1]).scene_hash
     );
-    // Without recorded hashes only the counts can be checked: a moved instance passes.
+    // Without recorded hashes the meshes are checked by count only, but the instances are
+    // in the file: a moved one is refused all the same.
     let mut bare = Vec::new();
     tree.write_to(&mut bare).unwrap();
     let mut moved = instances.clone();
     moved[3].transform.translation.y += 0.5;
-    assert_eq!(Tree::read_for(&bare[..], &meshes, &moved).unwrap(), tree);
+    assert_eq!(
+        Tree::read_for(&bare[..], &meshes, &moved),
+        Err(LoadError::WrongInstances {
+            first: 3,
+            file: 12,
+            given: 12
+        })
+    );
+    let mut other = meshes.clone();
+    other[0][0].v[0].z += 0.5;
+    assert_eq!(Tree::read_for(&bare[..], &other, &instances).unwrap(), tree);
     let (_, p) = Tree::read_with_provenance(&bare[..]).unwrap();
     assert_eq!((p.top.scene_hash, p.top.builder), (None, None));
     assert!(matches!(

@@ -90,19 +90,21 @@ pub(super) fn check_containment(tlas: &Bvh<Aabb>, placed: &[Placed]) -> Result<(
             node.range().fold(Aabb::EMPTY, |b, c| b.union(below[c]))
         };
         if !contains(&node.bv, &below[n]) {
+            // Some instance below is outside: a box contains a union of boxes only if it
+            // contains each.
             let outside = instances_below(tlas, n)
                 .into_iter()
                 .find(|&i| !contains(&node.bv, &placed[i as usize].world))
                 .unwrap_or(0);
+            let world = placed
+                .get(outside as usize)
+                .map_or(Aabb::EMPTY, |p| p.world);
             return Err(LoadError::BadInstance {
                 instance: u64::from(outside),
                 reason: format!(
                     "its world box {:?}..{:?} lies outside its top-level node {n}'s box \
                      {:?}..{:?}",
-                    placed[outside as usize].world.min,
-                    placed[outside as usize].world.max,
-                    node.bv.min,
-                    node.bv.max
+                    world.min, world.max, node.bv.min, node.bv.max
                 ),
             });
         }

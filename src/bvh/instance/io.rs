@@ -232,7 +232,10 @@ impl TwoLevelBvh<WideBlas> {
     /// [`LoadError::WrongScene`]); another flattened primitive count
     /// ([`LoadError::WrongPrimCount`]); and, when recorded, another
     /// [`two_level_scene_hash`] — a moved, added, removed or reordered instance
-    /// ([`LoadError::WrongScene`]).
+    /// ([`LoadError::WrongScene`]). Last, whether recorded hashes or not, the file's instance
+    /// table itself against `instances`, BLAS index and transform bit for bit
+    /// ([`LoadError::WrongInstances`]), so a tree that loads places exactly the instances
+    /// given.
     pub fn read_for<M: AsRef<[Triangle]>>(
         r: impl Read,
         meshes: &[M],
@@ -261,6 +264,24 @@ impl TwoLevelBvh<WideBlas> {
         check_scene_hash(&provenance.top, count, || {
             two_level_scene_hash(&hashes, instances)
         })?;
+        let same = |a: &Instance, b: &Instance| {
+            a.blas == b.blas
+                && a.transform.to_cols_array().map(f32::to_bits)
+                    == b.transform.to_cols_array().map(f32::to_bits)
+        };
+        let first = instances
+            .iter()
+            .zip(tree.instances())
+            .position(|(a, b)| !same(a, &b))
+            .or((tree.instance_count() != instances.len())
+                .then(|| instances.len().min(tree.instance_count())));
+        if let Some(first) = first {
+            return Err(LoadError::WrongInstances {
+                first: first as u64,
+                file: tree.instance_count() as u64,
+                given: instances.len() as u64,
+            });
+        }
         Ok(tree)
     }
 

@@ -119,6 +119,17 @@ pub enum LoadError {
         /// What is wrong.
         reason: String,
     },
+    /// A two-level tree file places other instances than those given (another count, or
+    /// another mesh or transform from instance `first` on).
+    WrongInstances {
+        /// The first instance that differs (the shorter list's length if one is a prefix of
+        /// the other).
+        first: u64,
+        /// The file's instance count.
+        file: u64,
+        /// The given instance count.
+        given: u64,
+    },
     /// A two-level tree file was built over another number of meshes than those given.
     WrongMeshCount {
         /// The file's count of meshes (BLASes).
@@ -205,6 +216,11 @@ impl fmt::Display for LoadError {
             LoadError::BadInstance { instance, reason } => {
                 write!(f, "two-level tree file, instance {instance}: {reason}")
             }
+            LoadError::WrongInstances { first, file, given } => write!(
+                f,
+                "two-level tree file places {file} instances, the scene {given}; they differ \
+                 from instance {first} on"
+            ),
             LoadError::WrongMeshCount { file, given } => write!(
                 f,
                 "two-level tree file was built over {file} meshes, but the scene has {given}"
