@@ -18,6 +18,7 @@ use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_two_level_against_brute, load_two_level_bytes};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
+use common::tree_file::{put_u32, put_u64, reseal, tlas_box_at, Layout};
 use common::{bumpy_grid, triangle_soup, Rng};
 use glam::{Affine3A, Quat, Vec3};
 
@@ -89,14 +90,6 @@ fn save(tree: &Tree, meshes: &[Vec<Triangle>], instances: &[Instance]) -> Vec<u8
     out
 }
 
-/// Re-seals `file` with a correct checksum after a deliberate change.
-fn reseal(mut file: Vec<u8>) -> Vec<u8> {
-    let n = file.len() - 8;
-    let sum = checksum_for_fuzzing(&file[..n]);
-    file[n..].copy_from_slice(&sum.to_le_bytes());
-    file
-}
-
 fn flatten(meshes: &[Vec<Triangle>], instances: &[Instance]) -> Vec<Triangle> {
     instances
         .iter()
@@ -124,68 +117,6 @@ fn rays(flat: &[Triangle], n: usize, rng: &mut Rng) -> Vec<Ray> {
             Ray::new(origin, (target - origin).normalize())
         })
         .collect()
-}
-
-/// Where the file's sections start: after the common header, the two counts, the table, and
-/// each nested part's length prefix and bytes (read from the file itself).
-struct Layout {
-    header: usize,
-    table: usize,
-    /// `(offset of the length prefix, length)` of the TLAS, then of each BLAS.
-    parts: Vec<(usize, usize)>,
-    checksum: usize,
-}
-
-fn u64_at(f: &[u8], at: usize) -> u64 {
-    u64::from_le_bytes(f[at..at + 8].try_into().unwrap())
-}
-
-fn put_u32(f: &mut [u8], at: usize, x: u32) {
-    f[at..at + 4].copy_from_slice(&x.to_le_bytes());
-}
-
-fn put_u64(f: &mut [u8], at: usize, x: u64) {
-    f[at..at + 8].copy_from_slice(&x.to_le_bytes());
-}
-
-/// The length of a file's common header (the same for every layout).
-fn header_len(f: &[u8]) -> usize {
-    let name = |at: usize| u16::from_le_bytes([f[at], f[at + 1]]) as usize;
-    let kind = name(16);
-    let builder = name(18 + kind);
-    20 + kind + builder + 4 + 56 + 16
-}
-
-impl Layout {
-    fn of(f: &[u8]) -> Self {
-        let header = header_len(f);
-        let (blases, instances) = (u64_at(f, header) as usize, u64_at(f, header + 8) as usize);
-        let table = header + 16;
-        let mut at = table + 52 * instances;
-        let mut parts = Vec::new();
-        for _ in 0..=blases {
-            let len = u64_at(f, at) as usize;
-            parts.push((at, len));
-            at += 8 + len;
-        }
-        assert_eq!(at + 8, f.len());
-        Self {
-            header,
-            table,
-            parts,
-            checksum: at,
-        }
-    }
-
-    /// The section boundaries, in order.
-    fn boundaries(&self) -> Vec<usize> {
-        let mut b = vec![0, 8, 12, 16, self.header, self.header + 8, self.table];
-        for &(at, len) in &self.parts {
-            b.extend([at, at + 8, at + 8 + len]);
-        }
-        b.push(self.checksum);
-        b
-    }
 }
 
 /// The instance sets of the round trips: several kinds of placement, one mesh placed many
@@ -558,20 +489,6 @@ fn bad_instances_are_named() {
     }));
     assert_eq!(i, 4);
     assert!(why.contains("outside"), "{why}");
-}
-
-/// The nested TLAS file's volume (a box: six `f32`s) of node `n`, and the nested file's range.
-fn tlas_box_at(file: &[u8], layout: &Layout, n: usize) -> (usize, std::ops::Range<usize>) {
-    let (at, len) = layout.parts[0];
-    let start = at + 8;
-    let nested = &file[start..start + len];
-    let h = header_len(nested);
-    let nodes = u64_at(nested, h) as usize;
-    let prims = u64_at(nested, h + 8) as usize;
-    (
-        start + h + 24 + 8 * nodes + 4 * prims + 24 * n,
-        start..start + len,
-    )
 }
 
 /// A TLAS box shrunk so that it no longer contains an instance below it — at a leaf and at

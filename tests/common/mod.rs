@@ -3,6 +3,7 @@
 
 pub mod gltf;
 pub mod query_scenes;
+pub mod tree_file;
 
 use std::path::PathBuf;
 
