@@ -152,6 +152,14 @@ impl WideBvh {
     pub fn read_with_provenance(r: impl Read) -> Result<(WideBvh, Provenance), LoadError> {
         parse(r, None)
     }
+
+    /// [`WideBvh::read_with_provenance`] of a whole file in memory, read as
+    /// [`WideBvh::read_sized`] reads (the two-level loader's nested files).
+    pub(crate) fn read_bytes_with_provenance(
+        bytes: &[u8],
+    ) -> Result<(WideBvh, Provenance), LoadError> {
+        parse(bytes, Some(bytes.len() as u64))
+    }
 }
 
 /// [`WideBvh::read_for`] and [`WideBvh::read_sized_for`].
