@@ -120,17 +120,24 @@ pub fn load_scene_bytes(data: &[u8], ext: &str) {
     }
 }
 
-/// Loads arbitrary bytes as a saved tree of several kinds, both as given and re-sealed with a
-/// correct checksum (so that mutations reach the structural checks behind it). A load may
-/// fail; a panic is the bug. A tree that loads must validate, answer queries over as many
-/// primitives as it names, and survive another round trip unchanged.
-pub fn load_bvh_bytes(data: &[u8]) {
+/// `data` with its last 8 bytes replaced by the checksum of the rest, so that a mutation
+/// reaches the structural checks behind the checksum (as a deliberate forgery would).
+fn resealed(data: &[u8]) -> Vec<u8> {
     let mut sealed = data.to_vec();
     if sealed.len() >= 8 {
         let n = sealed.len() - 8;
         let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
         sealed[n..].copy_from_slice(&sum.to_le_bytes());
     }
+    sealed
+}
+
+/// Loads arbitrary bytes as a saved tree of several kinds, both as given and re-sealed with a
+/// correct checksum (so that mutations reach the structural checks behind it). A load may
+/// fail; a panic is the bug. A tree that loads must validate, answer queries over as many
+/// primitives as it names, and survive another round trip unchanged.
+pub fn load_bvh_bytes(data: &[u8]) {
+    let sealed = resealed(data);
     for bytes in [data, &sealed[..]] {
         load_as::<Aabb>(bytes);
         load_as::<Sphere>(bytes);
@@ -174,12 +181,7 @@ fn load_as<V: crate::bvh::io::StoredVolume>(data: &[u8]) {
 /// own blocks hold (loading proves every box contains what is below it), and survive another
 /// round trip unchanged.
 pub fn load_wide_bytes(data: &[u8]) {
-    let mut sealed = data.to_vec();
-    if sealed.len() >= 8 {
-        let n = sealed.len() - 8;
-        let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
-        sealed[n..].copy_from_slice(&sum.to_le_bytes());
-    }
+    let sealed = resealed(data);
     for bytes in [data, &sealed[..]] {
         use crate::bvh::wide::WideBvh;
         // The two readers check the same things in the same order: one once each section is
@@ -271,12 +273,7 @@ pub fn check_wide_against_brute(wide: &crate::bvh::wide::WideBvh) {
 /// unchanged.
 pub fn load_two_level_bytes(data: &[u8]) {
     use crate::bvh::instance::TwoLevelBvh;
-    let mut sealed = data.to_vec();
-    if sealed.len() >= 8 {
-        let n = sealed.len() - 8;
-        let sum = crate::bvh::io::checksum_for_fuzzing(&sealed[..n]);
-        sealed[n..].copy_from_slice(&sum.to_le_bytes());
-    }
+    let sealed = resealed(data);
     for bytes in [data, &sealed[..]] {
         let Ok((tree, provenance)) = TwoLevelBvh::read_with_provenance(bytes) else {
             continue;

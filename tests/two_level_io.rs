@@ -18,7 +18,7 @@ use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_two_level_against_brute, load_two_level_bytes};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
-use common::tree_file::{put_u32, put_u64, reseal, tlas_box_at, Layout};
+use common::tree_file::{assert_fuzz_seed, put_u32, put_u64, reseal, tlas_box_at, Layout};
 use common::{bumpy_grid, triangle_soup, Rng};
 use glam::{Affine3A, Quat, Vec3};
 
@@ -550,8 +550,6 @@ fn a_tlas_box_that_leaves_out_an_instance_is_refused() {
 /// with `BVHRENDER_WRITE_SEEDS=1` they are written afresh.
 #[test]
 fn fuzz_seeds_are_current() {
-    let dir =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz/load_two_level");
     let m: Vec<Vec<Triangle>> = vec![meshes()[0][..8].to_vec(), meshes()[1][..4].to_vec()];
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mixed = placements(6, 2, &mut Rng(31));
@@ -601,19 +599,8 @@ fn fuzz_seeds_are_current() {
             }
         });
     }
-    let write = std::env::var_os("BVHRENDER_WRITE_SEEDS").is_some();
     for (name, file) in &files {
-        let path = dir.join(name);
-        if write {
-            std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(&path, file).unwrap();
-        }
-        let stored = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        assert!(
-            &stored == file,
-            "{} is stale: rewrite with BVHRENDER_WRITE_SEEDS=1",
-            path.display()
-        );
+        assert_fuzz_seed("load_two_level", name, file);
         let loaded = Tree::read_from(&file[..]);
         if !name.starts_with("hostile-flips") {
             assert_eq!(

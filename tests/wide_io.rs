@@ -7,12 +7,13 @@
 mod common;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
-use bvhrender::bvh::io::{checksum_for_fuzzing, LoadError, Provenance, VERSION};
+use bvhrender::bvh::io::{LoadError, Provenance, VERSION};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_wide_against_brute, load_wide_bytes};
 use bvhrender::geometry::{Ray, Shape, Triangle};
+use common::tree_file::{assert_fuzz_seed, reseal};
 use common::{key, rays_at, scaled_scene, triangle_soup, Rng};
 use glam::Vec3;
 
@@ -25,14 +26,6 @@ fn save(wide: &WideBvh, tris: &[Triangle]) -> Vec<u8> {
     let p = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
     wide.write_with(&mut out, &p).unwrap();
     out
-}
-
-/// Re-seals `file` with a correct checksum after a deliberate change.
-fn reseal(mut file: Vec<u8>) -> Vec<u8> {
-    let n = file.len() - 8;
-    let sum = checksum_for_fuzzing(&file[..n]);
-    file[n..].copy_from_slice(&sum.to_le_bytes());
-    file
 }
 
 fn assert_same_answers(a: &WideBvh, b: &WideBvh, rays: &[Ray]) {
@@ -404,8 +397,6 @@ fn truncated_and_bit_flipped_files_never_panic() {
 /// `BVHRENDER_WRITE_SEEDS=1` they are written afresh.
 #[test]
 fn fuzz_seeds_are_current() {
-    let dir =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz/load_wide");
     let tris = soup(24);
     let mut seeds: Vec<(String, WideBvh)> = vec![
         (
@@ -450,7 +441,6 @@ fn fuzz_seeds_are_current() {
                 .unwrap(),
         ));
     }
-    let write = std::env::var_os("BVHRENDER_WRITE_SEEDS").is_some();
     let shapes = mixed_scene(30);
     let mixed = WideBvh::from_shapes_as(
         &shapes,
@@ -465,17 +455,7 @@ fn fuzz_seeds_are_current() {
         .collect();
     files.push(("seed-w4-mixed".into(), save_shapes(&mixed, &shapes)));
     for (name, file) in &files {
-        let path = dir.join(name);
-        if write {
-            std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(&path, file).unwrap();
-        }
-        let stored = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        assert!(
-            &stored == file,
-            "{} is stale: rewrite with BVHRENDER_WRITE_SEEDS=1",
-            path.display()
-        );
+        assert_fuzz_seed("load_wide", name, file);
     }
 }
 

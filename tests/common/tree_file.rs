@@ -12,6 +12,25 @@ pub fn reseal(mut file: Vec<u8>) -> Vec<u8> {
     file
 }
 
+/// Checks that `file` is what `tests/data/fuzz/<target>/<name>` holds, so that a format change
+/// cannot leave a fuzz seed behind; with `BVHRENDER_WRITE_SEEDS=1` it writes the file afresh.
+pub fn assert_fuzz_seed(target: &str, name: &str, file: &[u8]) {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/fuzz")
+        .join(target);
+    let path = dir.join(name);
+    if std::env::var_os("BVHRENDER_WRITE_SEEDS").is_some() {
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(&path, file).unwrap();
+    }
+    let stored = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        stored == file,
+        "{} is stale: rewrite with BVHRENDER_WRITE_SEEDS=1",
+        path.display()
+    );
+}
+
 /// Where the file's sections start: after the common header, the two counts, the table, and
 /// each nested part's length prefix and bytes (read from the file itself).
 pub struct Layout {
