@@ -184,10 +184,22 @@ pub fn load_wide_bytes(data: &[u8]) {
     let sealed = resealed(data);
     for bytes in [data, &sealed[..]] {
         use crate::bvh::wide::WideBvh;
-        // The two readers check the same things in the same order: one once each section is
-        // in, the other piece by piece with the length known up front.
+        // The readers check the same things in the same order: once each section is in, or
+        // with the length known up front, the blocks piece by piece or on two threads.
         let streamed = WideBvh::read_with_provenance(bytes);
         let sized = WideBvh::read_sized(bytes, bytes.len() as u64);
+        let in_pieces = WideBvh::read_bytes_in_pieces(bytes);
+        let kind = |r: &Result<WideBvh, crate::bvh::io::LoadError>| {
+            r.as_ref().map(|_| ()).map_err(std::mem::discriminant)
+        };
+        assert_eq!(
+            kind(&sized),
+            kind(&in_pieces),
+            "{sized:?} against {in_pieces:?}"
+        );
+        if let (Ok(a), Ok(b)) = (&sized, &in_pieces) {
+            assert!(a == b, "the piecewise check gave another tree");
+        }
         match (&streamed, &sized) {
             (Ok((a, _)), Ok(b)) => assert!(a == b, "the sized load gave another tree"),
             (Err(a), Err(b)) => assert_eq!(

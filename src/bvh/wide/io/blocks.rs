@@ -1,11 +1,13 @@
 //! The blocks' half of loading a wide tree: each triangle block checked against the box of
-//! the leaf slot naming it as soon as its piece of the file is read (the node pass of
-//! `check.rs` ran before the blocks arrived, so it knows every slot), then, once the mixed
-//! leaves are read, their blocks of every kind, and the counts of what was named.
+//! the leaf slot naming it (the node pass of `check.rs` ran before the blocks arrived, so it
+//! knows every slot) — piece by piece as the blocks arrive, or once all are in, half on each
+//! of two threads — then, once the mixed leaves are read, their blocks of every kind, and the
+//! counts of what was named.
 //!
-//! Checking a block while the read has it in cache is what this split buys: the blocks are
-//! most of a file (160 bytes a block of four triangles against 256 a node of eight children),
-//! and a pass over them after the read found each one in memory, not in cache.
+//! Knowing each block's box before the blocks arrive is what the node pass's order buys: the
+//! blocks are most of a file (160 bytes a block of four triangles against 256 a node of eight
+//! children), and the old pass from the root met each block in memory, not in cache, in no
+//! order.
 
 use super::super::node::WIDTH;
 use super::super::shapes::{MixedLeaf, Shapes};
@@ -46,52 +48,54 @@ impl<'a, const W: usize> BlockChecks<'a, W> {
     /// The triangle blocks `first..first + blocks.len()`, each a leaf code names (the node
     /// pass saw to that); the blocks a mixed leaf names wait for [`BlockChecks::finish`].
     pub fn tris(&mut self, first: usize, blocks: &[TriBlock]) -> Result<(), LoadError> {
-        // The slot's box, kept while consecutive blocks share their leaf (up to 16 do).
-        let mut last = UNNAMED;
-        let mut bv = LeafBox::of(&Aabb::EMPTY);
-        for (j, b) in blocks.iter().enumerate() {
-            let bi = first + j;
-            // The nodes were read long before (the blocks lie between): ask for the box of
-            // a block a little ahead, so that its misses overlap this block's checks. They
-            // were half of this loop's time.
-            if let Some(&ahead) = self.plan.tri_slot.get(bi + PREFETCH_AHEAD) {
-                if ahead != UNNAMED {
-                    let (node, _) = slot_of::<W>(ahead);
-                    prefetch(&self.nodes[node].bounds);
-                }
-            }
-            // Likewise the primitives' bits a block ahead will mark: the blocks name
-            // primitives in no order, and the stream of blocks through the cache evicts the
-            // bit set (a third of `lanes`' time was that load).
-            if let Some(ahead) = blocks.get(j + PRIMS_AHEAD) {
-                for &p in &ahead.prim {
-                    if let Some(w) = self.prims.words.get(p as usize / 64) {
-                        prefetch(w);
-                    }
-                }
-            }
-            let slot = self.plan.tri_slot[bi];
-            if slot == UNNAMED {
-                continue;
-            }
-            let (node, k) = slot_of::<W>(slot);
-            if slot != last {
-                bv = LeafBox::of(&self.nodes[node].child_box(k));
-                last = slot;
-            }
-            self.tri(bi, b, &bv)
-                .map_err(|reason| bad_node(node, format!("slot {k} {reason}")))?;
-        }
-        Ok(())
+        let mut tris = TriChecks {
+            nodes: self.nodes,
+            tri_slot: &self.plan.tri_slot,
+            prims: &mut self.prims,
+            lanes: 0,
+        };
+        let checked = tris.run(first, blocks);
+        self.lanes += tris.lanes;
+        checked
     }
 
-    /// One triangle block under a slot of box `bv`.
-    #[inline(always)]
-    fn tri(&mut self, bi: usize, b: &TriBlock, bv: &LeafBox) -> Result<(), String> {
-        check_tri_block(b, bv).map_err(|e| format!("triangle block {bi}: {e}"))?;
-        self.lanes += lanes(&b.prim, |l| same_tri(b, l), &mut self.prims)
-            .map_err(|e| format!("triangle block {bi}: {e}"))?;
-        Ok(())
+    /// [`BlockChecks::tris`] of a whole section, its two halves on two threads, each with
+    /// its own set of primitives seen, merged after. Any error, or a primitive in both
+    /// halves, is found again by one thread in block order, so that the error is the one the
+    /// one-thread check reports.
+    #[cfg(feature = "parallel")]
+    pub fn tris_on_two_threads(&mut self, blocks: &[TriBlock]) -> Result<(), LoadError> {
+        let mid = blocks.len() / 2;
+        let (front, back) = blocks.split_at(mid);
+        let mut back_prims = Bits::new(self.prims.len);
+        let (nodes, tri_slot) = (self.nodes, &self.plan.tri_slot[..]);
+        let mut first = TriChecks {
+            nodes,
+            tri_slot,
+            prims: &mut self.prims,
+            lanes: 0,
+        };
+        let mut second = TriChecks {
+            nodes,
+            tri_slot,
+            prims: &mut back_prims,
+            lanes: 0,
+        };
+        let (a, b) = rayon::join(|| first.run(0, front), || second.run(mid, back));
+        let lanes = first.lanes + second.lanes;
+        let apart = (self.prims.words.iter())
+            .zip(&back_prims.words)
+            .all(|(x, y)| x & y == 0);
+        if a.is_ok() && b.is_ok() && apart {
+            for (x, y) in self.prims.words.iter_mut().zip(&back_prims.words) {
+                *x |= y;
+            }
+            self.lanes += lanes;
+            return Ok(());
+        }
+        // Nothing but triangle blocks has been marked yet: start again, on one thread.
+        self.prims = Bits::new(self.prims.len);
+        self.tris(0, blocks)
     }
 
     /// The mixed leaves and every block they name, then that every block and mixed leaf is
@@ -155,7 +159,7 @@ impl<'a, const W: usize> BlockChecks<'a, W> {
                 ));
             }
             *named = slot;
-            self.tri(bi, &blocks[bi], &LeafBox::of(bv))?;
+            self.lanes += check_tri(bi, &blocks[bi], &LeafBox::of(bv), &mut self.prims)?;
         }
         for bi in sphere_range {
             let b = &shapes.spheres[bi];
@@ -190,6 +194,66 @@ impl<'a, const W: usize> BlockChecks<'a, W> {
         }
         Ok(())
     }
+}
+
+/// The triangle blocks' checks, over a run of blocks, marking the primitives in `prims`.
+struct TriChecks<'a, const W: usize> {
+    nodes: &'a [WideNode<W>],
+    tri_slot: &'a [u64],
+    prims: &'a mut Bits,
+    /// Distinct lanes seen.
+    lanes: usize,
+}
+
+impl<const W: usize> TriChecks<'_, W> {
+    /// Blocks `first..first + blocks.len()`.
+    fn run(&mut self, first: usize, blocks: &[TriBlock]) -> Result<(), LoadError> {
+        // The slot's box, kept while consecutive blocks share their leaf (up to 16 do).
+        let mut last = UNNAMED;
+        let mut bv = LeafBox::of(&Aabb::EMPTY);
+        for (j, b) in blocks.iter().enumerate() {
+            let bi = first + j;
+            // The nodes were read long before (the blocks lie between): ask for the box of
+            // a block a little ahead, so that its misses overlap this block's checks. They
+            // were half of this loop's time.
+            if let Some(&ahead) = self.tri_slot.get(bi + PREFETCH_AHEAD) {
+                if ahead != UNNAMED {
+                    let (node, _) = slot_of::<W>(ahead);
+                    prefetch(&self.nodes[node].bounds);
+                }
+            }
+            // Likewise the primitives' bits a block ahead will mark: the blocks name
+            // primitives in no order, and the stream of blocks through the cache evicts the
+            // bit set (a third of `lanes`' time was that load).
+            if let Some(ahead) = blocks.get(j + PRIMS_AHEAD) {
+                for &p in &ahead.prim {
+                    if let Some(w) = self.prims.words.get(p as usize / 64) {
+                        prefetch(w);
+                    }
+                }
+            }
+            let slot = self.tri_slot[bi];
+            if slot == UNNAMED {
+                continue;
+            }
+            let (node, k) = slot_of::<W>(slot);
+            if slot != last {
+                bv = LeafBox::of(&self.nodes[node].child_box(k));
+                last = slot;
+            }
+            self.lanes += check_tri(bi, b, &bv, self.prims)
+                .map_err(|reason| bad_node(node, format!("slot {k} {reason}")))?;
+        }
+        Ok(())
+    }
+}
+
+/// One triangle block under a slot of box `bv`: sound, its primitives marked in `prims`. The
+/// number of its distinct lanes.
+#[inline(always)]
+fn check_tri(bi: usize, b: &TriBlock, bv: &LeafBox, prims: &mut Bits) -> Result<usize, String> {
+    check_tri_block(b, bv).map_err(|e| format!("triangle block {bi}: {e}"))?;
+    lanes(&b.prim, |l| same_tri(b, l), prims).map_err(|e| format!("triangle block {bi}: {e}"))
 }
 
 /// A set of `len` indices, a bit each.

@@ -18,10 +18,12 @@
 //! harness checks.
 //!
 //! Speed (the issue asks for a load within 0.1× the build): each section is read straight
-//! into the tree's own vector a cache-sized piece at a time, and each piece is summed and, for
-//! the triangle blocks, checked while it is in cache — the node pass runs as soon as the nodes
-//! are in, before the blocks arrive, so it can tell each block its leaf's box. With the
-//! input's length known ([`WideBvh::read_sized`]) each vector is allocated once, at its size.
+//! into the tree's own vector a cache-sized piece at a time, and each piece is summed while
+//! it is in cache. With the input's length known ([`WideBvh::read_sized`]) each vector is
+//! allocated once, at its size, and the node pass runs on each piece of nodes as it arrives,
+//! before the blocks do, so it can tell each block its leaf's box; the blocks are then
+//! checked on two threads once they are in (with the `parallel` feature), or piece by piece
+//! as they arrive (without).
 
 use std::io::{self, Read, Write};
 
@@ -153,6 +155,14 @@ impl WideBvh {
         parse(r, None)
     }
 
+    /// [`WideBvh::read_sized`] of a whole file in memory, checking every piece of blocks as
+    /// it arrives, as a build without the `parallel` feature does (the fuzz harness compares
+    /// it with the other readers).
+    #[cfg(feature = "fuzzing")]
+    pub(crate) fn read_bytes_in_pieces(bytes: &[u8]) -> Result<WideBvh, LoadError> {
+        Ok(parse_with(bytes, Some(bytes.len() as u64), true)?.0)
+    }
+
     /// [`WideBvh::read_with_provenance`] of a whole file in memory, read as
     /// [`WideBvh::read_sized`] reads (the two-level loader's nested files).
     pub(crate) fn read_bytes_with_provenance(
@@ -202,6 +212,9 @@ struct Source<'a, R> {
     /// Whether the sections' sizes were checked against the input's known length, so that
     /// each may be allocated whole before it is read.
     sized: bool,
+    /// Whether the triangle blocks are checked piece by piece as they arrive (only with the
+    /// length known) rather than once all are in.
+    blocks_in_pieces: bool,
 }
 
 impl<R: Read> Source<'_, R> {
@@ -385,7 +398,18 @@ fn from_le<T: Words>(v: &mut [T]) {
 
 /// A whole file of `len` bytes if known: the header and its counts (checked before anything
 /// is allocated from them, and against `len`), then the sections ([`sections`]).
-fn parse(mut input: impl Read, len: Option<u64>) -> Result<(WideBvh, Provenance), LoadError> {
+fn parse(input: impl Read, len: Option<u64>) -> Result<(WideBvh, Provenance), LoadError> {
+    // With a second thread the blocks are checked once they are in, half on each thread:
+    // measured faster than one thread checking each piece while it is in cache.
+    parse_with(input, len, len.is_some() && !cfg!(feature = "parallel"))
+}
+
+/// [`parse`], checking the triangle blocks piece by piece as they arrive or not.
+fn parse_with(
+    mut input: impl Read,
+    len: Option<u64>,
+    blocks_in_pieces: bool,
+) -> Result<(WideBvh, Provenance), LoadError> {
     let mut head = Vec::with_capacity(MAX_HEADER);
     (&mut input)
         .take(MAX_HEADER as u64)
@@ -432,6 +456,7 @@ fn parse(mut input: impl Read, len: Option<u64>) -> Result<(WideBvh, Provenance)
         taken: header_len as u64,
         sum,
         sized: len.is_some(),
+        blocks_in_pieces: blocks_in_pieces && len.is_some(),
     };
     let (nodes, blocks, shapes) = if width == 8 {
         let (n, b, s) = sections::<WIDTH8, _>(&mut src, &counts)?;
@@ -488,16 +513,21 @@ fn sections<const W: usize, R: Read>(
         }
         None => None,
     };
+    let blocks_in_pieces = src.blocks_in_pieces;
     let blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks", |first, piece| {
-        if let (true, Some(c)) = (streamed, &mut checks) {
+        if let (true, Some(c)) = (blocks_in_pieces, &mut checks) {
             if let Err(e) = c.tris(first, piece) {
                 failed = Some(e);
                 checks = None;
             }
         }
     })?;
-    if let (false, Some(c)) = (streamed, &mut checks) {
-        if let Err(e) = c.tris(0, &blocks) {
+    if let (false, Some(c)) = (blocks_in_pieces, &mut checks) {
+        #[cfg(feature = "parallel")]
+        let checked = c.tris_on_two_threads(&blocks);
+        #[cfg(not(feature = "parallel"))]
+        let checked = c.tris(0, &blocks);
+        if let Err(e) = checked {
             failed = Some(e);
             checks = None;
         }
