@@ -17,6 +17,44 @@ use common::tree_file::{assert_fuzz_seed, reseal};
 use common::{key, rays_at, scaled_scene, triangle_soup, Rng};
 use glam::Vec3;
 
+/// Counts the bytes each thread has allocated and not freed, and their peak, so that a test
+/// can bound what one call allocates (other tests' threads do not disturb it).
+struct Counting;
+
+thread_local! {
+    static LIVE: std::cell::Cell<isize> = const { std::cell::Cell::new(0) };
+    static PEAK: std::cell::Cell<isize> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded to `System` unchanged; the counters are plain thread-local
+// cells of `const` initialisation, which allocate nothing.
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = LIVE.try_with(|l| {
+            l.set(l.get() + layout.size() as isize);
+            let _ = PEAK.try_with(|p| p.set(p.get().max(l.get())));
+        });
+        // SAFETY: the caller's contract for `alloc`, passed on.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        let _ = LIVE.try_with(|l| l.set(l.get() - layout.size() as isize));
+        // SAFETY: the caller's contract for `dealloc`, passed on.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+/// The most bytes `f` had allocated at once on this thread, beyond what was live before.
+fn peak_allocation<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let before = LIVE.with(|l| l.get());
+    PEAK.with(|p| p.set(before));
+    let out = f();
+    (out, (PEAK.with(|p| p.get()) - before).max(0) as usize)
+}
+
 fn soup(n: usize) -> Vec<Triangle> {
     triangle_soup(n, &mut Rng(77))
 }
@@ -272,6 +310,31 @@ fn damaged_files_are_refused_with_their_own_error() {
                 "count {k} = {n}"
             );
         }
+        // A small file claiming the most triangle blocks (and primitives) a leaf code can name:
+        // refused at the end of its bytes, having allocated about what the bytes hold — not
+        // the checks' state for 2²⁶ blocks, which is allocated only once they are all in.
+        let mut f = file.clone();
+        let huge = 1u64 << 26;
+        f[at.counts + 8..at.counts + 16].copy_from_slice(&huge.to_le_bytes());
+        f[at.width - 16..at.width - 8].copy_from_slice(&huge.to_le_bytes());
+        let f = reseal(f);
+        let (streamed, bytes) = peak_allocation(|| WideBvh::read_from(&f[..]));
+        assert!(
+            matches!(streamed, Err(LoadError::Truncated { .. })),
+            "{streamed:?}"
+        );
+        assert!(
+            bytes < 4 << 20,
+            "a {} byte file allocated {bytes} bytes",
+            f.len()
+        );
+        let n = f.len() as u64;
+        let (sized, bytes) = peak_allocation(|| WideBvh::read_sized(&f[..], n));
+        assert!(
+            matches!(sized, Err(LoadError::Truncated { .. })),
+            "{sized:?}"
+        );
+        assert!(bytes < 64 << 10, "the sized reader allocated {bytes} bytes");
         let mut f = file.clone();
         f[at.counts + 16..at.counts + 24].copy_from_slice(&1u64.to_le_bytes());
         assert!(

@@ -80,6 +80,22 @@ impl Aabb {
         !(self.min.cmple(self.max).all())
     }
 
+    /// True when every point of `inner` lies in this box, so an empty `inner` always does
+    /// (false where a corner of either is NaN and `inner` is not empty).
+    ///
+    /// ```
+    /// use bvhrender::geometry::Aabb;
+    /// use glam::Vec3;
+    /// let unit = Aabb::new(Vec3::ZERO, Vec3::ONE);
+    /// assert!(unit.contains_box(&Aabb::new(Vec3::splat(0.25), Vec3::ONE)));
+    /// assert!(!unit.contains_box(&Aabb::new(Vec3::splat(0.5), Vec3::splat(1.5))));
+    /// assert!(unit.contains_box(&Aabb::EMPTY));
+    /// ```
+    #[inline]
+    pub fn contains_box(&self, inner: &Aabb) -> bool {
+        inner.is_empty() || (self.min.cmple(inner.min).all() && inner.max.cmple(self.max).all())
+    }
+
     /// True when both corners are finite.
     pub fn is_finite(&self) -> bool {
         self.min.is_finite() && self.max.is_finite()

@@ -68,11 +68,6 @@ pub(super) fn instance_error(e: InstanceError) -> LoadError {
     }
 }
 
-/// Whether `outer` contains `inner` (an empty `inner` is contained in anything).
-fn contains(outer: &Aabb, inner: &Aabb) -> bool {
-    inner.is_empty() || (outer.min.cmple(inner.min).all() && outer.max.cmpge(inner.max).all())
-}
-
 /// Fails unless every TLAS node's box contains the padded world box of every instance below
 /// it: the traversal skips a node whose box the ray misses, so a box that left out part of an
 /// instance would cull its hits. Checked bottom-up on the union of what is below each node,
@@ -89,12 +84,12 @@ pub(super) fn check_containment(tlas: &Bvh<Aabb>, placed: &[Placed]) -> Result<(
         } else {
             node.range().fold(Aabb::EMPTY, |b, c| b.union(below[c]))
         };
-        if !contains(&node.bv, &below[n]) {
+        if !node.bv.contains_box(&below[n]) {
             // Some instance below is outside: a box contains a union of boxes only if it
             // contains each.
             let outside = instances_below(tlas, n)
                 .into_iter()
-                .find(|&i| !contains(&node.bv, &placed[i as usize].world))
+                .find(|&i| !node.bv.contains_box(&placed[i as usize].world))
                 .unwrap_or(0);
             let world = placed
                 .get(outside as usize)

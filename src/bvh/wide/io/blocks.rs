@@ -12,13 +12,13 @@
 use super::super::node::WIDTH;
 use super::super::shapes::{MixedLeaf, Shapes};
 use super::super::{ConeBlock, SphereBlock, TriBlock, WideNode};
-use super::check::{bad_node, contains, slot_of, Counts, Plan, UNNAMED};
+use super::check::{bad_node, slot_of, Counts, Plan, UNNAMED};
 use crate::bvh::io::LoadError;
 use crate::bvh::volume::Aabb;
 use crate::geometry::Primitive;
 use glam::{BVec4A, Vec4};
 
-/// The block checks of one load, fed the triangle blocks piece by piece.
+/// The block checks of one load, fed the triangle blocks piece by piece or whole.
 pub(super) struct BlockChecks<'a, const W: usize> {
     nodes: &'a [WideNode<W>],
     plan: Plan,
@@ -167,7 +167,7 @@ impl<'a, const W: usize> BlockChecks<'a, W> {
             for lane in 0..WIDTH {
                 let s = b.sphere(lane);
                 let sound = s.center.is_finite() && s.radius.is_finite() && s.radius >= 0.0;
-                if !(sound && contains(bv, &s.bounds())) {
+                if !(sound && bv.contains_box(&s.bounds())) {
                     return Err(format!(
                         "sphere block {bi} lane {lane} is not finite or lies outside the leaf's box"
                     ));
@@ -183,7 +183,7 @@ impl<'a, const W: usize> BlockChecks<'a, W> {
                 let finite = c.base.is_finite() && c.apex.is_finite();
                 let radii = [c.base_radius, c.apex_radius];
                 let sound = finite && radii.iter().all(|r| r.is_finite() && *r >= 0.0);
-                if !(sound && contains(bv, &c.bounds())) {
+                if !(sound && bv.contains_box(&c.bounds())) {
                     return Err(format!(
                         "cone block {bi} lane {lane} is not finite or lies outside the leaf's box"
                     ));

@@ -119,11 +119,6 @@ fn boxes_sound<const W: usize>(n: &WideNode<W>, parent: Option<&Aabb>) -> bool {
     ok.iter().all(|&x| x)
 }
 
-/// Whether `inner` lies within `outer` (both NaN-free).
-pub(super) fn contains(outer: &Aabb, inner: &Aabb) -> bool {
-    outer.min.cmple(inner.min).all() && inner.max.cmple(outer.max).all()
-}
-
 /// No leaf code names this block or mixed leaf (yet).
 pub(super) const UNNAMED: u64 = u64::MAX;
 
@@ -245,7 +240,7 @@ impl<const W: usize> NodeChecks<W> {
                     format!("slot {k} holds the invalid box {:?}..{:?}", b.min, b.max),
                 ));
             }
-            if !sound && i > 0 && !contains(&parent_box, &b) {
+            if !sound && i > 0 && !parent_box.contains_box(&b) {
                 return Err(bad_node(
                     i,
                     format!("slot {k}'s box reaches outside the parent's slot"),

@@ -477,19 +477,21 @@ fn parse_with(
 
 /// The sections after the header, of `W`-wide nodes, each read straight into its vector and
 /// summed as it arrives, then checked: the node pass ([`NodeChecks`]), which tells each
-/// triangle block its leaf's box, then the blocks ([`BlockChecks`]). With the input's length
-/// checked ([`Source::sized`]) both run on each piece as it arrives, while it is in cache;
-/// otherwise once their section is in, because their state is allocated from the counts,
-/// which only the bytes that arrived vouch for. The checksum is compared before any check's
-/// verdict, so a damaged file reports the damage; the mixed leaves and their blocks are
-/// checked last.
+/// triangle block its leaf's box, then the blocks ([`BlockChecks`]).
+///
+/// The checks' state is allocated from the counts (per node, per block, per mixed leaf,
+/// per primitive). With the input's length checked ([`Source::sized`]) the length vouches
+/// for the counts, so the node pass runs on each piece of nodes as it arrives, and the
+/// blocks are checked piece by piece too where [`Source::blocks_in_pieces`] says so.
+/// Without the length only the bytes that arrived vouch for them, so every check waits
+/// until every section is in. Either way the checksum is compared before any check's
+/// verdict, so a damaged file reports the damage; the mixed leaves are checked last.
 fn sections<const W: usize, R: Read>(
     src: &mut Source<'_, R>,
     counts: &Counts,
 ) -> Result<(Vec<WideNode<W>>, Vec<TriBlock>, Shapes), LoadError> {
-    let streamed = src.sized;
     let mut failed: Option<LoadError> = None;
-    let mut node_checks = streamed.then(|| NodeChecks::<W>::new(counts));
+    let mut node_checks = src.sized.then(|| NodeChecks::<W>::new(counts));
     let nodes: Vec<WideNode<W>> = src.records(counts.nodes, "nodes", |first, piece| {
         if let Some(c) = &mut node_checks {
             if let Err(e) = c.nodes(first, piece) {
@@ -498,21 +500,13 @@ fn sections<const W: usize, R: Read>(
             }
         }
     })?;
-    if !streamed {
-        let mut c = NodeChecks::<W>::new(counts);
-        match c.nodes(0, &nodes) {
-            Ok(()) => node_checks = Some(c),
+    let mut checks = None;
+    if let Some(c) = node_checks {
+        match c.finish() {
+            Ok(plan) => checks = Some(BlockChecks::new(&nodes, plan, counts)),
             Err(e) => failed = Some(e),
         }
     }
-    let mut checks = match node_checks.map(NodeChecks::finish) {
-        Some(Ok(plan)) => Some(BlockChecks::new(&nodes, plan, counts)),
-        Some(Err(e)) => {
-            failed = Some(e);
-            None
-        }
-        None => None,
-    };
     let blocks_in_pieces = src.blocks_in_pieces;
     let blocks: Vec<TriBlock> = src.records(counts.tris, "triangle blocks", |first, piece| {
         if let (true, Some(c)) = (blocks_in_pieces, &mut checks) {
@@ -522,16 +516,6 @@ fn sections<const W: usize, R: Read>(
             }
         }
     })?;
-    if let (false, Some(c)) = (blocks_in_pieces, &mut checks) {
-        #[cfg(feature = "parallel")]
-        let checked = c.tris_on_two_threads(&blocks);
-        #[cfg(not(feature = "parallel"))]
-        let checked = c.tris(0, &blocks);
-        if let Err(e) = checked {
-            failed = Some(e);
-            checks = None;
-        }
-    }
     let raw_spheres: Vec<[u32; SPHERE_WORDS]> =
         src.records(counts.spheres, "sphere blocks", |_, _| {})?;
     let raw_cones: Vec<[u32; CONE_WORDS]> = src.records(counts.cones, "cone blocks", |_, _| {})?;
@@ -544,14 +528,26 @@ fn sections<const W: usize, R: Read>(
     if let Some(e) = failed {
         return Err(e);
     }
+    let mut checks = match checks {
+        Some(c) => c,
+        None => {
+            let mut c = NodeChecks::<W>::new(counts);
+            c.nodes(0, &nodes)?;
+            BlockChecks::new(&nodes, c.finish()?, counts)
+        }
+    };
+    if !blocks_in_pieces {
+        #[cfg(feature = "parallel")]
+        checks.tris_on_two_threads(&blocks)?;
+        #[cfg(not(feature = "parallel"))]
+        checks.tris(0, &blocks)?;
+    }
     let shapes = Shapes {
         spheres: raw_spheres.iter().map(sphere_block).collect(),
         cones: raw_cones.iter().map(cone_block).collect(),
         leaves: raw_leaves.iter().map(mixed_leaf).collect(),
     };
-    if let Some(c) = checks {
-        c.finish(&blocks, &shapes)?;
-    }
+    checks.finish(&blocks, &shapes)?;
     Ok((nodes, blocks, shapes))
 }
 
