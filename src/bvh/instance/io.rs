@@ -47,8 +47,8 @@ use super::check::{check_containment, instance_error, parse_instances, INSTANCE_
 use super::{place_all, Instance, TwoLevelBvh, WideBlas};
 use crate::bvh::build::{BuildParams, BuilderKind};
 use crate::bvh::io::{
-    check_scene_hash, check_sum, checksum_for_fuzzing, finish, read_all, read_header, scene_hash,
-    write_header, LoadError, Provenance, Reader, LAYOUT_TWO_LEVEL,
+    check_scene_hash, check_sum, checksum, finish, read_all, read_header, scene_hash, write_header,
+    LoadError, Provenance, Reader, LAYOUT_TWO_LEVEL,
 };
 use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::wide::WideBvh;
@@ -124,7 +124,7 @@ pub fn two_level_scene_hash(mesh_hashes: &[u64], instances: &[Instance]) -> u64 
     }
     bytes.extend_from_slice(&(instances.len() as u64).to_le_bytes());
     put_instances(&mut bytes, instances);
-    checksum_for_fuzzing(&bytes)
+    checksum(&bytes)
 }
 
 /// The instance table: per instance the `u32` BLAS index and the transform's 12 `f32`s

@@ -35,7 +35,7 @@ mod volumes;
 
 pub use error::LoadError;
 pub use hash::scene_hash;
-pub(crate) use hash::StreamSum;
+pub(crate) use hash::{checksum, StreamSum};
 pub use volumes::StoredVolume;
 
 use std::io::{self, Read, Write};
@@ -310,7 +310,7 @@ pub(crate) fn read_all(mut input: impl Read) -> Result<Vec<u8>, LoadError> {
 /// The file checksum of `contents` (for the fuzz harness, which re-seals mutated files).
 #[doc(hidden)]
 pub fn checksum_for_fuzzing(contents: &[u8]) -> u64 {
-    hash::checksum(contents)
+    checksum(contents)
 }
 
 /// Splits off and checks the trailing checksum; the contents before it.
@@ -324,7 +324,7 @@ pub(crate) fn check_sum(data: &[u8]) -> Result<&[u8], LoadError> {
     }
     let (body, tail) = data.split_at(data.len() - 8);
     let stored = u64::from_le_bytes(tail.try_into().unwrap_or([0; 8]));
-    let computed = hash::checksum(body);
+    let computed = checksum(body);
     if stored != computed {
         return Err(LoadError::ChecksumMismatch { stored, computed });
     }
@@ -341,7 +341,7 @@ pub(crate) fn expect_end(r: &Reader<'_>) -> Result<(), LoadError> {
 
 /// Appends the checksum of everything in `out` and writes it.
 pub(crate) fn finish(mut out: Vec<u8>, mut w: impl Write) -> io::Result<()> {
-    let sum = hash::checksum(&out);
+    let sum = checksum(&out);
     out.extend_from_slice(&sum.to_le_bytes());
     w.write_all(&out)?;
     w.flush()
