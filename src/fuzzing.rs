@@ -267,10 +267,18 @@ pub fn check_wide_against_brute(wide: &crate::bvh::wide::WideBvh) {
             rays.push(Ray::new(o, points[0] - o));
         }
     }
+    // A tree that records the fast leaf test answers as brute force over `Fast` shapes.
+    let fast = wide.leaf_test() == crate::bvh::wide::LeafTest::Fast;
     for ray in &rays {
-        let want = key(BruteForce::closest(&shapes, ray, &mut NoCount));
+        let (want, occluded) = if fast {
+            let f = crate::geometry::Fast::slice(&shapes);
+            let hit = BruteForce::closest(f, ray, &mut NoCount);
+            (key(hit), BruteForce::occluded(f, ray, &mut NoCount))
+        } else {
+            let hit = BruteForce::closest(&shapes, ray, &mut NoCount);
+            (key(hit), BruteForce::occluded(&shapes, ray, &mut NoCount))
+        };
         assert_eq!(key(wide.closest_hit(ray)), want, "closest hit: {ray:?}");
-        let occluded = BruteForce::occluded(&shapes, ray, &mut NoCount);
         assert_eq!(wide.any_hit(ray), occluded, "any hit: {ray:?}");
     }
 }

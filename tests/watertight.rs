@@ -9,6 +9,7 @@ use std::collections::BTreeSet;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{NoCount, Ordered, Traversal};
 use bvhrender::bvh::volume::Aabb;
+use bvhrender::bvh::wide::{LeafTest, WideBvh, DEFAULT_PARAMS};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Fast, Primitive, Ray, Triangle};
 use common::Rng;
@@ -208,6 +209,16 @@ fn leaks<P: Primitive>(prims: &[P], bvh: &Bvh<Aabb>, mesh: &Mesh) -> (usize, usi
     (rays, leaked)
 }
 
+/// [`leaks`] through the wide layout.
+fn wide_leaks(wide: &WideBvh, mesh: &Mesh) -> usize {
+    let targets = mesh.targets();
+    let rays = mesh
+        .interior
+        .iter()
+        .flat_map(|&o| targets.iter().map(move |&t| Ray::new(o, t - o)));
+    rays.filter(|ray| wide.closest_hit(ray).is_none()).count()
+}
+
 #[test]
 fn no_ray_escapes_closed_meshes() {
     let meshes = [
@@ -221,8 +232,23 @@ fn no_ray_escapes_closed_meshes() {
         let bvh = Bvh::<Aabb>::build(&tris, BuilderKind::Sah, &BuildParams::new()).unwrap();
         let (rays, watertight_leaks) = leaks(&tris, &bvh, mesh);
         let (_, fast_leaks) = leaks(Fast::slice(&tris), &bvh, mesh);
-        eprintln!("{}: {rays} rays, {watertight_leaks} leaks watertight, {fast_leaks} leaks Möller–Trumbore", mesh.name);
+        // The wide layout with each leaf test, on the same rays.
+        let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+        let wide_watertight = wide_leaks(&wide, mesh);
+        let wide_fast = wide_leaks(&wide.clone().with_leaf_test(LeafTest::Fast), mesh);
+        eprintln!(
+            "{}: {rays} rays, {watertight_leaks} leaks watertight, {fast_leaks} leaks Möller–Trumbore; \
+             wide: {wide_watertight} watertight, {wide_fast} fast",
+            mesh.name
+        );
         assert_eq!(watertight_leaks, 0, "{}: watertight test leaked", mesh.name);
+        assert_eq!(
+            wide_watertight, 0,
+            "{}: the wide watertight leaf leaked",
+            mesh.name
+        );
+        // The fast leaf runs the scalar Möller–Trumbore's arithmetic: the same leaks.
+        assert_eq!(wide_fast, fast_leaks, "{}: wide fast leaf", mesh.name);
         total += rays;
         fast_total += fast_leaks;
     }

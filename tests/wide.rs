@@ -511,3 +511,48 @@ fn scalar_walk(wide: &WideBvh, ray: &Ray, grow: f32) -> bvhrender::bvh::traverse
     }
     c
 }
+
+/// The fast leaf test ([`WideBvh::build_fast`]) answers as brute force over
+/// [`Fast`] triangles, bit for bit, on every builder and width and the same awkward rays
+/// (the 8-wide kernel runs `Triangle::intersect_fast`'s operations in its order; the general
+/// path, for `t_min < 0` and 4 wide, calls it lane by lane). Its batches go ray by ray.
+#[test]
+fn the_fast_leaf_test_agrees_with_brute_force_over_fast_triangles() {
+    use bvhrender::bvh::wide::LeafTest;
+    use bvhrender::geometry::Fast;
+    let mut rng = Rng(0xfa57);
+    for (n, size, leaf) in [
+        (1, 1.0, 4),
+        (5, 3.0, 4),
+        (100, 2.0, 4),
+        (2000, 1.0, 16),
+        (257, 2.0, 12),
+    ] {
+        let tris = soup(n, size, &mut rng);
+        let rays = rays(&tris, 600, &mut rng);
+        let fast = Fast::slice(&tris);
+        for builder in WideBuilder::ALL {
+            for layout in layouts() {
+                let params = BuildParams::new().with_max_leaf_size(leaf);
+                let wide = WideBvh::build_as(&tris, &params, builder, layout)
+                    .unwrap()
+                    .with_leaf_test(LeafTest::Fast);
+                assert_eq!(wide.leaf_test(), LeafTest::Fast);
+                for (i, ray) in rays.iter().enumerate() {
+                    let what = format!("{n} tris, {builder}, {layout:?}, ray {i} {ray:?}");
+                    let want = BruteForce::closest(fast, ray, &mut NoCount);
+                    assert_eq!(wide.closest_hit(ray), want, "{what}: closest");
+                    let want_any = BruteForce::occluded(fast, ray, &mut NoCount);
+                    assert_eq!(wide.any_hit(ray), want_any, "{what}: any");
+                }
+                let mut out = vec![None; rays.len()];
+                wide.closest_hits(&rays, &mut out);
+                let single: Vec<_> = rays.iter().map(|r| wide.closest_hit(r)).collect();
+                assert_eq!(out, single, "{n} tris, {builder}, {layout:?}: batch");
+            }
+        }
+    }
+    let tris = soup(300, 1.0, &mut rng);
+    let built = WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap();
+    assert_eq!(built.leaf_test(), LeafTest::Fast);
+}

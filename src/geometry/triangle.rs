@@ -120,28 +120,38 @@ impl Triangle {
     /// The Möller–Trumbore (1997) test: fewer operations and no per-ray permutation, but not
     /// watertight — a ray through a shared edge can miss both triangles, which
     /// `tests/watertight.rs` measures.
+    ///
+    /// The decision is made on the unnormalised quantities, as Embree's and tinybvh's
+    /// kernels make it: with `det` made positive (the others' signs flipped with it, which is
+    /// exact), the hit needs `u ≥ 0`, `v ≥ 0`, `u + v ≤ det` and `t·det` in
+    /// `[t_min·det, t_max·det]`, and only then are the three divided by `det`. The wide
+    /// layout's fast leaf test ([`crate::bvh::wide::LeafTest::Fast`]) runs exactly these
+    /// operations on eight lanes, so its hits are this test's bit for bit.
     #[inline]
     pub fn intersect_fast(&self, ray: &Ray) -> Option<PrimHit> {
         let e1 = self.v[1] - self.v[0];
         let e2 = self.v[2] - self.v[0];
         let p = ray.dir.cross(e2);
         let det = e1.dot(p);
-        if det == 0.0 || !det.is_finite() {
+        let s = ray.origin - self.v[0];
+        let q = s.cross(e1);
+        let (u, v, t) = (s.dot(p), ray.dir.dot(q), e2.dot(q));
+        let (det, u, v, t) = if det < 0.0 {
+            (-det, -u, -v, -t)
+        } else {
+            (det, u, v, t)
+        };
+        let inside = u >= 0.0 && v >= 0.0 && u + v <= det;
+        let in_range = t >= ray.t_min * det && t <= ray.t_max * det;
+        if !(inside && in_range && det > 0.0 && det.is_finite()) {
             return None;
         }
         let inv_det = 1.0 / det;
-        let s = ray.origin - self.v[0];
-        let u = s.dot(p) * inv_det;
-        if !(0.0..=1.0).contains(&u) {
-            return None;
-        }
-        let q = s.cross(e1);
-        let v = ray.dir.dot(q) * inv_det;
-        if v < 0.0 || u + v > 1.0 {
-            return None;
-        }
-        let t = e2.dot(q) * inv_det;
-        (ray.accepts(t)).then_some(PrimHit { t, u, v })
+        Some(PrimHit {
+            t: t * inv_det,
+            u: u * inv_det,
+            v: v * inv_det,
+        })
     }
 
     /// The f64 reference intersection (Möller–Trumbore in double precision), for precision

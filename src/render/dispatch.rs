@@ -23,7 +23,7 @@ use crate::bvh::build::{
 use crate::bvh::io::StoredVolume;
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
-use crate::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
+use crate::bvh::wide::{LeafTest, NodeWidth, WideBuilder, WideBvh};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{Fast, Shape};
 use crate::scene::Scene;
@@ -145,6 +145,11 @@ fn with_wide(
         Some(path) => tree_file::load_wide(path, shapes)?,
         None => build_wide(job, builder, &params)?,
     };
+    // The blocks serve either leaf test: a loaded tree runs the one asked for.
+    let wide = wide.with_leaf_test(match settings.intersect {
+        IntersectKind::Watertight => LeafTest::Watertight,
+        IntersectKind::Fast => LeafTest::Fast,
+    });
     let build_seconds = start.elapsed().as_secs_f64();
     if let Some(path) = settings.tree_file.save_path() {
         tree_file::save_wide(path, &wide, shapes, builder, &params)?;

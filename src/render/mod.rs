@@ -149,8 +149,6 @@ impl Layout {
             Some("it holds boxes only (--bv aabb)")
         } else if settings.traverse != TraversalKind::Ordered {
             Some("its traversal is ordered (--traverse ordered)")
-        } else if settings.intersect != IntersectKind::Watertight {
-            Some("its triangle test is the watertight one (--intersect watertight)")
         } else {
             None
         }

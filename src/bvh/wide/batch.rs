@@ -80,9 +80,12 @@ impl WideBvh {
     /// Whether batches over this tree go in packets: on a CPU with AVX2, over a tree whose
     /// leaves hold triangles only. A tree with spheres or cones (mixed leaves,
     /// [`WideBvh::from_shapes`]) traces its batches ray by ray: the packet leaf test knows
-    /// triangle blocks only.
+    /// triangle blocks only, and a tree built for the fast leaf test
+    /// ([`WideBvh::build_fast`]) too: the packets run the watertight test.
     pub fn traces_packets(&self) -> bool {
-        super::NodeWidth::eight_available() && self.shapes.leaves.is_empty()
+        super::NodeWidth::eight_available()
+            && self.shapes.leaves.is_empty()
+            && self.leaf_test() == super::LeafTest::Watertight
     }
 
     /// The closest hit of every ray, into `out` (one entry per ray, in order): exactly what

@@ -81,6 +81,8 @@ mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+#[cfg(target_arch = "x86_64")]
+mod ray8;
 mod refit;
 mod shapes;
 mod simd;
@@ -230,6 +232,32 @@ impl NodeWidth {
     }
 }
 
+/// Which triangle test a [`WideBvh`]'s leaves run, chosen when the tree is built: the
+/// watertight one ([`WideBvh::build`]) or Möller–Trumbore ([`WideBvh::build_fast`]). Both
+/// read the same blocks of exact vertex copies, so refit, saving and loading serve both;
+/// spheres and cones of mixed leaves run their own tests either way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum LeafTest {
+    /// [`Triangle::intersect_watertight`] (Woop et al. 2013) bit for bit: no ray passes
+    /// between two triangles that share an edge. The hits are the generic tree's.
+    #[default]
+    Watertight,
+    /// [`Triangle::intersect_fast`] bit for bit: Möller–Trumbore with the division only for
+    /// the lanes that hit; fewer operations, and not watertight (`docs/intersect.md` counts
+    /// its leaks). The hits are the generic tree's over [`crate::geometry::Fast`] triangles.
+    Fast,
+}
+
+impl LeafTest {
+    /// A short name for reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            LeafTest::Watertight => "watertight",
+            LeafTest::Fast => "fast",
+        }
+    }
+}
+
 /// The one node array of a [`WideBvh`], in the width it was compiled to.
 #[derive(Clone, Debug, PartialEq)]
 enum Nodes {
@@ -251,6 +279,8 @@ pub struct WideBvh {
     /// Deepest node level (root = 1), for sizing the traversal stack.
     depth: usize,
     prims: usize,
+    /// The triangle test of the leaves.
+    leaf: LeafTest,
 }
 
 /// The binary box tree `builder` makes over `prims`, for compiling into the wide layout.
@@ -285,6 +315,25 @@ impl WideBvh {
     /// non-finite vertex, too many triangles); an empty slice gives a tree every ray misses.
     pub fn build(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
         Self::build_with(tris, params, WideBuilder::Binned)
+    }
+
+    /// [`WideBvh::build`] with the fast leaf test ([`LeafTest::Fast`]): Möller–Trumbore,
+    /// not watertight. `closest_hit`, `any_hit`, `closest_hits` and `any_hits` answer on it
+    /// as [`Bvh::closest_hit`] and [`Bvh::any_hit`] answer over
+    /// [`Fast`](crate::geometry::Fast) triangles, bit for bit.
+    pub fn build_fast(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
+        Ok(Self::build(tris, params)?.with_leaf_test(LeafTest::Fast))
+    }
+
+    /// The same tree with another leaf test (the blocks serve both).
+    pub fn with_leaf_test(mut self, leaf: LeafTest) -> Self {
+        self.leaf = leaf;
+        self
+    }
+
+    /// The triangle test the leaves run.
+    pub fn leaf_test(&self) -> LeafTest {
+        self.leaf
     }
 
     /// Builds with a chosen builder.
@@ -376,6 +425,7 @@ impl WideBvh {
             shapes,
             depth,
             prims: prims_len,
+            leaf: LeafTest::Watertight,
         })
     }
 
@@ -429,7 +479,12 @@ impl WideBvh {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: 8-wide nodes are made only where AVX2 was detected (`Nodes::Eight`).
             Nodes::Eight(nodes) => unsafe {
-                traverse::closest_hit8(&self.tree(nodes), ray, counter)
+                let tree = self.tree(nodes);
+                if ray.t_min >= 0.0 && ray8::fits(tree.depth) {
+                    ray8::closest_hit(&tree, ray, counter)
+                } else {
+                    traverse::closest_hit8(&tree, ray, counter)
+                }
             },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::Eight(_) => unreachable!("8-wide nodes are made on x86_64 only"),
@@ -446,7 +501,14 @@ impl WideBvh {
             Nodes::Four(nodes) => traverse::any_hit4(&self.tree(nodes), ray, counter),
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as in `closest_hit_with`.
-            Nodes::Eight(nodes) => unsafe { traverse::any_hit8(&self.tree(nodes), ray, counter) },
+            Nodes::Eight(nodes) => unsafe {
+                let tree = self.tree(nodes);
+                if ray.t_min >= 0.0 && ray8::fits(tree.depth) {
+                    ray8::any_hit(&tree, ray, counter)
+                } else {
+                    traverse::any_hit8(&tree, ray, counter)
+                }
+            },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::Eight(_) => unreachable!("8-wide nodes are made on x86_64 only"),
         }
@@ -460,6 +522,7 @@ impl WideBvh {
             blocks: &self.blocks,
             shapes: &self.shapes,
             depth: self.depth,
+            fast: self.leaf == LeafTest::Fast,
         }
     }
 

@@ -165,7 +165,7 @@ impl Order<4> for F4 {
 
 /// For each 8-bit mask, the positions of its set bits, lowest first, one per byte.
 #[cfg(target_arch = "x86_64")]
-static COMPRESS: [u64; 256] = {
+pub(crate) static COMPRESS: [u64; 256] = {
     let mut table = [0u64; 256];
     let mut m = 0;
     while m < 256 {

@@ -220,6 +220,11 @@ mod imp8 {
         pub unsafe fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
             unsafe { F8(_mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr())) }
         }
+        /// Lanes from a register (made by AVX2 code, so the CPU has it).
+        #[inline(always)]
+        pub const fn from_raw(x: __m256) -> Self {
+            F8(x)
+        }
         /// The register.
         #[inline]
         pub fn raw(self) -> __m256 {

@@ -42,6 +42,9 @@ pub(crate) struct Tree<'a, const W: usize> {
     pub shapes: &'a Shapes,
     /// Deepest node level (root = 1), for sizing the stack.
     pub depth: usize,
+    /// Whether the leaves run Möller–Trumbore ([`LeafTest::Fast`](super::LeafTest::Fast))
+    /// rather than the watertight test.
+    pub fast: bool,
 }
 
 impl<const W: usize> Tree<'_, W> {
@@ -244,33 +247,37 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             if let Some(leaf) = mixed {
                 shapes::closest_in_leaf(tree.shapes, leaf, ray, &mut best, counter);
             }
-            // SAFETY: forwarded from the caller.
-            let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
-            for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
-                let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, best.t, counter) else {
-                    continue;
-                };
-                let mut hits = h.hit | h.fallback;
-                while hits != 0 {
-                    let lane = hits.trailing_zeros() as usize;
-                    hits &= hits - 1;
-                    let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                    let at = At::Tri((bi + lane / 4) as u32, l as u32);
-                    let prim = block.prim[l];
-                    let (t, u, v) = if h.fallback & (1 << lane) != 0 {
-                        let clipped = Ray {
-                            t_max: best.t,
-                            ..*ray
-                        };
-                        match block.triangle(l).intersect_watertight(&clipped) {
-                            Some(p) => (p.t, p.u, p.v),
-                            None => continue,
-                        }
-                    } else {
-                        (h.t[lane], h.u[lane], h.v[lane])
+            if tree.fast {
+                fast_closest(tree, tri_blocks, ray, &mut best, counter);
+            } else {
+                // SAFETY: forwarded from the caller.
+                let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
+                for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
+                    let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, best.t, counter) else {
+                        continue;
                     };
-                    if closer(t, prim, best.t, best.prim) {
-                        best = Best { t, prim, u, v, at };
+                    let mut hits = h.hit | h.fallback;
+                    while hits != 0 {
+                        let lane = hits.trailing_zeros() as usize;
+                        hits &= hits - 1;
+                        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+                        let at = At::Tri((bi + lane / 4) as u32, l as u32);
+                        let prim = block.prim[l];
+                        let (t, u, v) = if h.fallback & (1 << lane) != 0 {
+                            let clipped = Ray {
+                                t_max: best.t,
+                                ..*ray
+                            };
+                            match block.triangle(l).intersect_watertight(&clipped) {
+                                Some(p) => (p.t, p.u, p.v),
+                                None => continue,
+                            }
+                        } else {
+                            (h.t[lane], h.u[lane], h.v[lane])
+                        };
+                        if closer(t, prim, best.t, best.prim) {
+                            best = Best { t, prim, u, v, at };
+                        }
                     }
                 }
             }
@@ -340,22 +347,29 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
                     return true;
                 }
             }
-            // SAFETY: forwarded from the caller.
-            let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
-            for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
-                let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, ray.t_max, counter) else {
-                    continue;
-                };
-                if h.hit != 0 {
+            if tree.fast {
+                if fast_any(tree, tri_blocks, ray, counter) {
                     return true;
                 }
-                let mut fb = h.fallback;
-                while fb != 0 {
-                    let lane = fb.trailing_zeros() as usize;
-                    fb &= fb - 1;
-                    let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                    if block.triangle(l).intersect_watertight(ray).is_some() {
+            } else {
+                // SAFETY: forwarded from the caller.
+                let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
+                for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
+                    let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, ray.t_max, counter)
+                    else {
+                        continue;
+                    };
+                    if h.hit != 0 {
                         return true;
+                    }
+                    let mut fb = h.fallback;
+                    while fb != 0 {
+                        let lane = fb.trailing_zeros() as usize;
+                        fb &= fb - 1;
+                        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+                        if block.triangle(l).intersect_watertight(ray).is_some() {
+                            return true;
+                        }
                     }
                 }
             }
@@ -365,6 +379,58 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
             None => return false,
         }
     }
+}
+
+/// The closest hit among a fast tree's leaf blocks ([`LeafTest::Fast`](super::LeafTest::Fast))
+/// on this general path (4 wide, rays with `t_min < 0`, trees too deep for `ray8.rs`'s
+/// stack): [`Triangle::intersect_fast`](crate::geometry::Triangle::intersect_fast) lane by
+/// lane, which the 8-wide fast test computes bit for bit.
+#[inline(never)]
+fn fast_closest<const W: usize, C: Counter>(
+    tree: &Tree<'_, W>,
+    blocks: std::ops::Range<usize>,
+    ray: &Ray,
+    best: &mut Best,
+    counter: &mut C,
+) {
+    for bi in blocks {
+        let block = tree.block(bi);
+        if C::ENABLED {
+            counter.add_prim_tests(block.len() as u64);
+        }
+        for l in 0..block.len() {
+            if let Some(p) = block.triangle(l).intersect_fast(ray) {
+                if closer(p.t, block.prim[l], best.t, best.prim) {
+                    let at = At::Tri(bi as u32, l as u32);
+                    *best = Best {
+                        t: p.t,
+                        prim: block.prim[l],
+                        u: p.u,
+                        v: p.v,
+                        at,
+                    };
+                }
+            }
+        }
+    }
+}
+
+/// Whether any of a fast tree's leaf blocks is hit, on the general path (as
+/// [`fast_closest`]).
+#[inline(never)]
+fn fast_any<const W: usize, C: Counter>(
+    tree: &Tree<'_, W>,
+    blocks: std::ops::Range<usize>,
+    ray: &Ray,
+    counter: &mut C,
+) -> bool {
+    blocks.into_iter().any(|bi| {
+        let block = tree.block(bi);
+        if C::ENABLED {
+            counter.add_prim_tests(block.len() as u64);
+        }
+        (0..block.len()).any(|l| block.triangle(l).intersect_fast(ray).is_some())
+    })
 }
 
 /// A query of the traversal, for the entry points' one dispatch on `t_min ≥ 0` (which node

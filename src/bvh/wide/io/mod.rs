@@ -32,7 +32,9 @@ mod check;
 
 use super::node::{MAX_BLOCKS_PER_LEAF, WIDTH};
 use super::shapes::{MixedLeaf, Shapes};
-use super::{ConeBlock, NodeWidth, Nodes, SphereBlock, TriBlock, WideBvh, WideNode, WIDTH8};
+use super::{
+    ConeBlock, LeafTest, NodeWidth, Nodes, SphereBlock, TriBlock, WideBvh, WideNode, WIDTH8,
+};
 use crate::bvh::io::{
     check_scene_hash, finish, read_header, scene_hash, write_header, LoadError, Provenance, Reader,
     StreamSum, LAYOUT_WIDE,
@@ -54,6 +56,10 @@ const fn node_bytes(w: usize) -> usize {
 /// The blocks one leaf code may name at most, in the code's own count field.
 const _: () = assert!(MAX_BLOCKS_PER_LEAF == 16);
 
+/// The bit of the width word that records the fast leaf test ([`LeafTest::Fast`]); a file of
+/// the watertight test has the width alone there, as before the fast test existed.
+const FAST_LEAF_SHIFT: u32 = 16;
+
 impl WideBvh {
     /// Writes the tree in the format of `docs/bvh-format.md` (layout 2), recording its
     /// primitive count but neither builder nor scene hash: a later [`WideBvh::read_for`] can
@@ -74,7 +80,8 @@ impl WideBvh {
         let mut out =
             Vec::with_capacity(256 + self.memory_bytes() + self.blocks.len() * BLOCK_BYTES);
         write_header(&mut out, LAYOUT_WIDE, Aabb::NAME, provenance);
-        put_u32(&mut out, self.arity() as u32);
+        let fast = u32::from(self.leaf == LeafTest::Fast) << FAST_LEAF_SHIFT;
+        put_u32(&mut out, self.arity() as u32 | fast);
         put_u32(&mut out, self.depth as u32);
         let sh = &self.shapes;
         let counts = [
@@ -416,7 +423,12 @@ fn parse_with(
         .read_to_end(&mut head)?;
     let mut r = Reader::new(&head);
     let provenance = read_header(&mut r, LAYOUT_WIDE, Aabb::NAME)?.provenance;
-    let width = r.u32("header")?;
+    let width_word = r.u32("header")?;
+    let (width, leaf) = match width_word >> FAST_LEAF_SHIFT {
+        0 => (width_word, LeafTest::Watertight),
+        1 => (width_word & ((1 << FAST_LEAF_SHIFT) - 1), LeafTest::Fast),
+        _ => return Err(LoadError::UnsupportedWidth { found: width_word }),
+    };
     let counts = Counts {
         depth: r.u32("header")?,
         nodes: r.u64("header")?,
@@ -471,6 +483,7 @@ fn parse_with(
         shapes,
         depth: counts.depth as usize,
         prims: counts.prims as usize,
+        leaf,
     };
     Ok((wide, provenance))
 }
