@@ -23,7 +23,7 @@ const MESHES: [&str; 3] = [
 ];
 
 /// The three configurations compared, by name.
-const CONFIGURATIONS: [(&str, Layout, IntersectKind); 3] = [
+const CONFIGURATIONS: [(&str, Layout, IntersectKind); 4] = [
     (
         "generic, watertight",
         Layout::Generic,
@@ -35,6 +35,7 @@ const CONFIGURATIONS: [(&str, Layout, IntersectKind); 3] = [
         IntersectKind::Fast,
     ),
     ("wide, watertight", Layout::Wide, IntersectKind::Watertight),
+    ("wide, fast", Layout::Wide, IntersectKind::Fast),
 ];
 
 /// One render.
@@ -79,10 +80,10 @@ fn main() {
     );
     let names: Vec<&str> = CONFIGURATIONS.iter().map(|c| c.0).collect();
     println!(
-        "| mesh | {} | fast / watertight | wide / generic | pixels whose primitive fast changes |",
+        "| mesh | {} | fast / watertight | wide / generic | wide fast / wide watertight | pixels whose primitive fast changes |",
         names.join(" | ")
     );
-    println!("|---|{}---|---|---|", "---|".repeat(names.len()));
+    println!("|---|{}---|---|---|---|", "---|".repeat(names.len()));
     for mesh in MESHES {
         let scene = match load(&dir.join(mesh)) {
             Ok(s) => s,
@@ -108,14 +109,20 @@ fn main() {
             0,
             "{mesh}: wide = generic"
         );
+        assert_eq!(
+            differing_pixels(&frames[1], &frames[3]),
+            0,
+            "{mesh}: wide fast = generic fast"
+        );
         let mrays: Vec<f64> = best.iter().map(|s| rays as f64 / s / 1e6).collect();
         let cells: Vec<String> = mrays.iter().map(|m| format!("{m:.2}")).collect();
         println!(
-            "| {mesh} ({} triangles) | {} | {:.2}× | {:.2}× | {differ} of {} |",
+            "| {mesh} ({} triangles) | {} | {:.2}× | {:.2}× | {:.2}× | {differ} of {} |",
             scene.shapes.len(),
             cells.join(" | "),
             mrays[1] / mrays[0],
             mrays[2] / mrays[0],
+            mrays[3] / mrays[2],
             frames[0].pixels.len()
         );
     }
@@ -123,13 +130,14 @@ fn main() {
         "\nWhat the speed buys: `tests/watertight.rs` casts 3.8 million rays from inside closed \
          meshes (two icospheres, one of them 10⁴ units from the origin, and a grid cube) \
          exactly at shared vertices and edges. The watertight test leaks none; \
-         Möller–Trumbore leaks 109 575 and 8 990 of 1 146 912 on the icospheres and 114 011 \
-         of 1 548 320 on the cube (0.8–9.6 % of such rays: each is a hole in a closed surface). \
-         The last column counts the camera's primary rays for which Möller–Trumbore reports \
+         Möller–Trumbore leaks 113 929 and 9 543 of 1 146 912 on the icospheres and 116 907 \
+         of 1 548 320 on the cube (0.8–9.9 % of such rays: each is a hole in a closed \
+         surface); the wide layout's fast leaf, which runs the scalar Möller–Trumbore's \
+         arithmetic on eight lanes, leaks exactly as many on the same rays (the test checks \
+         it). The last column counts the camera's primary rays for which Möller–Trumbore reports \
          another primitive (or a miss) on the meshes themselves; its `t` differs from the \
-         watertight one in the last bits in many more pixels, as two different roundings do. The wide layout traced the same \
-         hits as the generic one in every pixel (checked). The wide layout has only the watertight test: there it is faster than \
-         Möller–Trumbore in the generic layout, so `--intersect fast` buys speed only where \
-         the wide layout does not apply (other volume kinds and traversals, counters)."
+         watertight one in the last bits in many more pixels, as two different roundings do. \
+         Each layout traced the same hits as the generic one with the same test in every pixel \
+         (checked)."
     );
 }

@@ -7,8 +7,9 @@
 //!   The entry and exit rows are chosen at compile time: each query is instantiated once per
 //!   ray-direction octant (`NX`, `NY`, `NZ`: the axes the ray travels down);
 //! - **order** (the traverser): one hit child is taken directly, two go nearer first, three
-//!   or more are pushed in the node's precomputed order for the octant ([`push_ordered`]: one
-//!   permutation and one compaction) and the nearest is taken;
+//!   or four are sorted by entry distance ([`push_sorted`]), five or more are pushed in the
+//!   node's precomputed order for the octant ([`push_ordered`]: one permutation and one
+//!   compaction); the nearest is taken next;
 //! - **pop**: the top entry, with no distance test. The stack is compacted instead whenever
 //!   a hit shortens the ray ([`compact`]), so every entry left on it starts no later than the
 //!   closest hit — exactly the entries a test on each pop would let through, at a cost paid
@@ -241,6 +242,32 @@ unsafe fn push_ordered(
     stack.len -= 1;
     // SAFETY: just pushed.
     unsafe { stack.codes[stack.len].assume_init() }
+}
+
+/// The order phase for three or four hit children: sorted by entry distance (farthest
+/// pushed first), and the nearest taken — as Embree's traverser sorts small counts. Against
+/// the octant order for them: +6 % closest hits on one view, level on another
+/// (`docs/benchmarks.md`, issue #24).
+#[inline(always)]
+fn push_sorted(node: &Node8, mut mask: u32, near: &[f32; 8], stack: &mut Stack) -> u32 {
+    let mut e = [(0.0f32, 0u32); 4];
+    let mut n = 0;
+    while mask != 0 {
+        let k = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        // Insertion by descending distance: the farthest first.
+        let mut j = n;
+        while j > 0 && e[j - 1].0 < near[k] {
+            e[j] = e[j - 1];
+            j -= 1;
+        }
+        e[j] = (near[k], node.child[k]);
+        n += 1;
+    }
+    for &(d, code) in &e[..n - 1] {
+        stack.push(code, d);
+    }
+    e[n - 1].1
 }
 
 /// Pushes the children in `mask` (two or more) in slot order and takes the last one off
@@ -682,6 +709,10 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
                 let (first, second) = if n[j] < n[i] { (j, i) } else { (i, j) };
                 stack.push(node.child[second], n[second]);
                 node.child[first]
+            } else if mask.count_ones() <= 4 {
+                // SAFETY: AVX2 forwarded.
+                let n = unsafe { to_array(near) };
+                push_sorted(node, mask, &n, &mut stack)
             } else {
                 // SAFETY: AVX2 forwarded.
                 unsafe { push_ordered(node, mask, near, shift, &mut stack) }
