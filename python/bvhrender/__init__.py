@@ -223,6 +223,84 @@ class Mesh:
                           out["bv_tests"], out["bv_hits"], out["prim_tests"], out["prim"])
         return out
 
+    def _points(self, points, threads):
+        a = _rows3(points, "points")
+        with np.errstate(over="ignore"):
+            a = np.ascontiguousarray(a, dtype=np.float64)
+        return a, _int(threads, "threads", 1, allow_none=True)
+
+    def closest_point(self, points, threads=None):
+        """The point of the mesh closest to each of `points` (N, 3).
+
+        Returns a dict: ``point`` (N, 3) float64, on the triangle; ``distance`` (N,) float64;
+        ``prim`` (N,) uint32, the triangle (the lowest index among equally near ones);
+        ``u``, ``v`` (N,) float64, the barycentric weights of its second and third vertex.
+        Exactly what testing every triangle gives (in float64 against the float32 vertices).
+        An empty mesh gives NaN points, ``inf`` distances and `NO_HIT`.
+        """
+        p, threads = self._points(points, threads)
+        n = len(p)
+        out = {
+            "point": np.empty((n, 3), np.float64),
+            "distance": np.empty(n, np.float64),
+            "prim": np.empty(n, np.uint32),
+            "u": np.empty(n, np.float64),
+            "v": np.empty(n, np.float64),
+        }
+        self._core.closest_point(p, threads, out["point"], out["distance"], out["prim"],
+                                 out["u"], out["v"])
+        return out
+
+    def contains(self, points, threads=None):
+        """Whether each of `points` (N, 3) is inside the mesh: (N,) bool.
+
+        Three rays from the point (fixed directions) vote; a ray says "inside" when its
+        winding number — its surface crossings, each +1 leaving through a face and -1
+        entering, hits at the same distance along it counted once — is not zero. On a
+        closed mesh every ray agrees away from edges and vertices, whatever the faces'
+        orientation; on an open one the vote estimates whether most directions see the
+        point enclosed (see docs/python.md). The point is tested as rounded to float32.
+        """
+        p, threads = self._points(points, threads)
+        out = np.empty(len(p), np.uint8)
+        self._core.contains(p, threads, out)
+        return out.view(np.bool_)
+
+    def signed_distance(self, points, threads=None):
+        """The distance from each of `points` (N, 3) to the mesh, negative inside: (N,)
+        float64. The distance is `closest_point`'s, the sign `contains`'s (0 on the
+        surface)."""
+        p, threads = self._points(points, threads)
+        out = np.empty(len(p), np.float64)
+        self._core.signed_distance(p, threads, out)
+        return out
+
+    def intersect_all(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
+        """Every surface crossing of every ray with ``t_min <= t <= t_max``, in one traversal
+        per ray.
+
+        Returns a dict of flat arrays sorted by ray, then ``t``: ``ray`` (H,) int64, ``t``
+        (H,) float32, ``prim`` (H,) uint32. Hits at exactly the same ``t`` along a ray (a ray
+        through an edge or vertex shared by several triangles) are one crossing, reported as
+        the lowest-indexed triangle.
+        """
+        o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
+        ray, t, prim = self._core.intersect_all(o, d, lo, hi, threads)
+        return {
+            "ray": np.frombuffer(ray, np.int64),
+            "t": np.frombuffer(t, np.float32),
+            "prim": np.frombuffer(prim, np.uint32),
+        }
+
+    def count_intersections(self, origins, directions, t_min=0.0, t_max=np.inf,
+                            threads=None):
+        """The number of surface crossings of each ray, as `intersect_all` reports them:
+        (R,) int64."""
+        o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
+        out = np.empty(len(o), np.uint32)
+        self._core.count_intersections(o, d, lo, hi, threads, out)
+        return out.astype(np.int64)
+
     def stats(self):
         """The tree: ``nodes``, ``sah`` (its SAH cost), ``bytes``, and more per layout
         (leaves, depth, arity, ...), with the names it was built with."""

@@ -6,15 +6,20 @@
 //! released, on the crate's rayon pool.
 
 mod batch;
+mod surface;
 mod tree;
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
 use glam::Vec3;
 use pyo3::buffer::PyBuffer;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
+
+use bvhrender::bvh::volume::Aabb;
+use bvhrender::bvh::Bvh;
 
 use bvhrender::bvh::traverse::Counts;
 use bvhrender::geometry::{Hit, Ray, Triangle};
@@ -32,6 +37,8 @@ struct MeshCore {
     tris: Vec<Triangle>,
     tree: Tree,
     resolved: Resolved,
+    /// The box tree of the point and all-hits queries (`surface.rs`), built on first use.
+    query: OnceLock<Result<Bvh<Aabb>, String>>,
 }
 
 /// The rays of a call, read from its buffers.
@@ -183,6 +190,22 @@ impl MeshCore {
     }
 }
 
+impl MeshCore {
+    /// The query tree, built on the first call that needs it.
+    fn query_tree(&self) -> Result<&Bvh<Aabb>, String> {
+        self.query
+            .get_or_init(|| surface::build_query_tree(&self.tris))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    /// The `(N, 3)` float64 points of a point query, read and checked.
+    fn points(points: &PyBuffer<f64>) -> PyResult<(View<f64>, usize)> {
+        let view = View::new(points, "points", &[None, Some(3)], false)?;
+        Ok((view, points.shape()[0]))
+    }
+}
+
 /// `Ok` when every ray was finite, else the error naming the first that was not.
 fn finite_or_error(finite: bool, rays: &Rays<'_>) -> Result<(), String> {
     if finite {
@@ -266,6 +289,7 @@ impl MeshCore {
             tris,
             tree,
             resolved,
+            query: OnceLock::new(),
         })
     }
 
@@ -379,6 +403,163 @@ impl MeshCore {
                 prim: d.slice_mut(),
             };
             let finite = on_pool(threads, |par| self.trace_counted(par, &rays, any, out));
+            finite_or_error(finite, &rays)
+        })
+        .map_err(value_error)
+    }
+
+    /// Closest points of `points` `(N, 3)` float64 into the given outputs.
+    #[pyo3(signature = (points, threads, point, distance, prim, u, v))]
+    #[allow(clippy::too_many_arguments)]
+    fn closest_point(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        point: PyBuffer<f64>,
+        distance: PyBuffer<f64>,
+        prim: PyBuffer<u32>,
+        u: PyBuffer<f64>,
+        v: PyBuffer<f64>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut point = View::new(&point, "point", &[Some(n), Some(3)], true)?;
+        let mut distance = View::new(&distance, "distance", &[Some(n)], true)?;
+        let mut prim = View::new(&prim, "prim", &[Some(n)], true)?;
+        let mut u = View::new(&u, "u", &[Some(n)], true)?;
+        let mut v = View::new(&v, "v", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = surface::ClosestOut {
+                point: point.slice_mut(),
+                distance: distance.slice_mut(),
+                prim: prim.slice_mut(),
+                u: u.slice_mut(),
+                v: v.slice_mut(),
+            };
+            on_pool(threads, |par| {
+                surface::closest_points(bvh, &self.tris, par, p, out)
+            });
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Signed distances (negative inside) of `points` into `out` float64.
+    #[pyo3(signature = (points, threads, out))]
+    fn signed_distance(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        out: PyBuffer<f64>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut out = View::new(&out, "out", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            on_pool(threads, |par| {
+                surface::signed_distance(bvh, &self.tris, par, p, out)
+            });
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// The inside test of `points` into `out` (uint8, viewed as bool).
+    #[pyo3(signature = (points, threads, out))]
+    fn contains(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        out: PyBuffer<u8>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut out = View::new(&out, "out", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            on_pool(threads, |par| {
+                surface::contains(bvh, &self.tris, par, p, out)
+            });
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Every surface crossing of every ray: `(ray, t, prim)` as bytes of int64, float32 and
+    /// uint32, sorted by ray then `t`.
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads))]
+    fn intersect_all<'py>(
+        &self,
+        py: Python<'py>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+    ) -> PyResult<(
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+    )> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let (ray, t, prim) = py
+            .detach(|| {
+                let rays = rv.rays();
+                rays.check_bounds()?;
+                let bvh = self.query_tree()?;
+                let (ray, t, prim, finite) = on_pool(threads, |par| {
+                    surface::all_hits(bvh, &self.tris, par, &rays, rv.len)
+                });
+                finite_or_error(finite, &rays)?;
+                Ok((ray, t, prim))
+            })
+            .map_err(value_error)?;
+        let bytes = |b: Vec<u8>| PyBytes::new(py, &b);
+        Ok((
+            bytes(ray.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+            bytes(t.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+            bytes(prim.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+        ))
+    }
+
+    /// The number of surface crossings of each ray, into `out` (uint32).
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
+    #[allow(clippy::too_many_arguments)]
+    fn count_intersections(
+        &self,
+        py: Python<'_>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+        out: PyBuffer<u32>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
+        py.detach(|| {
+            let rays = rv.rays();
+            rays.check_bounds()?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            let finite = on_pool(threads, |par| {
+                surface::count_crossings(bvh, &self.tris, par, &rays, out)
+            });
             finite_or_error(finite, &rays)
         })
         .map_err(value_error)

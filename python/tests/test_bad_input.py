@@ -71,7 +71,8 @@ def test_bad_mesh_options(kwargs, match):
     raises(match, bvhrender.Mesh, V, F, **kwargs)
 
 
-@pytest.mark.parametrize("method", ["intersect", "occluded", "counts"])
+@pytest.mark.parametrize("method", ["intersect", "occluded", "counts", "intersect_all",
+                                    "count_intersections"])
 @pytest.mark.parametrize("layout", ["wide", "generic"])
 def test_bad_rays(method, layout):
     mesh = bvhrender.Mesh(V, F, layout=layout)
@@ -91,6 +92,26 @@ def test_bad_rays(method, layout):
     raises(r"t_max must be a number or have shape \(2,\), got \(3,\)", f, O, D, t_max=[1, 2, 3])
     raises(r"threads must be at least 1, got 0", f, O, D, threads=0)
     raises(r"threads must be an integer or None", f, O, D, threads=1.5)
+
+
+@pytest.mark.parametrize("method", ["closest_point", "signed_distance", "contains"])
+def test_bad_points(method):
+    f = getattr(MESH, method)
+    p = np.array([[0.1, 0.1, 0.1], [2.0, 2.0, 2.0]])
+    bad = p.copy()
+    bad[1, 2] = np.nan
+    raises(r"points\[1\] = \[2\.0, 2\.0, NaN\] is not finite", f, bad)
+    bad[1, 2] = np.inf
+    raises(r"points\[1\] = .* is not finite", f, bad)
+    raises(r"points\[0\] = .* is not finite", f, [[1e400, 0, 0]])
+    raises(r"points must have shape \(R, 3\), got \(3,\)", f, p[0])
+    raises(r"points must have shape \(R, 3\), got \(2, 2\)", f, p[:, :2])
+    raises(r"points must be an array of numbers, got dtype complex128", f, p + 0j)
+    raises(r"points must be an array of numbers, got dtype bool", f, p > 0)
+    raises(r"points must be an array of numbers, got dtype <U", f, p.astype(str))
+    raises(r"points must be an array of numbers", f, [[0, 0, 0], [1, 0]])
+    raises(r"threads must be at least 1, got 0", f, p, threads=0)
+    raises(r"threads must be an integer or None", f, p, threads="2")
 
 
 def test_unknown_query():

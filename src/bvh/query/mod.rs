@@ -30,6 +30,9 @@
 //! ```
 
 pub(crate) mod bounds;
+mod closest;
+
+pub use closest::{fold_crossings, ClosestPoint};
 
 use std::ops::ControlFlow;
 
@@ -51,6 +54,8 @@ pub fn sort_hits(hits: &mut [Hit]) {
 /// oracle the tests compare the tree queries with, and the baseline the benchmarks measure.
 pub mod brute {
     use super::*;
+
+    pub use super::closest::brute_closest_point as closest_point;
 
     /// [`Bvh::all_hits`] without a tree.
     pub fn all_hits<P: Primitive>(prims: &[P], ray: &Ray) -> Vec<Hit> {

@@ -1,0 +1,225 @@
+//! The closest point of a triangle mesh to a query point, and the surface crossings along a
+//! ray: the queries behind the Python package's `closest_point`, `signed_distance`,
+//! `contains`, `intersect_all` and `count_intersections` (issue #26).
+//!
+//! [`Bvh::closest_point`] answers exactly what [`super::brute::closest_point`] answers — the same
+//! triangle (ties to the lower index), point and distance, bit for bit — because the boxes
+//! only prune, with a margin that covers their f32 rounding, and every triangle the search
+//! keeps is measured by the same f64 function. It is faster than [`Bvh::nearest`] for
+//! triangles because it walks the tree depth-first, nearer child first, against squared f32
+//! box distances (no heap, no f64 per box), and asks for the point as well as the distance.
+
+use glam::{DVec3, Vec3};
+
+use super::super::traverse::stack::SmallStack;
+use super::super::volume::Aabb;
+use super::super::Bvh;
+use crate::geometry::distance::closest_on_triangle;
+use crate::geometry::{Hit, Triangle};
+
+/// The point of a mesh closest to a query point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClosestPoint {
+    /// The triangle it lies on (the lowest index among equally near ones).
+    pub prim: u32,
+    /// The point, in f64.
+    pub point: DVec3,
+    /// Its Euclidean distance from the query point, in f64.
+    pub distance: f64,
+    /// Barycentric weight of the triangle's second vertex.
+    pub u: f64,
+    /// Barycentric weight of the triangle's third vertex.
+    pub v: f64,
+}
+
+/// The closest point of triangle `i` to `p`, with its squared distance.
+#[inline]
+fn on_triangle(tris: &[Triangle], i: u32, p: DVec3) -> (f64, ClosestPoint) {
+    let [a, b, c] = tris[i as usize].v.map(|x| x.as_dvec3());
+    let (q, w) = closest_on_triangle(p, a, b, c);
+    let d2 = q.distance_squared(p);
+    let hit = ClosestPoint {
+        prim: i,
+        point: q,
+        distance: d2.sqrt(),
+        u: w[1],
+        v: w[2],
+    };
+    (d2, hit)
+}
+
+/// The best so far: smallest squared distance, ties to the lower index.
+struct Best {
+    d2: f64,
+    hit: Option<ClosestPoint>,
+}
+
+impl Best {
+    #[inline]
+    fn offer(&mut self, d2: f64, hit: ClosestPoint) {
+        let better = match &self.hit {
+            None => true,
+            Some(b) => d2 < self.d2 || (d2 == self.d2 && hit.prim < b.prim),
+        };
+        if better {
+            self.d2 = d2;
+            self.hit = Some(hit);
+        }
+    }
+}
+
+/// [`Bvh::closest_point`] without a tree: every triangle, in index order (the oracle;
+/// re-exported as `query::brute::closest_point`).
+pub fn brute_closest_point(tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> {
+    if !p.is_finite() {
+        return None;
+    }
+    let mut best = Best {
+        d2: f64::INFINITY,
+        hit: None,
+    };
+    for i in 0..tris.len() as u32 {
+        let (d2, h) = on_triangle(tris, i, p);
+        best.offer(d2, h);
+    }
+    best.hit
+}
+
+/// The squared distance from `p` to the box, in f32. Each gap is one correctly rounded f32
+/// subtraction, so it is within a relative 2⁻²⁴ of the exact gap from `p` (as rounded to
+/// f32), and the sum of squares within a relative 2⁻²¹.
+#[inline(always)]
+fn box_d2(b: &Aabb, p: Vec3) -> f32 {
+    let gap = (b.min - p).max(p - b.max).max(Vec3::ZERO);
+    gap.dot(gap)
+}
+
+/// The squared f32 distance from `p` to triangle `t`'s box: a cheap lower bound (the box's
+/// corners are the vertices' own coordinates, so only the subtraction rounds).
+#[inline(always)]
+fn triangle_box_d2(t: &Triangle, p: Vec3) -> f32 {
+    let min = t.v[0].min(t.v[1]).min(t.v[2]);
+    let max = t.v[0].max(t.v[1]).max(t.v[2]);
+    box_d2(&Aabb { min, max }, p)
+}
+
+impl Bvh<Aabb> {
+    /// The point of `tris` (the slice the tree was built over) closest to `p`, or `None` for
+    /// an empty tree or a non-finite point. Exactly [`super::brute::closest_point`]'s answer.
+    pub fn closest_point(&self, tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> {
+        self.closest_point_near(tris, p, None)
+    }
+
+    /// [`Bvh::closest_point`], starting from triangle `hint` (e.g. the answer for a nearby
+    /// point): its distance bounds the search from the start, so far fewer boxes are
+    /// opened. The answer is the same whatever the hint (an index out of range is ignored).
+    pub fn closest_point_near(
+        &self,
+        tris: &[Triangle],
+        p: DVec3,
+        hint: Option<u32>,
+    ) -> Option<ClosestPoint> {
+        if self.nodes.is_empty() || !p.is_finite() {
+            return None;
+        }
+        let p32 = p.as_vec3();
+        // A box is dropped only when its distance from `p` certainly exceeds the best: the
+        // f32 distance from `p32` is shrunk by its rounding (relative 2⁻²¹ on the square, so
+        // 1e-6 on the distance is ample) and by how far `p32` lies from `p`.
+        let shift = (p32.as_dvec3() - p).length();
+        let limit = |d2: f64| -> f32 {
+            if d2.is_finite() {
+                let r = (d2.sqrt() + shift) * (1.0 + 4e-6) + f64::from(f32::MIN_POSITIVE);
+                (r * r) as f32 * (1.0 + 1e-6)
+            } else {
+                f32::INFINITY
+            }
+        };
+        let mut best = Best {
+            d2: f64::INFINITY,
+            hit: None,
+        };
+        let mut cut = f32::INFINITY;
+        if let Some(h) = hint.filter(|&h| (h as usize) < tris.len()) {
+            let (d2, hit) = on_triangle(tris, h, p);
+            best.offer(d2, hit);
+            cut = limit(best.d2);
+        }
+        let mut stack = SmallStack::<(u32, f32)>::new();
+        stack.push((0, box_d2(&self.nodes[0].bv, p32)));
+        while let Some((i, d2)) = stack.pop() {
+            if d2 > cut {
+                continue;
+            }
+            let node = &self.nodes[i as usize];
+            if node.is_leaf {
+                for &t in &self.prim_indices[node.range()] {
+                    // The hint was measured already; a triangle whose box is beyond the cut
+                    // cannot be nearer (nor tie).
+                    if Some(t) == best.hit.map(|b| b.prim)
+                        || triangle_box_d2(&tris[t as usize], p32) > cut
+                    {
+                        continue;
+                    }
+                    let (d2, h) = on_triangle(tris, t, p);
+                    best.offer(d2, h);
+                    cut = limit(best.d2);
+                }
+                continue;
+            }
+            if node.count == 2 {
+                // Nearer child last, so it is popped first and tightens the cut soonest.
+                let (a, b) = (node.first, node.first + 1);
+                let da = box_d2(&self.nodes[a as usize].bv, p32);
+                let db = box_d2(&self.nodes[b as usize].bv, p32);
+                let (near, far) = if db < da {
+                    ((b, db), (a, da))
+                } else {
+                    ((a, da), (b, db))
+                };
+                if far.1 <= cut {
+                    stack.push(far);
+                }
+                if near.1 <= cut {
+                    stack.push(near);
+                }
+            } else {
+                for c in node.range().rev() {
+                    let d = box_d2(&self.nodes[c].bv, p32);
+                    if d <= cut {
+                        stack.push((c as u32, d));
+                    }
+                }
+            }
+        }
+        best.hit
+    }
+}
+
+/// Folds the hits of one ray, sorted by [`super::sort_hits`], into its surface crossings:
+/// hits at the very same `t` (a ray through a shared edge or vertex, which the watertight test
+/// may report on every triangle meeting there) are one contact, kept as its lowest-indexed
+/// hit. Returns the signed winding of the contacts: each contact adds the sign of the sum of
+/// its triangles' facings (`+1` leaving through a face whose normal points along the ray,
+/// `−1` entering), so a ray grazing an edge between a front and a back face adds 0.
+pub fn fold_crossings(hits: &mut Vec<Hit>, dir: Vec3) -> i32 {
+    let mut winding = 0;
+    let mut kept = 0;
+    let mut i = 0;
+    while i < hits.len() {
+        let t = hits[i].t;
+        let mut facing = 0i32;
+        let mut j = i;
+        while j < hits.len() && hits[j].t == t {
+            let s = hits[j].normal.dot(dir);
+            facing += (s > 0.0) as i32 - (s < 0.0) as i32;
+            j += 1;
+        }
+        winding += facing.signum();
+        hits[kept] = hits[i];
+        kept += 1;
+        i = j;
+    }
+    hits.truncate(kept);
+    winding
+}
