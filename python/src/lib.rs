@@ -18,8 +18,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
-use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::Bvh;
+use bvhrender::bvh::query::QueryTree;
 
 use bvhrender::bvh::traverse::Counts;
 use bvhrender::geometry::{Hit, Ray, Triangle};
@@ -38,7 +37,7 @@ struct MeshCore {
     tree: Tree,
     resolved: Resolved,
     /// The box tree of the point and all-hits queries (`surface.rs`), built on first use.
-    query: OnceLock<Result<Bvh<Aabb>, String>>,
+    query: OnceLock<Result<QueryTree, String>>,
 }
 
 /// The rays of a call, read from its buffers.
@@ -192,7 +191,7 @@ impl MeshCore {
 
 impl MeshCore {
     /// The query tree, built on the first call that needs it.
-    fn query_tree(&self) -> Result<&Bvh<Aabb>, String> {
+    fn query_tree(&self) -> Result<&QueryTree, String> {
         self.query
             .get_or_init(|| surface::build_query_tree(&self.tris))
             .as_ref()
@@ -440,9 +439,7 @@ impl MeshCore {
                 u: u.slice_mut(),
                 v: v.slice_mut(),
             };
-            on_pool(threads, |par| {
-                surface::closest_points(bvh, &self.tris, par, p, out)
-            });
+            on_pool(threads, |par| surface::closest_points(bvh, par, p, out));
             Ok(())
         })
         .map_err(value_error)
@@ -465,9 +462,7 @@ impl MeshCore {
             surface::check_points(p, "points")?;
             let bvh = self.query_tree()?;
             let out = out.slice_mut();
-            on_pool(threads, |par| {
-                surface::signed_distance(bvh, &self.tris, par, p, out)
-            });
+            on_pool(threads, |par| surface::signed_distance(bvh, par, p, out));
             Ok(())
         })
         .map_err(value_error)
@@ -490,9 +485,7 @@ impl MeshCore {
             surface::check_points(p, "points")?;
             let bvh = self.query_tree()?;
             let out = out.slice_mut();
-            on_pool(threads, |par| {
-                surface::contains(bvh, &self.tris, par, p, out)
-            });
+            on_pool(threads, |par| surface::contains(bvh, par, p, out));
             Ok(())
         })
         .map_err(value_error)
@@ -521,9 +514,8 @@ impl MeshCore {
                 let rays = rv.rays();
                 rays.check_bounds()?;
                 let bvh = self.query_tree()?;
-                let (ray, t, prim, finite) = on_pool(threads, |par| {
-                    surface::all_hits(bvh, &self.tris, par, &rays, rv.len)
-                });
+                let (ray, t, prim, finite) =
+                    on_pool(threads, |par| surface::all_hits(bvh, par, &rays, rv.len));
                 finite_or_error(finite, &rays)?;
                 Ok((ray, t, prim))
             })
@@ -558,7 +550,7 @@ impl MeshCore {
             let bvh = self.query_tree()?;
             let out = out.slice_mut();
             let finite = on_pool(threads, |par| {
-                surface::count_crossings(bvh, &self.tris, par, &rays, out)
+                surface::count_crossings(bvh, par, &rays, out)
             });
             finite_or_error(finite, &rays)
         })

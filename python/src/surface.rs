@@ -11,9 +11,9 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
-use bvhrender::bvh::query::{fold_crossings, sort_hits};
+use bvhrender::bvh::query::{fold_crossings, sort_hits, QueryTree};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::{Bvh, NoCount};
+use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Hit, Ray, Triangle};
 
 use crate::batch::{for_chunks, Chunked, Rays};
@@ -26,10 +26,22 @@ const VOTE_DIRS: [[f32; 3]; 3] = [
     [0.246_153_1, -0.892_057_3, 0.378_999_5],
 ];
 
-/// The tree of the point and all-hits queries.
-pub fn build_query_tree(tris: &[Triangle]) -> Result<Bvh<Aabb>, String> {
-    let params = BuildParams::new().with_max_leaf_size(4);
-    Bvh::<Aabb>::build(tris, BuilderKind::BinnedSah, &params).map_err(|e| e.to_string())
+/// The tree of the point and all-hits queries: binned SAH collapsed to four children per
+/// node, at most four triangles per leaf, laid out as lanes.
+pub fn build_query_tree(tris: &[Triangle]) -> Result<QueryTree, String> {
+    let env = |k: &str, d: usize| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let params = BuildParams::new()
+        .with_max_leaf_size(env("BVHR_QLEAF", 4))
+        .with_arity(4);
+    let bvh =
+        Bvh::<Aabb>::build(tris, BuilderKind::BinnedSah, &params).map_err(|e| e.to_string())?;
+    QueryTree::new(&bvh, tris)
+        .ok_or_else(|| "the query tree has a node of more than 4 children".into())
 }
 
 /// Fails naming the first point with a NaN or infinite coordinate.
@@ -85,9 +97,9 @@ impl Chunked for ClosestOut<'_> {
 
 /// The hits of `ray`, sorted by `t` then index, folded into surface crossings (one per
 /// distinct `t`) in `buf`; returns the ray's signed winding ([`fold_crossings`]).
-fn crossings(bvh: &Bvh<Aabb>, tris: &[Triangle], ray: &Ray, buf: &mut Vec<Hit>) -> i32 {
+fn crossings(tree: &QueryTree, ray: &Ray, buf: &mut Vec<Hit>) -> i32 {
     buf.clear();
-    let _ = bvh.for_each_hit(tris, ray, &mut NoCount, |h| {
+    let _ = tree.for_each_hit(ray, |h| {
         buf.push(h);
         ControlFlow::<()>::Continue(())
     });
@@ -98,12 +110,12 @@ fn crossings(bvh: &Bvh<Aabb>, tris: &[Triangle], ray: &Ray, buf: &mut Vec<Hit>) 
 /// Whether `p` is inside: the majority of three rays from it whose winding number (signed
 /// crossings, [`fold_crossings`]) is not zero. The third ray is cast only when the first two
 /// disagree.
-fn inside(bvh: &Bvh<Aabb>, tris: &[Triangle], p: DVec3, buf: &mut Vec<Hit>) -> bool {
+fn inside(tree: &QueryTree, p: DVec3, buf: &mut Vec<Hit>) -> bool {
     let origin = p.as_vec3();
     let mut votes = 0;
     for (k, d) in VOTE_DIRS.iter().enumerate() {
         let ray = Ray::new(origin, Vec3::from_array(*d));
-        votes += (crossings(bvh, tris, &ray, buf) != 0) as u32;
+        votes += (crossings(tree, &ray, buf) != 0) as u32;
         if k == 1 && votes != 1 {
             break;
         }
@@ -177,15 +189,9 @@ fn in_space_order<T: Send + Copy + Default>(
 }
 
 /// Closest points of `points` (flat `3N` f64) into `out`.
-pub fn closest_points(
-    bvh: &Bvh<Aabb>,
-    tris: &[Triangle],
-    parallel: bool,
-    points: &[f64],
-    o: ClosestOut<'_>,
-) {
+pub fn closest_points(tree: &QueryTree, parallel: bool, points: &[f64], o: ClosestOut<'_>) {
     let found = in_space_order(parallel, points, |i, hint, _| {
-        let c = bvh.closest_point_near(tris, point(points, i), hint);
+        let c = tree.closest_point_near(point(points, i), hint);
         (c, c.map(|c| c.prim))
     });
     for (k, c) in found.into_iter().enumerate() {
@@ -209,32 +215,20 @@ pub fn closest_points(
 }
 
 /// The inside test of every point, into `out` (0/1).
-pub fn contains(
-    bvh: &Bvh<Aabb>,
-    tris: &[Triangle],
-    parallel: bool,
-    points: &[f64],
-    out: &mut [u8],
-) {
+pub fn contains(tree: &QueryTree, parallel: bool, points: &[f64], out: &mut [u8]) {
     let found = in_space_order(parallel, points, |i, _, buf| {
-        (inside(bvh, tris, point(points, i), buf) as u8, None)
+        (inside(tree, point(points, i), buf) as u8, None)
     });
     out.copy_from_slice(&found);
 }
 
 /// Signed distances: the closest point's distance, negative inside.
-pub fn signed_distance(
-    bvh: &Bvh<Aabb>,
-    tris: &[Triangle],
-    parallel: bool,
-    points: &[f64],
-    out: &mut [f64],
-) {
+pub fn signed_distance(tree: &QueryTree, parallel: bool, points: &[f64], out: &mut [f64]) {
     let found = in_space_order(parallel, points, |i, hint, buf| {
         let p = point(points, i);
-        let c = bvh.closest_point_near(tris, p, hint);
+        let c = tree.closest_point_near(p, hint);
         let d = c.map_or(f64::INFINITY, |c| c.distance);
-        let signed = if d > 0.0 && inside(bvh, tris, p, buf) {
+        let signed = if d > 0.0 && inside(tree, p, buf) {
             -d
         } else {
             d
@@ -247,8 +241,7 @@ pub fn signed_distance(
 /// Every crossing of every ray: flat `(ray, t, prim)` sorted by ray then `t`, and whether all
 /// rays were finite. One traversal per ray.
 pub fn all_hits(
-    bvh: &Bvh<Aabb>,
-    tris: &[Triangle],
+    tree: &QueryTree,
     parallel: bool,
     rays: &Rays<'_>,
     n: usize,
@@ -260,7 +253,7 @@ pub fn all_hits(
         let mut out = (Vec::new(), Vec::new(), Vec::new());
         let mut buf = Vec::new();
         let ok = rays.each(first, len, |k, ray| {
-            crossings(bvh, tris, ray, &mut buf);
+            crossings(tree, ray, &mut buf);
             for h in &buf {
                 out.0.push((first + k) as i64);
                 out.1.push(h.t);
@@ -293,18 +286,12 @@ pub fn all_hits(
 }
 
 /// The number of crossings of each ray into `out`; false if a ray was not finite.
-pub fn count_crossings(
-    bvh: &Bvh<Aabb>,
-    tris: &[Triangle],
-    parallel: bool,
-    rays: &Rays<'_>,
-    out: &mut [u32],
-) -> bool {
+pub fn count_crossings(tree: &QueryTree, parallel: bool, rays: &Rays<'_>, out: &mut [u32]) -> bool {
     let finite = AtomicBool::new(true);
     for_chunks(parallel, out, |first, o: &mut [u32]| {
         let mut buf = Vec::new();
         let ok = rays.each(first, o.len(), |k, ray| {
-            crossings(bvh, tris, ray, &mut buf);
+            crossings(tree, ray, &mut buf);
             o[k] = buf.len() as u32;
         });
         if !ok {

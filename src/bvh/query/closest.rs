@@ -34,7 +34,7 @@ pub struct ClosestPoint {
 
 /// The closest point of triangle `i` to `p`, with its squared distance.
 #[inline]
-fn on_triangle(tris: &[Triangle], i: u32, p: DVec3) -> (f64, ClosestPoint) {
+pub(super) fn on_triangle(tris: &[Triangle], i: u32, p: DVec3) -> (f64, ClosestPoint) {
     let [a, b, c] = tris[i as usize].v.map(|x| x.as_dvec3());
     let (q, w) = closest_on_triangle(p, a, b, c);
     let d2 = q.distance_squared(p);
@@ -49,14 +49,21 @@ fn on_triangle(tris: &[Triangle], i: u32, p: DVec3) -> (f64, ClosestPoint) {
 }
 
 /// The best so far: smallest squared distance, ties to the lower index.
-struct Best {
-    d2: f64,
-    hit: Option<ClosestPoint>,
+pub(super) struct Best {
+    pub(super) d2: f64,
+    pub(super) hit: Option<ClosestPoint>,
 }
 
 impl Best {
+    pub(super) fn new() -> Self {
+        Self {
+            d2: f64::INFINITY,
+            hit: None,
+        }
+    }
+
     #[inline]
-    fn offer(&mut self, d2: f64, hit: ClosestPoint) {
+    pub(super) fn offer(&mut self, d2: f64, hit: ClosestPoint) {
         let better = match &self.hit {
             None => true,
             Some(b) => d2 < self.d2 || (d2 == self.d2 && hit.prim < b.prim),
@@ -74,10 +81,7 @@ pub fn brute_closest_point(tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> 
     if !p.is_finite() {
         return None;
     }
-    let mut best = Best {
-        d2: f64::INFINITY,
-        hit: None,
-    };
+    let mut best = Best::new();
     for i in 0..tris.len() as u32 {
         let (d2, h) = on_triangle(tris, i, p);
         best.offer(d2, h);
@@ -89,7 +93,7 @@ pub fn brute_closest_point(tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> 
 /// subtraction, so it is within a relative 2⁻²⁴ of the exact gap from `p` (as rounded to
 /// f32), and the sum of squares within a relative 2⁻²¹.
 #[inline(always)]
-fn box_d2(b: &Aabb, p: Vec3) -> f32 {
+pub(super) fn box_d2(b: &Aabb, p: Vec3) -> f32 {
     let gap = (b.min - p).max(p - b.max).max(Vec3::ZERO);
     gap.dot(gap)
 }
@@ -97,10 +101,23 @@ fn box_d2(b: &Aabb, p: Vec3) -> f32 {
 /// The squared f32 distance from `p` to triangle `t`'s box: a cheap lower bound (the box's
 /// corners are the vertices' own coordinates, so only the subtraction rounds).
 #[inline(always)]
-fn triangle_box_d2(t: &Triangle, p: Vec3) -> f32 {
+pub(super) fn triangle_box_d2(t: &Triangle, p: Vec3) -> f32 {
     let min = t.v[0].min(t.v[1]).min(t.v[2]);
     let max = t.v[0].max(t.v[1]).max(t.v[2]);
     box_d2(&Aabb { min, max }, p)
+}
+
+/// The squared f32 box distance beyond which nothing can be nearer than (or as near as) a
+/// best squared distance `d2`: a box is dropped only when its distance from `p` certainly
+/// exceeds the best. [`box_d2`] from the f32-rounded point is within a relative 2⁻²¹ on the
+/// square (1e-6 on the distance is ample), and the rounded point lies `shift` from `p`.
+pub(super) fn cut_for(d2: f64, shift: f64) -> f32 {
+    if d2.is_finite() {
+        let r = (d2.sqrt() + shift) * (1.0 + 4e-6) + f64::from(f32::MIN_POSITIVE);
+        (r * r) as f32 * (1.0 + 1e-6)
+    } else {
+        f32::INFINITY
+    }
 }
 
 impl Bvh<Aabb> {
@@ -123,22 +140,9 @@ impl Bvh<Aabb> {
             return None;
         }
         let p32 = p.as_vec3();
-        // A box is dropped only when its distance from `p` certainly exceeds the best: the
-        // f32 distance from `p32` is shrunk by its rounding (relative 2⁻²¹ on the square, so
-        // 1e-6 on the distance is ample) and by how far `p32` lies from `p`.
         let shift = (p32.as_dvec3() - p).length();
-        let limit = |d2: f64| -> f32 {
-            if d2.is_finite() {
-                let r = (d2.sqrt() + shift) * (1.0 + 4e-6) + f64::from(f32::MIN_POSITIVE);
-                (r * r) as f32 * (1.0 + 1e-6)
-            } else {
-                f32::INFINITY
-            }
-        };
-        let mut best = Best {
-            d2: f64::INFINITY,
-            hit: None,
-        };
+        let limit = |d2: f64| cut_for(d2, shift);
+        let mut best = Best::new();
         let mut cut = f32::INFINITY;
         if let Some(h) = hint.filter(|&h| (h as usize) < tris.len()) {
             let (d2, hit) = on_triangle(tris, h, p);
@@ -184,11 +188,28 @@ impl Bvh<Aabb> {
                     stack.push(near);
                 }
             } else {
-                for c in node.range().rev() {
+                // Wider nodes: the children within the cut, pushed farthest first.
+                let mut near = [(0u32, 0f32); 8];
+                let mut k = 0;
+                for c in node.range() {
                     let d = box_d2(&self.nodes[c].bv, p32);
-                    if d <= cut {
-                        stack.push((c as u32, d));
+                    if d > cut {
+                        continue;
                     }
+                    if k == near.len() {
+                        stack.push((c as u32, d));
+                        continue;
+                    }
+                    let mut j = k;
+                    while j > 0 && near[j - 1].1 < d {
+                        near[j] = near[j - 1];
+                        j -= 1;
+                    }
+                    near[j] = (c as u32, d);
+                    k += 1;
+                }
+                for &e in &near[..k] {
+                    stack.push(e);
                 }
             }
         }

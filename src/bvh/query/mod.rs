@@ -31,8 +31,10 @@
 
 pub(crate) mod bounds;
 mod closest;
+mod flat4;
 
 pub use closest::{fold_crossings, ClosestPoint};
+pub use flat4::QueryTree;
 
 use std::ops::ControlFlow;
 
