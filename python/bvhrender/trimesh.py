@@ -1,4 +1,4 @@
-"""trimesh's ray intersector interface over a `bvhrender.Mesh`.
+"""trimesh's ray and proximity interfaces over a `bvhrender.Mesh`.
 
 >>> import trimesh, bvhrender.trimesh
 >>> mesh = trimesh.creation.icosphere()
@@ -6,35 +6,30 @@
 >>> mesh.ray.intersects_first([[0, 0, -5]], [[0, 0, 1]]).tolist() != [-1]
 True
 
-Return conventions are those of ``trimesh.ray.ray_triangle.RayMeshIntersector``: int64
-indices, float64 locations, -1 for a ray that hits nothing. Multiple hits are found by
-tracing each ray again from just past its last hit, so two triangles hit at the very same
-distance (a ray through a shared edge) are reported once, as the lower-indexed one.
+`RayMeshIntersector` takes the arguments of trimesh's embree intersector
+(``trimesh.ray.ray_pyembree.RayMeshIntersector``) and returns what it returns, in its order:
+int64 indices, float64 locations on the hit triangle's plane, -1 for a ray that hits
+nothing, every hit of a ray found in one traversal (`Mesh.intersect_all`) and reported once
+per surface crossing. `ProximityQuery` answers `trimesh.proximity`'s closest points and
+signed distances (positive inside, trimesh's convention).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from trimesh import grouping as _grouping
 from trimesh.ray.ray_util import contains_points as _contains_points
 
 from . import NO_HIT, Mesh
 
-__all__ = ["RayMeshIntersector"]
+__all__ = ["RayMeshIntersector", "ProximityQuery", "closest_point", "signed_distance"]
 
 
-class RayMeshIntersector:
-    """Answers trimesh's ray queries on `mesh` with a bvhrender tree.
+class _Cached:
+    """A `bvhrender.Mesh` over a trimesh mesh, rebuilt when the mesh's hash changes (as
+    trimesh's own intersectors track their mesh)."""
 
-    The tree is built on first use, and again whenever the mesh's vertices or faces change
-    (as trimesh's own intersectors track the mesh by its hash). Keyword arguments go to
-    `bvhrender.Mesh` (``bv``, ``builder``, ``traverse``, ``layout``, ...); ``threads`` is
-    passed to every query.
-    """
-
-    def __init__(self, mesh, threads=None, **mesh_kwargs):
+    def __init__(self, mesh, mesh_kwargs):
         self.mesh = mesh
-        self.threads = threads
         self._kwargs = mesh_kwargs
         self._key = None
         self._bvh = None
@@ -48,66 +43,80 @@ class RayMeshIntersector:
             self._key = key
         return self._bvh
 
+
+def _on_planes(mesh, tri, o, d, t):
+    """Hit locations in float64 on each hit triangle's plane: ``o + s·d`` with ``s`` from the
+    plane through the triangle's first vertex (trimesh's own locations), ``o + t·d`` where the
+    ray is too close to parallel to the plane for that to be stable."""
+    if len(tri) == 0:
+        return np.zeros((0, 3))
+    n = mesh.face_normals[tri]
+    a = mesh.vertices[mesh.faces[tri, 0]]
+    den = (n * d).sum(1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = ((a - o) * n).sum(1) / den
+    ok = np.isfinite(s) & (np.abs(den) > 1e-12 * np.linalg.norm(d, axis=1))
+    s = np.where(ok, s, t)
+    return o + d * s[:, None]
+
+
+class RayMeshIntersector(_Cached):
+    """Answers trimesh's ray queries on `mesh` with a bvhrender tree.
+
+    `scale_to_box` is accepted for trimesh's embree intersector's signature; the crate's
+    watertight float32 test needs no rescaling, so it changes nothing. `threads` goes to every
+    query; other keyword arguments go to `bvhrender.Mesh` (``bv``, ``builder``, ...).
+    """
+
+    def __init__(self, mesh=None, scale_to_box=True, threads=None, geometry=None,
+                 **mesh_kwargs):
+        super().__init__(mesh if mesh is not None else geometry, mesh_kwargs)
+        self.threads = threads
+        self._scale_to_box = scale_to_box
+
     def _rays(self, ray_origins, ray_directions):
-        o = np.asanyarray(ray_origins, dtype=np.float64)
-        d = np.asanyarray(ray_directions, dtype=np.float64)
-        return o, d
+        o = np.array(ray_origins, dtype=np.float64)
+        d = np.array(ray_directions, dtype=np.float64)
+        if o.shape != d.shape:
+            raise ValueError("Ray origin and direction don't match!")
+        return o.reshape(-1, 3), d.reshape(-1, 3)
 
-    def _first(self, o, d):
-        h = self.bvh.intersect(o, d, threads=self.threads)
-        index_ray = np.flatnonzero(h["prim"] != NO_HIT)
-        return h["prim"][index_ray].astype(np.int64), index_ray, h["t"][index_ray]
+    def intersects_id(self, ray_origins, ray_directions, multiple_hits=True, max_hits=100,
+                      return_locations=False, **kwargs):
+        """Triangles hit by the rays, as trimesh's ``intersects_id``: ``index_tri`` (h,) int64,
+        ``index_ray`` (h,) int64 and, with `return_locations`, ``locations`` (h, 3) float64.
 
-    def _all(self, o, d, max_hits=None):
-        # Trace again from just past the last hit until every ray has left the mesh: each
-        # pass moves t_min strictly forward, so a triangle is reported once per ray.
-        tris, rays, ts = [], [], []
-        active = np.arange(len(o))
-        t_min = np.zeros(len(o), np.float32)
-        passes = 0
-        while len(active) and (max_hits is None or passes < max_hits):
-            h = self.bvh.intersect(o[active], d[active], t_min=t_min, threads=self.threads)
-            hit = h["prim"] != NO_HIT
-            active = active[hit]
-            t = h["t"][hit]
-            tris.append(h["prim"][hit].astype(np.int64))
-            rays.append(active)
-            ts.append(t)
-            t_min = np.nextafter(t, np.float32(np.inf))
-            passes += 1
-        if not tris:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32)
-        tri, ray, t = np.concatenate(tris), np.concatenate(rays), np.concatenate(ts)
-        order = np.lexsort((t, ray))
-        return tri[order], ray[order].astype(np.int64), t[order]
-
-    def intersects_id(self, ray_origins, ray_directions, return_locations=False,
-                      multiple_hits=True, max_hits=None, **kwargs):
-        """Triangles hit by the rays, as trimesh's ``intersects_id``.
-
-        Returns ``index_tri`` (h,) int64 and ``index_ray`` (h,) int64, and with
-        `return_locations` also ``locations`` (h, 3) float64 (unique per ray). With
-        `multiple_hits` every triangle along each ray (at most `max_hits` per ray), sorted by
-        ray and then distance; without, the first hit of each ray that hits.
+        With `multiple_hits`, every crossing of each ray (at most `max_hits`), in trimesh's
+        order: every ray's first hit (by ray), then every second hit, and so on. Without, the
+        first hit of each ray that hits.
         """
         o, d = self._rays(ray_origins, ray_directions)
         if multiple_hits:
-            index_tri, index_ray, t = self._all(o, d, max_hits)
+            h = self.bvh.intersect_all(o, d, threads=self.threads)
+            ray, tri, t = h["ray"], h["prim"].astype(np.int64), h["t"].astype(np.float64)
+            # The hit's rank along its ray (the list is sorted by ray, then t).
+            start = np.searchsorted(ray, ray, side="left")
+            rank = np.arange(len(ray)) - start
+            keep = rank < max_hits
+            order = np.lexsort((ray[keep], rank[keep]))
+            ray, tri, t = ray[keep][order], tri[keep][order], t[keep][order]
         else:
-            index_tri, index_ray, t = self._first(o, d)
+            h = self.bvh.intersect(o, d, threads=self.threads)
+            ray = np.flatnonzero(h["prim"] != NO_HIT)
+            tri = h["prim"][ray].astype(np.int64)
+            t = h["t"][ray].astype(np.float64)
+        ray = ray.astype(np.int64)
         if not return_locations:
-            return index_tri, index_ray
-        locations = o[index_ray] + d[index_ray] * t.astype(np.float64)[:, None]
-        if len(index_tri) == 0:
-            return index_tri, index_ray, locations
-        unique = _grouping.unique_rows(np.column_stack((locations, index_ray)))[0]
-        return index_tri[unique], index_ray[unique], locations[unique]
+            return tri, ray
+        return tri, ray, _on_planes(self.mesh, tri, o[ray], d[ray], t)
 
-    def intersects_location(self, ray_origins, ray_directions, **kwargs):
+    def intersects_location(self, ray_origins, ray_directions, multiple_hits=True,
+                            **kwargs):
         """``locations`` (h, 3), ``index_ray`` (h,) and ``index_tri`` (h,), as trimesh's
-        ``intersects_location`` (every hit along each ray unless ``multiple_hits=False``)."""
+        ``intersects_location``."""
         index_tri, index_ray, locations = self.intersects_id(
-            ray_origins, ray_directions, return_locations=True, **kwargs)
+            ray_origins, ray_directions, multiple_hits=multiple_hits, return_locations=True,
+            **kwargs)
         return locations, index_ray, index_tri
 
     def intersects_first(self, ray_origins, ray_directions, **kwargs):
@@ -124,6 +133,86 @@ class RayMeshIntersector:
         return self.bvh.occluded(o, d, threads=self.threads)
 
     def contains_points(self, points):
-        """Whether each point lies inside the (watertight) mesh: (n,) bool, by trimesh's own
-        ray-parity test (``trimesh.ray.ray_util.contains_points``) over this intersector."""
+        """Whether each point lies inside the mesh: (n,) bool, by trimesh's own ray-parity
+        test (``trimesh.ray.ray_util.contains_points``) over this intersector, as trimesh's
+        embree intersector answers it (`bvhrender.Mesh.contains` is the winding-number vote)."""
         return _contains_points(self, points)
+
+    def __copy__(self, *args):
+        return RayMeshIntersector(self.mesh, scale_to_box=self._scale_to_box,
+                                  threads=self.threads, **self._kwargs)
+
+    def __deepcopy__(self, *args):
+        return self.__copy__()
+
+
+def _closest_on_triangles(tri, p):
+    """Ericson's closest point of each point on its own triangle, in float64 (vectorised)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, ac = b - a, c - a
+    ap, bp, cp = p - a, p - b, p - c
+    d1, d2 = (ab * ap).sum(1), (ac * ap).sum(1)
+    d3, d4 = (ab * bp).sum(1), (ac * bp).sum(1)
+    d5, d6 = (ab * cp).sum(1), (ac * cp).sum(1)
+    vc, vb, va = d1 * d4 - d3 * d2, d5 * d2 - d1 * d6, d3 * d6 - d5 * d4
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        q = a + ab * (vb / denom)[:, None] + ac * (vc / denom)[:, None]
+        regions = [
+            ((d1 <= 0) & (d2 <= 0), a),
+            ((d3 >= 0) & (d4 <= d3), b),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * (d1 / (d1 - d3))[:, None]),
+            ((d6 >= 0) & (d5 <= d6), c),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * (d2 / (d2 - d6))[:, None]),
+            ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0),
+             b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[:, None]),
+        ]
+    done = np.zeros(len(p), bool)
+    for cond, pt in regions:
+        m = cond & ~done
+        q[m] = pt[m]
+        done |= m
+    return q
+
+
+class ProximityQuery(_Cached):
+    """trimesh's ``ProximityQuery`` over a bvhrender tree: `on_surface` and `signed_distance`
+    with trimesh's shapes and sign (positive inside); `vertex` is trimesh's own."""
+
+    def __init__(self, mesh, threads=None, **mesh_kwargs):
+        super().__init__(mesh, mesh_kwargs)
+        self.threads = threads
+
+    def on_surface(self, points):
+        """``closest`` (m, 3) float64, ``distance`` (m,) and ``triangle_id`` (m,) int64: the
+        nearest triangle is found on the float32 tree, its point then measured again in
+        float64 against the mesh's own vertices."""
+        p = np.asanyarray(points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError("points must be (n,3)!")
+        tid = self.bvh.closest_point(p, threads=self.threads)["prim"].astype(np.int64)
+        q = _closest_on_triangles(self.mesh.triangles[tid], p)
+        return q, np.linalg.norm(q - p, axis=1), tid
+
+    def signed_distance(self, points):
+        """(n,) float64: the distance to the surface, positive inside (trimesh's sign)."""
+        p = np.asanyarray(points, dtype=np.float64)
+        _, d, _ = self.on_surface(p)
+        inside = self.bvh.contains(p, threads=self.threads)
+        return np.where(inside & (d > 0), d, -d)
+
+    def vertex(self, points):
+        """The nearest vertex: trimesh's own answer (a k-d tree over the vertices)."""
+        from trimesh.proximity import ProximityQuery as _Theirs
+
+        return _Theirs(self.mesh).vertex(points)
+
+
+def closest_point(mesh, points):
+    """``trimesh.proximity.closest_point`` over a bvhrender tree."""
+    return ProximityQuery(mesh).on_surface(points)
+
+
+def signed_distance(mesh, points):
+    """``trimesh.proximity.signed_distance`` over a bvhrender tree (positive inside)."""
+    return ProximityQuery(mesh).signed_distance(points)

@@ -119,7 +119,26 @@ impl MeshCore {
             finite.into_inner()
         }
         match &self.tree {
-            Tree::Wide(w) => run(parallel, rays, out, |r| w.closest_hit(r)),
+            Tree::Wide(w) => {
+                // The crate's batch query on each chunk of consecutive rays: a camera's or a
+                // scanline's rays stay together, so its packets fill.
+                let finite = AtomicBool::new(true);
+                for_chunks(parallel, out, |first, mut o| {
+                    let n = o.t.len();
+                    let mut batch = Vec::with_capacity(n);
+                    let all = rays.each(first, n, |_, ray| batch.push(*ray));
+                    if !all {
+                        finite.store(false, Ordering::Relaxed);
+                        return;
+                    }
+                    let mut hits = vec![None; n];
+                    w.closest_hits(&batch, &mut hits);
+                    for (k, h) in hits.into_iter().enumerate() {
+                        fill(&mut o, k, h);
+                    }
+                });
+                finite.into_inner()
+            }
             Tree::Dyn(d) => run(parallel, rays, out, |r| d.closest(&self.tris, r)),
         }
     }
@@ -141,7 +160,22 @@ impl MeshCore {
             finite.into_inner()
         }
         match &self.tree {
-            Tree::Wide(w) => run(parallel, rays, out, |r| w.any_hit(r)),
+            Tree::Wide(w) => {
+                let finite = AtomicBool::new(true);
+                for_chunks(parallel, out, |first, o: &mut [u8]| {
+                    let mut batch = Vec::with_capacity(o.len());
+                    if !rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
+                        finite.store(false, Ordering::Relaxed);
+                        return;
+                    }
+                    let mut hit = vec![false; o.len()];
+                    w.any_hits(&batch, &mut hit);
+                    for (slot, h) in o.iter_mut().zip(hit) {
+                        *slot = h as u8;
+                    }
+                });
+                finite.into_inner()
+            }
             Tree::Dyn(d) => run(parallel, rays, out, |r| d.any(&self.tris, r)),
         }
     }

@@ -18,12 +18,13 @@ use bvhrender::geometry::{Hit, Ray, Triangle};
 
 use crate::batch::{for_chunks, Chunked, Rays};
 
-/// The three ray directions of the inside test: unit vectors far from the axes and from each
-/// other (an axis-aligned mesh's edges and faces are never parallel to them).
+/// The three ray directions of the inside test (up to signs, see `inside`): unit vectors far
+/// from the axes and from each other (an axis-aligned mesh's edges and faces are never
+/// parallel to them).
 const VOTE_DIRS: [[f32; 3]; 3] = [
     [0.577_350_3, 0.574_299_4, 0.580_378_4],
-    [-0.715_113_6, 0.143_618_2, 0.684_094_1],
-    [0.246_153_1, -0.892_057_3, 0.378_999_5],
+    [0.715_113_6, 0.143_618_2, 0.684_094_1],
+    [0.246_153_1, 0.892_057_3, 0.378_999_5],
 ];
 
 /// The tree of the point and all-hits queries: binned SAH collapsed to four children per
@@ -109,12 +110,18 @@ fn crossings(tree: &QueryTree, ray: &Ray, buf: &mut Vec<Hit>) -> i32 {
 
 /// Whether `p` is inside: the majority of three rays from it whose winding number (signed
 /// crossings, [`fold_crossings`]) is not zero. The third ray is cast only when the first two
-/// disagree.
+/// disagree. Each ray's direction is one of [`VOTE_DIRS`] with its signs turned away from the
+/// centre of the mesh's box, so it leaves the box soonest (and a point outside the box, whose
+/// rays then all miss the box, costs three box tests).
 fn inside(tree: &QueryTree, p: DVec3, buf: &mut Vec<Hit>) -> bool {
     let origin = p.as_vec3();
+    let b = tree.bounds();
+    let away = (origin - (b.min + b.max) * 0.5).cmpge(Vec3::ZERO);
     let mut votes = 0;
     for (k, d) in VOTE_DIRS.iter().enumerate() {
-        let ray = Ray::new(origin, Vec3::from_array(*d));
+        let d = Vec3::from_array(*d);
+        let dir = Vec3::select(away, d, -d);
+        let ray = Ray::new(origin, dir);
         votes += (crossings(tree, &ray, buf) != 0) as u32;
         if k == 1 && votes != 1 {
             break;

@@ -85,19 +85,24 @@ def ray_hits(v, f, origin, direction, t_min=0.0, t_max=np.inf):
     return t[idx], idx, facing
 
 
-#: The inside test's three ray directions (python/src/surface.rs, VOTE_DIRS).
+#: The inside test's three ray directions (python/src/surface.rs, VOTE_DIRS), each turned
+#: away from the centre of the mesh's box.
 VOTE_DIRS = np.array([
     [0.5773503, 0.5742994, 0.5803784],
-    [-0.7151136, 0.1436182, 0.6840941],
-    [0.2461531, -0.8920573, 0.3789995],
+    [0.7151136, 0.1436182, 0.6840941],
+    [0.2461531, 0.8920573, 0.3789995],
 ], np.float32)
 
 
 def contains_by_vote(v, f, points):
     """The inside test's definition: most of the three rays have a winding number (the sum of
     their hits' facings) other than zero."""
+    v32 = np.asarray(v, np.float32)[np.unique(f)] if len(f) else np.zeros((1, 3), np.float32)
+    center = (v32.min(0) + v32.max(0)) * np.float32(0.5)
     out = []
-    for p in np.asarray(points, np.float32).astype(np.float64):
-        votes = sum(ray_hits(v, f, p, d.astype(np.float64))[2].sum() != 0 for d in VOTE_DIRS)
+    for p in np.asarray(points, np.float32):
+        sign = np.where(p - center >= 0, 1, -1).astype(np.float32)
+        votes = sum(ray_hits(v, f, p.astype(np.float64), (d * sign).astype(np.float64))[2]
+                    .sum() != 0 for d in VOTE_DIRS)
         out.append(votes >= 2)
     return np.array(out)

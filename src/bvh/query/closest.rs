@@ -63,7 +63,8 @@ impl Best {
     }
 
     #[inline]
-    pub(super) fn offer(&mut self, d2: f64, hit: ClosestPoint) {
+    /// Keeps `hit` if it is better; returns whether it was.
+    pub(super) fn offer(&mut self, d2: f64, hit: ClosestPoint) -> bool {
         let better = match &self.hit {
             None => true,
             Some(b) => d2 < self.d2 || (d2 == self.d2 && hit.prim < b.prim),
@@ -72,6 +73,7 @@ impl Best {
             self.d2 = d2;
             self.hit = Some(hit);
         }
+        better
     }
 }
 
@@ -84,7 +86,7 @@ pub fn brute_closest_point(tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> 
     let mut best = Best::new();
     for i in 0..tris.len() as u32 {
         let (d2, h) = on_triangle(tris, i, p);
-        best.offer(d2, h);
+        let _ = best.offer(d2, h);
     }
     best.hit
 }
@@ -146,7 +148,7 @@ impl Bvh<Aabb> {
         let mut cut = f32::INFINITY;
         if let Some(h) = hint.filter(|&h| (h as usize) < tris.len()) {
             let (d2, hit) = on_triangle(tris, h, p);
-            best.offer(d2, hit);
+            let _ = best.offer(d2, hit);
             cut = limit(best.d2);
         }
         let mut stack = SmallStack::<(u32, f32)>::new();
@@ -166,8 +168,9 @@ impl Bvh<Aabb> {
                         continue;
                     }
                     let (d2, h) = on_triangle(tris, t, p);
-                    best.offer(d2, h);
-                    cut = limit(best.d2);
+                    if best.offer(d2, h) {
+                        cut = limit(best.d2);
+                    }
                 }
                 continue;
             }

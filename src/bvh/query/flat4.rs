@@ -106,6 +106,11 @@ impl QueryTree {
         Some(me as u32)
     }
 
+    /// The box of every triangle.
+    pub fn bounds(&self) -> Aabb {
+        self.root
+    }
+
     /// The triangles' count.
     pub fn len(&self) -> usize {
         self.tris.len()
@@ -135,7 +140,7 @@ impl QueryTree {
         let mut cut = f32::INFINITY;
         if let Some(&slot) = hint.and_then(|h| self.slot.get(h as usize)) {
             let (d2, hit) = on_triangle(&self.tris, slot, p);
-            best.offer(
+            let _ = best.offer(
                 d2,
                 ClosestPoint {
                     prim: self.index[slot as usize],
@@ -157,14 +162,13 @@ impl QueryTree {
                         continue;
                     }
                     let (d2, hit) = on_triangle(&self.tris, s as u32, p);
-                    best.offer(
-                        d2,
-                        ClosestPoint {
-                            prim: self.index[s],
-                            ..hit
-                        },
-                    );
-                    cut = cut_for(best.d2, shift);
+                    let hit = ClosestPoint {
+                        prim: self.index[s],
+                        ..hit
+                    };
+                    if best.offer(d2, hit) {
+                        cut = cut_for(best.d2, shift);
+                    }
                 }
                 continue;
             }
