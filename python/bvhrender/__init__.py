@@ -23,7 +23,7 @@ import numpy as np
 from . import _bvhrender
 from ._bvhrender import eight_wide, names, pool_threads
 
-__all__ = ["Mesh", "NO_HIT", "BV_KINDS", "BUILDERS", "TRAVERSALS", "LAYOUTS",
+__all__ = ["Mesh", "Scene", "NO_HIT", "BV_KINDS", "BUILDERS", "TRAVERSALS", "LAYOUTS",
            "eight_wide", "pool_threads"]
 
 #: The ``prim`` of a ray that hit nothing (``4294967295``).
@@ -305,6 +305,95 @@ class Mesh:
         """The tree: ``nodes``, ``sah`` (its SAH cost), ``bytes``, and more per layout
         (leaves, depth, arity, ...), with the names it was built with."""
         return dict(self._core.stats())
+
+
+def _transform(x):
+    """A 4x4 affine transform (last row 0, 0, 0, 1) as the 12 floats of its columns."""
+    if x is None:
+        return [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0, 0, 0, 0]
+    m = _array(x, "transform", "fiu", "numbers").astype(np.float64)
+    if m.shape != (4, 4):
+        raise ValueError(f"transform must have shape (4, 4), got {m.shape}")
+    if not np.isfinite(m).all():
+        raise ValueError("transform must be finite (no NaN or infinite entries)")
+    if not np.array_equal(m[3], [0, 0, 0, 1]):
+        raise ValueError(f"transform must be affine (last row [0, 0, 0, 1]), got {m[3].tolist()}")
+    return [float(m[r, c]) for c in range(4) for r in range(3)]
+
+
+class Scene:
+    """Several meshes, each placed by an optional 4x4 affine transform, traced through the
+    crate's two-level tree (one wide BLAS per distinct mesh, a TLAS over the placements).
+
+    >>> import numpy as np, bvhrender
+    >>> tri = bvhrender.Mesh([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], [[0, 1, 2]])
+    >>> scene = bvhrender.Scene()
+    >>> up = np.eye(4)
+    >>> up[2, 3] = 2.0  # two units along z
+    >>> scene.add(tri), scene.add(tri, transform=up)
+    (0, 1)
+    >>> h = scene.intersect([[0, 0, 5], [0, 0, -5]], [[0, 0, -1], [0, 0, 1]])
+    >>> h["geom"].tolist(), h["t"].tolist()
+    ([1, 0], [3.0, 5.0])
+
+    The tree is built on the first query after an `add`.
+    """
+
+    def __init__(self):
+        self._meshes = []  # distinct meshes, in BLAS order
+        self._blas_of = {}  # id(mesh) -> BLAS index
+        self._instances = []  # (BLAS index, 12 floats)
+        self._core = None
+
+    def add(self, mesh, transform=None) -> int:
+        """Places `mesh` (a `bvhrender.Mesh`) by `transform` (4x4, mesh -> world; ``None``:
+        the identity) and returns its geometry id (0, 1, ... in the order added). A mesh
+        placed several times shares one BLAS."""
+        if not isinstance(mesh, Mesh):
+            raise ValueError(f"mesh must be a bvhrender.Mesh, got {type(mesh).__name__}")
+        m = _transform(transform)
+        key = id(mesh)
+        if key not in self._blas_of:
+            self._blas_of[key] = len(self._meshes)
+            self._meshes.append(mesh)
+        self._instances.append((self._blas_of[key], m))
+        self._core = None
+        return len(self._instances) - 1
+
+    def __len__(self):
+        return len(self._instances)
+
+    def _built(self):
+        if self._core is None:
+            self._core = _bvhrender.SceneCore([m._core for m in self._meshes], self._instances)
+        return self._core
+
+    def intersect(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
+        """The closest hit of each ray, as `Mesh.intersect`, with ``geom`` (R,) uint32: the
+        geometry id of the placement hit (`NO_HIT` on a miss). ``prim`` is the triangle's
+        index in its own mesh, ``t`` the world distance (units of ``|direction|``), ``normal``
+        the world-space unit geometric normal."""
+        o, d, lo, hi, threads = Mesh._rays(None, origins, directions, t_min, t_max, threads)
+        r = len(o)
+        out = {
+            "t": np.empty(r, np.float32),
+            "prim": np.empty(r, np.uint32),
+            "geom": np.empty(r, np.uint32),
+            "u": np.empty(r, np.float32),
+            "v": np.empty(r, np.float32),
+            "normal": np.empty((r, 3), np.float32),
+        }
+        core = self._built()
+        core.intersect(o, d, lo, hi, threads, out["t"], out["prim"], out["geom"], out["u"],
+                       out["v"], out["normal"])
+        return out
+
+    def occluded(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
+        """Whether each ray hits anything with ``t_min <= t <= t_max``: (R,) bool."""
+        o, d, lo, hi, threads = Mesh._rays(None, origins, directions, t_min, t_max, threads)
+        out = np.empty(len(o), np.uint8)
+        self._built().occluded(o, d, lo, hi, threads, out)
+        return out.view(np.bool_)
 
 
 def __getattr__(name):

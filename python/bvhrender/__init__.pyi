@@ -103,3 +103,32 @@ class Mesh:
         threads: int | None = None,
     ) -> NDArray[np.int64]: ...
     def stats(self) -> dict[str, Any]: ...
+
+class SceneHits(TypedDict):
+    t: NDArray[np.float32]
+    prim: NDArray[np.uint32]
+    geom: NDArray[np.uint32]
+    u: NDArray[np.float32]
+    v: NDArray[np.float32]
+    normal: NDArray[np.float32]
+
+class Scene:
+    def __init__(self) -> None: ...
+    def add(self, mesh: Mesh, transform: ArrayLike | None = None) -> int: ...
+    def __len__(self) -> int: ...
+    def intersect(
+        self,
+        origins: ArrayLike,
+        directions: ArrayLike,
+        t_min: ArrayLike = 0.0,
+        t_max: ArrayLike = ...,
+        threads: int | None = None,
+    ) -> SceneHits: ...
+    def occluded(
+        self,
+        origins: ArrayLike,
+        directions: ArrayLike,
+        t_min: ArrayLike = 0.0,
+        t_max: ArrayLike = ...,
+        threads: int | None = None,
+    ) -> NDArray[np.bool_]: ...

@@ -17,6 +17,7 @@ signed distances (positive inside, trimesh's convention).
 from __future__ import annotations
 
 import numpy as np
+from trimesh.proximity import ProximityQuery as _TrimeshProximity
 from trimesh.ray.ray_util import contains_points as _contains_points
 
 from . import NO_HIT, Mesh
@@ -184,15 +185,51 @@ class ProximityQuery(_Cached):
         self.threads = threads
 
     def on_surface(self, points):
-        """``closest`` (m, 3) float64, ``distance`` (m,) and ``triangle_id`` (m,) int64: the
-        nearest triangle is found on the float32 tree, its point then measured again in
-        float64 against the mesh's own vertices."""
+        """``closest`` (m, 3) float64, ``distance`` (m,) and ``triangle_id`` (m,) int64, as
+        ``trimesh.proximity.closest_point``: the nearest triangle is found on the float32
+        tree, its point measured again in float64 against the mesh's own vertices; where the
+        point lies on an edge or at a vertex, the triangles around it are measured too and
+        near ties (squared distances within 1e-8) go, as in trimesh, to the face whose normal
+        points most towards the query point."""
         p = np.asanyarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError("points must be (n,3)!")
-        tid = self.bvh.closest_point(p, threads=self.threads)["prim"].astype(np.int64)
+        c = self.bvh.closest_point(p, threads=self.threads)
+        tid = c["prim"].astype(np.int64)
         q = _closest_on_triangles(self.mesh.triangles[tid], p)
+        w = np.stack([1 - c["u"] - c["v"], c["u"], c["v"]], 1)
+        border = np.flatnonzero((w <= 1e-9).any(axis=1))
+        if len(border):
+            self._break_ties(p, q, tid, border)
         return q, np.linalg.norm(q - p, axis=1), tid
+
+    def _break_ties(self, p, q, tid, rows):
+        """trimesh's rule on the points `rows` (closest point on an edge or vertex of
+        ``tid``): of the two nearest faces around ``tid``'s vertices, when their squared
+        distances are within 1e-8 (and both above it), the face whose normal makes the most
+        positive angle with the direction to the point."""
+        m = self.mesh
+        vf = m.vertex_faces[m.faces[tid[rows]]].reshape(len(rows), -1)  # -1 padded
+        cand = np.where(vf < 0, tid[rows][:, None], vf)
+        k = cand.shape[1]
+        pr = np.repeat(p[rows], k, axis=0)
+        qc = _closest_on_triangles(m.triangles[cand.ravel()], pr).reshape(len(rows), k, 3)
+        vec = p[rows][:, None, :] - qc
+        d2 = (vec * vec).sum(2)
+        best2 = np.argsort(d2, axis=1, kind="stable")[:, :2]
+        r = np.arange(len(rows))[:, None]
+        two = d2[r, best2]
+        first = best2[:, 0]
+        pick = first.copy()
+        amb = (np.ptp(two, axis=1) < 1e-8) & (np.abs(two) > 1e-8).all(axis=1)
+        if amb.any():
+            normals = m.face_normals[cand[r, best2][amb]]
+            dirs = vec[r, best2][amb] / np.sqrt(two[amb])[:, :, None]
+            choice = (normals * dirs).sum(2).argmax(axis=1)
+            pick[amb] = best2[amb, choice]
+        rr = np.arange(len(rows))
+        tid[rows] = cand[rr, pick]
+        q[rows] = qc[rr, pick]
 
     def signed_distance(self, points):
         """(n,) float64: the distance to the surface, positive inside (trimesh's sign)."""
@@ -203,9 +240,7 @@ class ProximityQuery(_Cached):
 
     def vertex(self, points):
         """The nearest vertex: trimesh's own answer (a k-d tree over the vertices)."""
-        from trimesh.proximity import ProximityQuery as _Theirs
-
-        return _Theirs(self.mesh).vertex(points)
+        return _TrimeshProximity(self.mesh).vertex(points)
 
 
 def closest_point(mesh, points):

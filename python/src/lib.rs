@@ -6,6 +6,7 @@
 //! released, on the crate's rayon pool.
 
 mod batch;
+mod scene;
 mod surface;
 mod tree;
 
@@ -659,6 +660,7 @@ fn names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 #[pymodule]
 fn _bvhrender(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MeshCore>()?;
+    m.add_class::<scene::SceneCore>()?;
     m.add_function(wrap_pyfunction!(eight_wide, m)?)?;
     m.add_function(wrap_pyfunction!(pool_threads, m)?)?;
     m.add_function(wrap_pyfunction!(names, m)?)?;

@@ -11,7 +11,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
-use bvhrender::bvh::query::{fold_crossings, sort_hits, QueryTree};
+use bvhrender::bvh::query::{fold_crossings, same_contact, sort_hits, QueryTree};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Hit, Ray, Triangle};
@@ -105,7 +105,12 @@ fn crossings(tree: &QueryTree, ray: &Ray, buf: &mut Vec<Hit>) -> i32 {
         ControlFlow::<()>::Continue(())
     });
     sort_hits(buf);
-    fold_crossings(buf, ray.dir)
+    fold_crossings(buf, ray.dir, |a, b| {
+        match (tree.triangle(a.prim), tree.triangle(b.prim)) {
+            (Some(ta), Some(tb)) => same_contact(ray, a, ta, b, tb),
+            _ => a.t == b.t,
+        }
+    })
 }
 
 /// Whether `p` is inside: the majority of three rays from it whose winding number (signed

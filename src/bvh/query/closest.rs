@@ -220,30 +220,73 @@ impl Bvh<Aabb> {
     }
 }
 
-/// Folds the hits of one ray, sorted by [`super::sort_hits`], into its surface crossings:
-/// hits at the very same `t` (a ray through a shared edge or vertex, which the watertight test
-/// may report on every triangle meeting there) are one contact, kept as its lowest-indexed
-/// hit. Returns the signed winding of the contacts: each contact adds the sign of the sum of
-/// its triangles' facings (`+1` leaving through a face whose normal points along the ray,
-/// `−1` entering), so a ray grazing an edge between a front and a back face adds 0.
-pub fn fold_crossings(hits: &mut Vec<Hit>, dir: Vec3) -> i32 {
+/// Folds the hits of one ray, sorted by [`super::sort_hits`], into its surface contacts, and
+/// returns the ray's winding number.
+///
+/// Hits that `same(first, other)` puts in one contact with the first hit of a run — the
+/// caller's test: the very same `t`, or `t`s within rounding on triangles sharing a vertex (a
+/// ray through a shared edge or vertex, which the watertight test may report on every
+/// triangle meeting there) — are one contact. A contact whose triangles' facings (the sign of
+/// the normal along the ray) sum to non-zero is a crossing, kept as its lowest-indexed hit,
+/// and adds that sign to the winding (`+1` leaving, `−1` entering); one whose facings cancel
+/// (a ray grazing an edge between a front and a back face) is a touch, kept as two hits (its
+/// lowest-indexed front and back face: in and out at one point, so the count's parity holds)
+/// and adds 0.
+pub fn fold_crossings(hits: &mut Vec<Hit>, dir: Vec3, same: impl Fn(&Hit, &Hit) -> bool) -> i32 {
+    let facing = |h: &Hit| {
+        let s = h.normal.dot(dir);
+        (s > 0.0) as i32 - (s < 0.0) as i32
+    };
     let mut winding = 0;
-    let mut kept = 0;
+    let mut kept: Vec<Hit> = Vec::with_capacity(hits.len());
     let mut i = 0;
     while i < hits.len() {
-        let t = hits[i].t;
-        let mut facing = 0i32;
-        let mut j = i;
-        while j < hits.len() && hits[j].t == t {
-            let s = hits[j].normal.dot(dir);
-            facing += (s > 0.0) as i32 - (s < 0.0) as i32;
+        let mut j = i + 1;
+        while j < hits.len() && same(&hits[i], &hits[j]) {
             j += 1;
         }
-        winding += facing.signum();
-        hits[kept] = hits[i];
-        kept += 1;
+        let group = &hits[i..j];
+        let net: i32 = group.iter().map(facing).sum();
+        let lowest = |want: i32| {
+            group
+                .iter()
+                .filter(|h| want == 0 || facing(h) == want)
+                .min_by_key(|h| h.prim)
+                .copied()
+        };
+        winding += net.signum();
+        match (net, lowest(1), lowest(-1)) {
+            (0, Some(front), Some(back)) => {
+                let (a, b) = if front.prim < back.prim {
+                    (front, back)
+                } else {
+                    (back, front)
+                };
+                kept.push(a);
+                kept.push(b);
+            }
+            _ => kept.extend(lowest(0)),
+        }
         i = j;
     }
-    hits.truncate(kept);
+    *hits = kept;
     winding
+}
+
+/// Whether two hits of one ray (`b` not before `a`) are the same contact: the same `t`, or
+/// `t`s within the test's rounding (a relative 1e-5 of the ray's reach there) on triangles
+/// that share a vertex.
+pub fn same_contact(
+    ray: &crate::geometry::Ray,
+    a: &Hit,
+    ta: &Triangle,
+    b: &Hit,
+    tb: &Triangle,
+) -> bool {
+    if a.t == b.t {
+        return true;
+    }
+    let reach = ray.origin.abs().max_element() / ray.dir.abs().max_element();
+    let tol = 1e-5 * (a.t.abs().max(b.t.abs()) + reach);
+    (b.t - a.t).abs() <= tol && ta.v.iter().any(|p| tb.v.contains(p))
 }

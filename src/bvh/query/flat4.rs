@@ -111,6 +111,12 @@ impl QueryTree {
         self.root
     }
 
+    /// The caller's triangle `prim` (`None` past the end).
+    pub fn triangle(&self, prim: u32) -> Option<&Triangle> {
+        let slot = *self.slot.get(prim as usize)?;
+        self.tris.get(slot as usize)
+    }
+
     /// The triangles' count.
     pub fn len(&self) -> usize {
         self.tris.len()

@@ -33,7 +33,7 @@ pub(crate) mod bounds;
 mod closest;
 mod flat4;
 
-pub use closest::{fold_crossings, ClosestPoint};
+pub use closest::{fold_crossings, same_contact, ClosestPoint};
 pub use flat4::QueryTree;
 
 use std::ops::ControlFlow;
