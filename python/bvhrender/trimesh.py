@@ -82,6 +82,29 @@ class RayMeshIntersector(_Cached):
             raise ValueError("Ray origin and direction don't match!")
         return o.reshape(-1, 3), d.reshape(-1, 3)
 
+    def _near(self, o, d):
+        """The rays' origins moved along them in float64, the shift (in units of ``|d|``)
+        and the `t_min` to trace with. A ray from outside the mesh's box starts just before
+        it (far origins lose the float32 test its precision: a 1 mm box seen from 10 m). A
+        ray from inside starts a thousandth of the box's diagonal back, with `t_min` just
+        short of its real origin: the crate's test takes only hits certainly in front of
+        the origin, which rejects a hit a hair's breadth in front of it (a point 1e-4 from a
+        face 40 units wide), and embree's, and so trimesh's, takes one starting on the
+        surface."""
+        lo, hi = self.mesh.bounds
+        scale = float(np.linalg.norm(hi - lo)) or 1.0
+        length = np.linalg.norm(d, axis=1)
+        unit = 1.0 / np.where(length > 0, length, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            a, b = (lo - o) * inv, (hi - o) * inv
+            entry = np.nanmax(np.minimum(a, b), axis=1)
+        pad = 1e-3 * scale * unit
+        outside = np.isfinite(entry) & (entry > pad)
+        shift = np.where(outside, entry - pad, -pad)
+        t_min = np.where(outside, 0.0, pad - 3e-7 * scale * unit)
+        return o + d * shift[:, None], shift, t_min
+
     def intersects_id(self, ray_origins, ray_directions, multiple_hits=True, max_hits=100,
                       return_locations=False, **kwargs):
         """Triangles hit by the rays, as trimesh's ``intersects_id``: ``index_tri`` (h,) int64,
@@ -92,8 +115,9 @@ class RayMeshIntersector(_Cached):
         first hit of each ray that hits.
         """
         o, d = self._rays(ray_origins, ray_directions)
+        near, shift, t_min = self._near(o, d)
         if multiple_hits:
-            h = self.bvh.intersect_all(o, d, threads=self.threads)
+            h = self.bvh.intersect_all(near, d, t_min=t_min, threads=self.threads)
             ray, tri, t = h["ray"], h["prim"].astype(np.int64), h["t"].astype(np.float64)
             # The hit's rank along its ray (the list is sorted by ray, then t).
             start = np.searchsorted(ray, ray, side="left")
@@ -102,11 +126,12 @@ class RayMeshIntersector(_Cached):
             order = np.lexsort((ray[keep], rank[keep]))
             ray, tri, t = ray[keep][order], tri[keep][order], t[keep][order]
         else:
-            h = self.bvh.intersect(o, d, threads=self.threads)
+            h = self.bvh.intersect(near, d, t_min=t_min, threads=self.threads)
             ray = np.flatnonzero(h["prim"] != NO_HIT)
             tri = h["prim"][ray].astype(np.int64)
             t = h["t"][ray].astype(np.float64)
         ray = ray.astype(np.int64)
+        t = t + shift[ray]
         if not return_locations:
             return tri, ray
         return tri, ray, _on_planes(self.mesh, tri, o[ray], d[ray], t)
@@ -123,7 +148,8 @@ class RayMeshIntersector(_Cached):
     def intersects_first(self, ray_origins, ray_directions, **kwargs):
         """The first triangle each ray hits: (n,) int64, -1 for a miss."""
         o, d = self._rays(ray_origins, ray_directions)
-        prim = self.bvh.intersect(o, d, threads=self.threads)["prim"]
+        near, _, t_min = self._near(o, d)
+        prim = self.bvh.intersect(near, d, t_min=t_min, threads=self.threads)["prim"]
         result = prim.astype(np.int64)
         result[prim == NO_HIT] = -1
         return result
@@ -131,7 +157,8 @@ class RayMeshIntersector(_Cached):
     def intersects_any(self, ray_origins, ray_directions, **kwargs):
         """Whether each ray hits any triangle: (n,) bool."""
         o, d = self._rays(ray_origins, ray_directions)
-        return self.bvh.occluded(o, d, threads=self.threads)
+        near, _, t_min = self._near(o, d)
+        return self.bvh.occluded(near, d, t_min=t_min, threads=self.threads)
 
     def contains_points(self, points):
         """Whether each point lies inside the mesh: (n,) bool, by trimesh's own ray-parity
@@ -210,12 +237,13 @@ class ProximityQuery(_Cached):
         positive angle with the direction to the point."""
         m = self.mesh
         vf = m.vertex_faces[m.faces[tid[rows]]].reshape(len(rows), -1)  # -1 padded
-        cand = np.where(vf < 0, tid[rows][:, None], vf)
+        cand = np.sort(np.where(vf < 0, tid[rows][:, None], vf), axis=1)
         k = cand.shape[1]
         pr = np.repeat(p[rows], k, axis=0)
         qc = _closest_on_triangles(m.triangles[cand.ravel()], pr).reshape(len(rows), k, 3)
         vec = p[rows][:, None, :] - qc
         d2 = (vec * vec).sum(2)
+        d2[:, 1:][cand[:, 1:] == cand[:, :-1]] = np.inf  # each face once
         best2 = np.argsort(d2, axis=1, kind="stable")[:, :2]
         r = np.arange(len(rows))[:, None]
         two = d2[r, best2]
