@@ -130,6 +130,10 @@ class Mesh:
 
     def __init__(self, vertices, faces, bv="aabb", builder="binned", traverse="ordered",
                  arity=2, leaf_size=None, layout="auto"):
+        self._setup(vertices, faces, (bv, builder, traverse, arity, leaf_size, layout), None)
+
+    def _setup(self, vertices, faces, options, saved):
+        bv, builder, traverse, arity, leaf_size, layout = options
         v = _floats3(vertices, "vertices")
         f = _rows3(faces, "faces", kinds="iu", what="integers")
         if f.size:
@@ -149,11 +153,59 @@ class Mesh:
             _int(arity, "arity", 2),
             _int(leaf_size, "leaf_size", 1, allow_none=True),
             _name(layout, "layout", LAYOUTS),
+            saved,
         )
+        self._options = tuple(options)
         #: The vertices as traced (float32).
         self.vertices = v
         #: The faces as traced (uint32).
         self.faces = f
+
+    def tree_bytes(self) -> bytes:
+        """The built tree in the crate's saved-tree format (``docs/bvh-format.md``: what
+        `WideBvh::write_to` / `Bvh::write_to` write); empty for ``builder="brute"``."""
+        return self._core.tree_bytes()
+
+    @classmethod
+    def from_tree_bytes(cls, data, vertices, faces, **options):
+        """The mesh over `vertices` and `faces` with its tree read from `data` (what
+        `tree_bytes` gave) instead of built. `options` are `Mesh`'s (``bv``, ``traverse``,
+        ``layout``, ...) and must name the tree that was saved (the defaults name the
+        default tree). The bytes are checked in full — format, checksum, every node — and
+        against these triangles; a damaged, truncated or foreign tree is a `ValueError`
+        saying what is wrong."""
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise ValueError(f"data must be bytes, got {type(data).__name__}")
+        mesh = cls.__new__(cls)
+        names = ("bv", "builder", "traverse", "arity", "leaf_size", "layout")
+        unknown = set(options) - set(names)
+        if unknown:
+            raise ValueError(f"unknown option(s) {sorted(unknown)} (one of: {', '.join(names)})")
+        defaults = dict(bv="aabb", builder="binned", traverse="ordered", arity=2,
+                        leaf_size=None, layout="auto")
+        defaults.update(options)
+        mesh._setup(vertices, faces, tuple(defaults[k] for k in names), bytes(data))
+        return mesh
+
+    def save(self, path):
+        """Writes the built tree to the file `path` (and nothing else), in the crate's
+        saved-tree format: the file the renderer's ``--load-bvh`` and `load` read."""
+        with open(path, "wb") as f:
+            f.write(self.tree_bytes())
+
+    @classmethod
+    def load(cls, path, vertices, faces, **options):
+        """The mesh over `vertices` and `faces` with the tree `save` wrote to `path`, checked
+        on load (see `from_tree_bytes`; `options` as there)."""
+        with open(path, "rb") as f:
+            data = f.read()
+        return cls.from_tree_bytes(data, vertices, faces, **options)
+
+    def __reduce__(self):
+        # Pickles carry the built tree, not a rebuild: the saved-tree bytes, checked on load.
+        names = ("bv", "builder", "traverse", "arity", "leaf_size", "layout")
+        return (_unpickle_mesh, (self.vertices, self.faces, dict(zip(names, self._options)),
+                                 self.tree_bytes()))
 
     @property
     def layout(self):
@@ -305,6 +357,13 @@ class Mesh:
         """The tree: ``nodes``, ``sah`` (its SAH cost), ``bytes``, and more per layout
         (leaves, depth, arity, ...), with the names it was built with."""
         return dict(self._core.stats())
+
+
+def _unpickle_mesh(vertices, faces, options, data):
+    try:
+        return Mesh.from_tree_bytes(data, vertices, faces, **options)
+    except ValueError as e:
+        raise ValueError(f"cannot unpickle bvhrender.Mesh: {e}") from None
 
 
 def _transform(x):

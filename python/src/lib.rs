@@ -265,8 +265,12 @@ fn check_threads(threads: Option<usize>) -> PyResult<()> {
 #[pymethods]
 impl MeshCore {
     /// Builds the tree over `vertices` `(N, 3)` float32 and `faces` `(M, 3)` uint32.
+    ///
+    /// With `saved` (the bytes of `tree_bytes`: the crate's saved-tree format), the tree is
+    /// read from them instead, checked in full and against these triangles as the crate's
+    /// readers check a file; a damaged or foreign one is a `ValueError` saying what is wrong.
     #[new]
-    #[pyo3(signature = (vertices, faces, bv, builder, traverse, arity, leaf_size, layout))]
+    #[pyo3(signature = (vertices, faces, bv, builder, traverse, arity, leaf_size, layout, saved=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -278,6 +282,7 @@ impl MeshCore {
         arity: usize,
         leaf_size: Option<usize>,
         layout: &str,
+        saved: Option<&[u8]>,
     ) -> PyResult<Self> {
         let vview = View::new(&vertices, "vertices", &[None, Some(3)], false)?;
         let fview = View::new(&faces, "faces", &[None, Some(3)], false)?;
@@ -314,7 +319,10 @@ impl MeshCore {
                     .chunks_exact(3)
                     .map(|c| Triangle::new(vert(c[0]), vert(c[1]), vert(c[2])))
                     .collect();
-                let built = tree::build(&tris, &req)?;
+                let built = match saved {
+                    Some(bytes) => tree::load(&tris, &req, bytes)?,
+                    None => tree::build(&tris, &req)?,
+                };
                 Ok((tris, built))
             })
             .map_err(value_error)?;
@@ -619,6 +627,21 @@ impl MeshCore {
         Ok(d)
     }
 
+    /// The tree in the crate's saved-tree format (`WideBvh::write_to` / `Bvh::write_to`);
+    /// empty for brute force, which has none.
+    fn tree_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let bytes = py.detach(|| match &self.tree {
+            Tree::Wide(w) => {
+                let mut out = Vec::new();
+                // Writing to a Vec cannot fail.
+                let _ = w.write_to(&mut out);
+                out
+            }
+            Tree::Dyn(d) => d.save(),
+        });
+        PyBytes::new(py, &bytes)
+    }
+
     /// `"wide"`, `"generic"` or `"brute"`: which tree traces.
     #[getter]
     fn layout(&self) -> &'static str {
@@ -635,6 +658,12 @@ impl MeshCore {
 #[pyfunction]
 fn eight_wide() -> bool {
     bvhrender::bvh::wide::NodeWidth::eight_available()
+}
+
+/// Trees `Mesh` built (not loaded from saved bytes) in this process so far.
+#[pyfunction]
+fn builds() -> u64 {
+    tree::BUILDS.load(Ordering::Relaxed)
 }
 
 /// The number of threads of the crate's (rayon's global) pool.
@@ -663,6 +692,7 @@ fn _bvhrender(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scene::SceneCore>()?;
     m.add_function(wrap_pyfunction!(eight_wide, m)?)?;
     m.add_function(wrap_pyfunction!(pool_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(builds, m)?)?;
     m.add_function(wrap_pyfunction!(names, m)?)?;
     m.add("NO_HIT", NO_HIT)?;
     m.add("BRUTE", tree::BRUTE)?;

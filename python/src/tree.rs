@@ -4,8 +4,9 @@
 use std::marker::PhantomData;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
+use bvhrender::bvh::io::StoredVolume;
 use bvhrender::bvh::traverse::{BruteForce, Counts, Dfs, NoCount, Ordered, PriorityQueue};
-use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind};
+use bvhrender::bvh::volume::{Aabb, BvKind};
 use bvhrender::bvh::wide::{self, WideBuilder, WideBvh};
 use bvhrender::bvh::{Bvh, Traversal, TraversalKind};
 use bvhrender::geometry::{Hit, Ray, Triangle};
@@ -57,6 +58,8 @@ pub trait Tracer: Send + Sync {
     fn any_counted(&self, tris: &[Triangle], ray: &Ray, c: &mut Counts) -> bool;
     /// The tree's statistics as `(name, value)` pairs.
     fn stats(&self, params: &BuildParams) -> Vec<(&'static str, f64)>;
+    /// The tree in the crate's saved-tree format (`Bvh::write_to`); empty for brute force.
+    fn save(&self) -> Vec<u8>;
 }
 
 /// A generic tree of volume kind `V`, traced by `T`.
@@ -67,9 +70,15 @@ struct Generic<V, T> {
 
 impl<V, T> Tracer for Generic<V, T>
 where
-    V: BoundingVolume + Send + Sync,
+    V: StoredVolume + Send + Sync,
     T: Traversal,
 {
+    fn save(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        // Writing to a Vec cannot fail.
+        let _ = self.bvh.write_to(&mut out);
+        out
+    }
     fn closest(&self, tris: &[Triangle], ray: &Ray) -> Option<Hit> {
         self.bvh
             .closest_hit_with::<T, _, _>(tris, ray, &mut NoCount)
@@ -119,6 +128,9 @@ impl Tracer for Brute {
     fn stats(&self, _: &BuildParams) -> Vec<(&'static str, f64)> {
         vec![("nodes", 0.0), ("sah", 0.0), ("bytes", 0.0)]
     }
+    fn save(&self) -> Vec<u8> {
+        Vec::new()
+    }
 }
 
 /// The tree a mesh traces.
@@ -129,16 +141,21 @@ pub enum Tree {
     Dyn(Box<dyn Tracer>),
 }
 
+/// The generic tree of kind `V`: built, or read from `saved` (checked against `tris`).
 fn generic<V, T>(
     tris: &[Triangle],
     builder: BuilderKind,
     params: &BuildParams,
+    saved: Option<&[u8]>,
 ) -> Result<Box<dyn Tracer>, String>
 where
-    V: BoundingVolume + Send + Sync + 'static,
+    V: StoredVolume + Send + Sync + 'static,
     T: Traversal + 'static,
 {
-    let bvh = Bvh::<V>::build(tris, builder, params).map_err(|e| e.to_string())?;
+    let bvh = match saved {
+        Some(bytes) => Bvh::<V>::read_for(bytes, tris).map_err(|e| format!("saved tree: {e}"))?,
+        None => Bvh::<V>::build(tris, builder, params).map_err(|e| e.to_string())?,
+    };
     Ok(Box::new(Generic::<V, T> {
         bvh,
         traversal: PhantomData,
@@ -151,13 +168,16 @@ fn generic_of_kind(
     builder: BuilderKind,
     traverse: TraversalKind,
     params: &BuildParams,
+    saved: Option<&[u8]>,
 ) -> Result<Box<dyn Tracer>, String> {
     macro_rules! build {
         ($v:ty) => {
             match traverse {
-                TraversalKind::Dfs => generic::<$v, Dfs>(tris, builder, params),
-                TraversalKind::Ordered => generic::<$v, Ordered>(tris, builder, params),
-                TraversalKind::PriorityQueue => generic::<$v, PriorityQueue>(tris, builder, params),
+                TraversalKind::Dfs => generic::<$v, Dfs>(tris, builder, params, saved),
+                TraversalKind::Ordered => generic::<$v, Ordered>(tris, builder, params, saved),
+                TraversalKind::PriorityQueue => {
+                    generic::<$v, PriorityQueue>(tris, builder, params, saved)
+                }
             }
         };
     }
@@ -185,6 +205,29 @@ fn wide_obstacle(bv: BvKind, traverse: TraversalKind, arity: usize) -> Option<St
 
 /// Builds the tree a request names over `tris`, or says which name or value is wrong.
 pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), String> {
+    BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    build_or_load(tris, req, None)
+}
+
+/// Trees built (not loaded) in this process: what shows that a loaded or unpickled mesh,
+/// or a Dask worker's, did not build its tree again.
+pub static BUILDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// The tree a request names, read from `saved` (the crate's saved-tree format, checked in
+/// full and against `tris` as the crate's readers check it) instead of built.
+pub fn load(
+    tris: &[Triangle],
+    req: &Request<'_>,
+    saved: &[u8],
+) -> Result<(Tree, Resolved), String> {
+    build_or_load(tris, req, Some(saved))
+}
+
+fn build_or_load(
+    tris: &[Triangle],
+    req: &Request<'_>,
+    saved: Option<&[u8]>,
+) -> Result<(Tree, Resolved), String> {
     if !["auto", "generic", "wide"].contains(&req.layout) {
         return Err(format!(
             "unknown layout '{}' (one of: auto, generic, wide)",
@@ -245,6 +288,12 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
             8 => wide::NodeWidth::Eight,
             _ => wide::NodeWidth::Widest,
         };
+        if let Some(bytes) = saved {
+            let tree = WideBvh::read_sized_for(bytes, bytes.len() as u64, tris)
+                .map_err(|e| format!("saved tree: {e}"))?;
+            resolved.layout = "wide";
+            return Ok((Tree::Wide(tree), resolved));
+        }
         let tree = match builder {
             BuilderKind::BinnedSah => WideBvh::build_as(tris, &params, WideBuilder::Binned, layout),
             BuilderKind::Sah => WideBvh::build_as(tris, &params, WideBuilder::Sweep, layout),
@@ -258,7 +307,7 @@ pub fn build(tris: &[Triangle], req: &Request<'_>) -> Result<(Tree, Resolved), S
     }
     let params = params.with_arity(req.arity);
     resolved.params = params;
-    let tracer = generic_of_kind(tris, bv, builder, traverse, &params)?;
+    let tracer = generic_of_kind(tris, bv, builder, traverse, &params, saved)?;
     Ok((Tree::Dyn(tracer), resolved))
 }
 
