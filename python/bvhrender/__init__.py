@@ -60,12 +60,18 @@ def _rows3(x, name, rows=None, kinds="fiu", what="numbers"):
     return a
 
 
+def _native(a, dtype):
+    # C-contiguous and aligned, as the native layer reads it: arrays rebuilt from network
+    # buffers (Dask, pickles) can be unaligned, which the buffer protocol refuses.
+    return np.require(a, dtype=dtype, requirements=["C", "A"])
+
+
 def _floats3(x, name, rows=None):
     # float32 C-contiguous input passes through without a copy. A value beyond float32's
     # range becomes inf here, which the native layer then reports with its index.
     a = _rows3(x, name, rows)
     with np.errstate(over="ignore"):
-        return np.ascontiguousarray(a, dtype=np.float32)
+        return _native(a, np.float32)
 
 
 def _limit(x, name, rows):
@@ -74,7 +80,7 @@ def _limit(x, name, rows):
         a = a.reshape(1)
     elif a.shape != (rows,):
         raise ValueError(f"{name} must be a number or have shape ({rows},), got {a.shape}")
-    return np.ascontiguousarray(a, dtype=np.float32)
+    return _native(a, np.float32)
 
 
 def _int(x, name, low, allow_none=False):
@@ -144,7 +150,7 @@ class Mesh:
                                  f"0..{len(v) - 1} (there are {len(v)} vertices)")
         if len(f) >= NO_HIT:
             raise ValueError(f"{len(f)} faces: at most {NO_HIT - 1} fit a uint32 index")
-        f = np.ascontiguousarray(f, dtype=np.uint32)
+        f = _native(f, np.uint32)
         self._core = _bvhrender.MeshCore(
             v, f,
             _name(bv, "bv", BV_KINDS),
@@ -278,7 +284,7 @@ class Mesh:
     def _points(self, points, threads):
         a = _rows3(points, "points")
         with np.errstate(over="ignore"):
-            a = np.ascontiguousarray(a, dtype=np.float64)
+            a = _native(a, np.float64)
         return a, _int(threads, "threads", 1, allow_none=True)
 
     def closest_point(self, points, threads=None):

@@ -19,6 +19,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
+use bvhrender::bvh::io::{scene_hash, Provenance};
 use bvhrender::bvh::query::QueryTree;
 
 use bvhrender::bvh::traverse::Counts;
@@ -630,14 +631,24 @@ impl MeshCore {
     /// The tree in the crate's saved-tree format (`WideBvh::write_to` / `Bvh::write_to`);
     /// empty for brute force, which has none.
     fn tree_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
-        let bytes = py.detach(|| match &self.tree {
-            Tree::Wide(w) => {
-                let mut out = Vec::new();
-                // Writing to a Vec cannot fail.
-                let _ = w.write_to(&mut out);
-                out
+        let bytes = py.detach(|| {
+            // The builder, parameters and scene hash are recorded, so that loading checks
+            // the tree against the very triangles it was built over.
+            let provenance = Provenance {
+                builder: self.resolved.builder,
+                params: Some(self.resolved.params),
+                prim_count: self.tris.len() as u64,
+                scene_hash: Some(scene_hash(&self.tris)),
+            };
+            match &self.tree {
+                Tree::Wide(w) => {
+                    let mut out = Vec::new();
+                    // Writing to a Vec cannot fail.
+                    let _ = w.write_with(&mut out, &provenance);
+                    out
+                }
+                Tree::Dyn(d) => d.save(&provenance),
             }
-            Tree::Dyn(d) => d.save(),
         });
         PyBytes::new(py, &bytes)
     }

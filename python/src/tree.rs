@@ -4,7 +4,7 @@
 use std::marker::PhantomData;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
-use bvhrender::bvh::io::StoredVolume;
+use bvhrender::bvh::io::{Provenance, StoredVolume};
 use bvhrender::bvh::traverse::{BruteForce, Counts, Dfs, NoCount, Ordered, PriorityQueue};
 use bvhrender::bvh::volume::{Aabb, BvKind};
 use bvhrender::bvh::wide::{self, WideBuilder, WideBvh};
@@ -58,8 +58,9 @@ pub trait Tracer: Send + Sync {
     fn any_counted(&self, tris: &[Triangle], ray: &Ray, c: &mut Counts) -> bool;
     /// The tree's statistics as `(name, value)` pairs.
     fn stats(&self, params: &BuildParams) -> Vec<(&'static str, f64)>;
-    /// The tree in the crate's saved-tree format (`Bvh::write_to`); empty for brute force.
-    fn save(&self) -> Vec<u8>;
+    /// The tree in the crate's saved-tree format (`Bvh::write_with`, recording
+    /// `provenance`); empty for brute force.
+    fn save(&self, provenance: &Provenance) -> Vec<u8>;
 }
 
 /// A generic tree of volume kind `V`, traced by `T`.
@@ -73,10 +74,10 @@ where
     V: StoredVolume + Send + Sync,
     T: Traversal,
 {
-    fn save(&self) -> Vec<u8> {
+    fn save(&self, provenance: &Provenance) -> Vec<u8> {
         let mut out = Vec::new();
         // Writing to a Vec cannot fail.
-        let _ = self.bvh.write_to(&mut out);
+        let _ = self.bvh.write_with(&mut out, provenance);
         out
     }
     fn closest(&self, tris: &[Triangle], ray: &Ray) -> Option<Hit> {
@@ -128,7 +129,7 @@ impl Tracer for Brute {
     fn stats(&self, _: &BuildParams) -> Vec<(&'static str, f64)> {
         vec![("nodes", 0.0), ("sah", 0.0), ("bytes", 0.0)]
     }
-    fn save(&self) -> Vec<u8> {
+    fn save(&self, _: &Provenance) -> Vec<u8> {
         Vec::new()
     }
 }
