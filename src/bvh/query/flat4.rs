@@ -194,16 +194,16 @@ impl QueryTree {
             // The children within the cut, pushed farthest first.
             let mut near = [(0u32, 0f32); 4];
             let mut k = 0;
-            for lane in 0..4 {
-                if !(d[lane] <= cut) || n.child[lane] == EMPTY {
+            for (&dl, &child) in d.iter().zip(&n.child) {
+                if !(dl <= cut) || child == EMPTY {
                     continue;
                 }
                 let mut j = k;
-                while j > 0 && near[j - 1].1 < d[lane] {
+                while j > 0 && near[j - 1].1 < dl {
                     near[j] = near[j - 1];
                     j -= 1;
                 }
-                near[j] = (n.child[lane], d[lane]);
+                near[j] = (child, dl);
                 k += 1;
             }
             for &e in &near[..k] {
