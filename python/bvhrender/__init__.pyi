@@ -1,3 +1,4 @@
+import os
 from typing import Any, Literal, TypedDict
 
 import numpy as np
@@ -103,6 +104,17 @@ class Mesh:
         threads: int | None = None,
     ) -> NDArray[np.int64]: ...
     def stats(self) -> dict[str, Any]: ...
+    def tree_bytes(self) -> bytes: ...
+    @classmethod
+    def from_tree_bytes(
+        cls, data: bytes | bytearray | memoryview, vertices: ArrayLike, faces: ArrayLike,
+        **options: Any,
+    ) -> Mesh: ...
+    def save(self, path: str | os.PathLike[str]) -> None: ...
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str], vertices: ArrayLike, faces: ArrayLike, **options: Any
+    ) -> Mesh: ...
 
 class SceneHits(TypedDict):
     t: NDArray[np.float32]

@@ -298,3 +298,9 @@ def test_docstring_example():
     import doctest
 
     assert doctest.testmod(bvhrender).failed == 0
+
+
+def test_type_stubs_ship_with_the_package():
+    here = os.path.dirname(bvhrender.__file__)
+    for name in ("py.typed", "__init__.pyi", "trimesh.pyi", "dask.pyi"):
+        assert os.path.exists(os.path.join(here, name)), name
