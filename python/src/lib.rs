@@ -6,15 +6,21 @@
 //! released, on the crate's rayon pool.
 
 mod batch;
+mod scene;
+mod surface;
 mod tree;
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
 use glam::Vec3;
 use pyo3::buffer::PyBuffer;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
+
+use bvhrender::bvh::io::{scene_hash, Provenance};
+use bvhrender::bvh::query::QueryTree;
 
 use bvhrender::bvh::traverse::Counts;
 use bvhrender::geometry::{Hit, Ray, Triangle};
@@ -32,6 +38,8 @@ struct MeshCore {
     tris: Vec<Triangle>,
     tree: Tree,
     resolved: Resolved,
+    /// The box tree of the point and all-hits queries (`surface.rs`), built on first use.
+    query: OnceLock<Result<QueryTree, String>>,
 }
 
 /// The rays of a call, read from its buffers.
@@ -113,7 +121,26 @@ impl MeshCore {
             finite.into_inner()
         }
         match &self.tree {
-            Tree::Wide(w) => run(parallel, rays, out, |r| w.closest_hit(r)),
+            Tree::Wide(w) => {
+                // The crate's batch query on each chunk of consecutive rays: a camera's or a
+                // scanline's rays stay together, so its packets fill.
+                let finite = AtomicBool::new(true);
+                for_chunks(parallel, out, |first, mut o| {
+                    let n = o.t.len();
+                    let mut batch = Vec::with_capacity(n);
+                    let all = rays.each(first, n, |_, ray| batch.push(*ray));
+                    if !all {
+                        finite.store(false, Ordering::Relaxed);
+                        return;
+                    }
+                    let mut hits = vec![None; n];
+                    w.closest_hits(&batch, &mut hits);
+                    for (k, h) in hits.into_iter().enumerate() {
+                        fill(&mut o, k, h);
+                    }
+                });
+                finite.into_inner()
+            }
             Tree::Dyn(d) => run(parallel, rays, out, |r| d.closest(&self.tris, r)),
         }
     }
@@ -135,7 +162,22 @@ impl MeshCore {
             finite.into_inner()
         }
         match &self.tree {
-            Tree::Wide(w) => run(parallel, rays, out, |r| w.any_hit(r)),
+            Tree::Wide(w) => {
+                let finite = AtomicBool::new(true);
+                for_chunks(parallel, out, |first, o: &mut [u8]| {
+                    let mut batch = Vec::with_capacity(o.len());
+                    if !rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
+                        finite.store(false, Ordering::Relaxed);
+                        return;
+                    }
+                    let mut hit = vec![false; o.len()];
+                    w.any_hits(&batch, &mut hit);
+                    for (slot, h) in o.iter_mut().zip(hit) {
+                        *slot = h as u8;
+                    }
+                });
+                finite.into_inner()
+            }
             Tree::Dyn(d) => run(parallel, rays, out, |r| d.any(&self.tris, r)),
         }
     }
@@ -183,6 +225,22 @@ impl MeshCore {
     }
 }
 
+impl MeshCore {
+    /// The query tree, built on the first call that needs it.
+    fn query_tree(&self) -> Result<&QueryTree, String> {
+        self.query
+            .get_or_init(|| surface::build_query_tree(&self.tris))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    /// The `(N, 3)` float64 points of a point query, read and checked.
+    fn points(points: &PyBuffer<f64>) -> PyResult<(View<f64>, usize)> {
+        let view = View::new(points, "points", &[None, Some(3)], false)?;
+        Ok((view, points.shape()[0]))
+    }
+}
+
 /// `Ok` when every ray was finite, else the error naming the first that was not.
 fn finite_or_error(finite: bool, rays: &Rays<'_>) -> Result<(), String> {
     if finite {
@@ -208,8 +266,12 @@ fn check_threads(threads: Option<usize>) -> PyResult<()> {
 #[pymethods]
 impl MeshCore {
     /// Builds the tree over `vertices` `(N, 3)` float32 and `faces` `(M, 3)` uint32.
+    ///
+    /// With `saved` (the bytes of `tree_bytes`: the crate's saved-tree format), the tree is
+    /// read from them instead, checked in full and against these triangles as the crate's
+    /// readers check a file; a damaged or foreign one is a `ValueError` saying what is wrong.
     #[new]
-    #[pyo3(signature = (vertices, faces, bv, builder, traverse, arity, leaf_size, layout))]
+    #[pyo3(signature = (vertices, faces, bv, builder, traverse, arity, leaf_size, layout, saved=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -221,6 +283,7 @@ impl MeshCore {
         arity: usize,
         leaf_size: Option<usize>,
         layout: &str,
+        saved: Option<&[u8]>,
     ) -> PyResult<Self> {
         let vview = View::new(&vertices, "vertices", &[None, Some(3)], false)?;
         let fview = View::new(&faces, "faces", &[None, Some(3)], false)?;
@@ -257,7 +320,10 @@ impl MeshCore {
                     .chunks_exact(3)
                     .map(|c| Triangle::new(vert(c[0]), vert(c[1]), vert(c[2])))
                     .collect();
-                let built = tree::build(&tris, &req)?;
+                let built = match saved {
+                    Some(bytes) => tree::load(&tris, &req, bytes)?,
+                    None => tree::build(&tris, &req)?,
+                };
                 Ok((tris, built))
             })
             .map_err(value_error)?;
@@ -266,6 +332,7 @@ impl MeshCore {
             tris,
             tree,
             resolved,
+            query: OnceLock::new(),
         })
     }
 
@@ -384,6 +451,156 @@ impl MeshCore {
         .map_err(value_error)
     }
 
+    /// Closest points of `points` `(N, 3)` float64 into the given outputs.
+    #[pyo3(signature = (points, threads, point, distance, prim, u, v))]
+    #[allow(clippy::too_many_arguments)]
+    fn closest_point(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        point: PyBuffer<f64>,
+        distance: PyBuffer<f64>,
+        prim: PyBuffer<u32>,
+        u: PyBuffer<f64>,
+        v: PyBuffer<f64>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut point = View::new(&point, "point", &[Some(n), Some(3)], true)?;
+        let mut distance = View::new(&distance, "distance", &[Some(n)], true)?;
+        let mut prim = View::new(&prim, "prim", &[Some(n)], true)?;
+        let mut u = View::new(&u, "u", &[Some(n)], true)?;
+        let mut v = View::new(&v, "v", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = surface::ClosestOut {
+                point: point.slice_mut(),
+                distance: distance.slice_mut(),
+                prim: prim.slice_mut(),
+                u: u.slice_mut(),
+                v: v.slice_mut(),
+            };
+            on_pool(threads, |par| surface::closest_points(bvh, par, p, out));
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Signed distances (negative inside) of `points` into `out` float64.
+    #[pyo3(signature = (points, threads, out))]
+    fn signed_distance(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        out: PyBuffer<f64>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut out = View::new(&out, "out", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            on_pool(threads, |par| surface::signed_distance(bvh, par, p, out));
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// The inside test of `points` into `out` (uint8, viewed as bool).
+    #[pyo3(signature = (points, threads, out))]
+    fn contains(
+        &self,
+        py: Python<'_>,
+        points: PyBuffer<f64>,
+        threads: Option<usize>,
+        out: PyBuffer<u8>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let (pv, n) = Self::points(&points)?;
+        let mut out = View::new(&out, "out", &[Some(n)], true)?;
+        py.detach(|| {
+            let p = pv.slice();
+            surface::check_points(p, "points")?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            on_pool(threads, |par| surface::contains(bvh, par, p, out));
+            Ok(())
+        })
+        .map_err(value_error)
+    }
+
+    /// Every surface crossing of every ray: `(ray, t, prim)` as bytes of int64, float32 and
+    /// uint32, sorted by ray then `t`.
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads))]
+    fn intersect_all<'py>(
+        &self,
+        py: Python<'py>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+    ) -> PyResult<(
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+        Bound<'py, PyBytes>,
+    )> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let (ray, t, prim) = py
+            .detach(|| {
+                let rays = rv.rays();
+                rays.check_bounds()?;
+                let bvh = self.query_tree()?;
+                let (ray, t, prim, finite) =
+                    on_pool(threads, |par| surface::all_hits(bvh, par, &rays, rv.len));
+                finite_or_error(finite, &rays)?;
+                Ok((ray, t, prim))
+            })
+            .map_err(value_error)?;
+        let bytes = |b: Vec<u8>| PyBytes::new(py, &b);
+        Ok((
+            bytes(ray.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+            bytes(t.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+            bytes(prim.iter().flat_map(|x| x.to_ne_bytes()).collect()),
+        ))
+    }
+
+    /// The number of surface crossings of each ray, into `out` (uint32).
+    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
+    #[allow(clippy::too_many_arguments)]
+    fn count_intersections(
+        &self,
+        py: Python<'_>,
+        origins: PyBuffer<f32>,
+        directions: PyBuffer<f32>,
+        t_min: PyBuffer<f32>,
+        t_max: PyBuffer<f32>,
+        threads: Option<usize>,
+        out: PyBuffer<u32>,
+    ) -> PyResult<()> {
+        check_threads(threads)?;
+        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
+        let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
+        py.detach(|| {
+            let rays = rv.rays();
+            rays.check_bounds()?;
+            let bvh = self.query_tree()?;
+            let out = out.slice_mut();
+            let finite = on_pool(threads, |par| {
+                surface::count_crossings(bvh, par, &rays, out)
+            });
+            finite_or_error(finite, &rays)
+        })
+        .map_err(value_error)
+    }
+
     /// The tree's statistics (`nodes`, `sah`, `bytes`, …) and how it was resolved.
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
@@ -411,6 +628,31 @@ impl MeshCore {
         Ok(d)
     }
 
+    /// The tree in the crate's saved-tree format (`WideBvh::write_to` / `Bvh::write_to`);
+    /// empty for brute force, which has none.
+    fn tree_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        let bytes = py.detach(|| {
+            // The builder, parameters and scene hash are recorded, so that loading checks
+            // the tree against the very triangles it was built over.
+            let provenance = Provenance {
+                builder: self.resolved.builder,
+                params: Some(self.resolved.params),
+                prim_count: self.tris.len() as u64,
+                scene_hash: Some(scene_hash(&self.tris)),
+            };
+            match &self.tree {
+                Tree::Wide(w) => {
+                    let mut out = Vec::new();
+                    // Writing to a Vec cannot fail.
+                    let _ = w.write_with(&mut out, &provenance);
+                    out
+                }
+                Tree::Dyn(d) => d.save(&provenance),
+            }
+        });
+        PyBytes::new(py, &bytes)
+    }
+
     /// `"wide"`, `"generic"` or `"brute"`: which tree traces.
     #[getter]
     fn layout(&self) -> &'static str {
@@ -427,6 +669,12 @@ impl MeshCore {
 #[pyfunction]
 fn eight_wide() -> bool {
     bvhrender::bvh::wide::NodeWidth::eight_available()
+}
+
+/// Trees `Mesh` built (not loaded from saved bytes) in this process so far.
+#[pyfunction]
+fn builds() -> u64 {
+    tree::BUILDS.load(Ordering::Relaxed)
 }
 
 /// The number of threads of the crate's (rayon's global) pool.
@@ -452,8 +700,10 @@ fn names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 #[pymodule]
 fn _bvhrender(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MeshCore>()?;
+    m.add_class::<scene::SceneCore>()?;
     m.add_function(wrap_pyfunction!(eight_wide, m)?)?;
     m.add_function(wrap_pyfunction!(pool_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(builds, m)?)?;
     m.add_function(wrap_pyfunction!(names, m)?)?;
     m.add("NO_HIT", NO_HIT)?;
     m.add("BRUTE", tree::BRUTE)?;

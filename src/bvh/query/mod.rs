@@ -30,6 +30,11 @@
 //! ```
 
 pub(crate) mod bounds;
+mod closest;
+mod flat4;
+
+pub use closest::{fold_crossings, same_contact, ClosestPoint};
+pub use flat4::QueryTree;
 
 use std::ops::ControlFlow;
 
@@ -51,6 +56,8 @@ pub fn sort_hits(hits: &mut [Hit]) {
 /// oracle the tests compare the tree queries with, and the baseline the benchmarks measure.
 pub mod brute {
     use super::*;
+
+    pub use super::closest::brute_closest_point as closest_point;
 
     /// [`Bvh::all_hits`] without a tree.
     pub fn all_hits<P: Primitive>(prims: &[P], ray: &Ray) -> Vec<Hit> {
