@@ -6,6 +6,7 @@
 //! released, on the crate's rayon pool.
 
 mod batch;
+mod info;
 mod scene;
 mod surface;
 mod tree;
@@ -665,46 +666,15 @@ impl MeshCore {
     }
 }
 
-/// Whether this CPU traces the wide layout 8 wide (AVX2) rather than 4 wide.
-#[pyfunction]
-fn eight_wide() -> bool {
-    bvhrender::bvh::wide::NodeWidth::eight_available()
-}
-
-/// Trees `Mesh` built (not loaded from saved bytes) in this process so far.
-#[pyfunction]
-fn builds() -> u64 {
-    tree::BUILDS.load(Ordering::Relaxed)
-}
-
-/// The number of threads of the crate's (rayon's global) pool.
-#[pyfunction]
-fn pool_threads() -> usize {
-    rayon::current_num_threads()
-}
-
-/// The names `bv=`, `builder=` (without brute force) and `traverse=` take.
-#[pyfunction]
-fn names(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    use bvhrender::bvh::build::BuilderKind;
-    use bvhrender::bvh::volume::BvKind;
-    use bvhrender::bvh::TraversalKind;
-    let d = PyDict::new(py);
-    d.set_item("bv", BvKind::ALL.map(|k| k.name()).to_vec())?;
-    d.set_item("builder", BuilderKind::ALL.map(|k| k.name()).to_vec())?;
-    d.set_item("traverse", TraversalKind::ALL.map(|k| k.name()).to_vec())?;
-    Ok(d)
-}
-
 /// The native module.
 #[pymodule]
 fn _bvhrender(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MeshCore>()?;
     m.add_class::<scene::SceneCore>()?;
-    m.add_function(wrap_pyfunction!(eight_wide, m)?)?;
-    m.add_function(wrap_pyfunction!(pool_threads, m)?)?;
-    m.add_function(wrap_pyfunction!(builds, m)?)?;
-    m.add_function(wrap_pyfunction!(names, m)?)?;
+    m.add_function(wrap_pyfunction!(info::eight_wide, m)?)?;
+    m.add_function(wrap_pyfunction!(info::pool_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(info::builds, m)?)?;
+    m.add_function(wrap_pyfunction!(info::names, m)?)?;
     m.add("NO_HIT", NO_HIT)?;
     m.add("BRUTE", tree::BRUTE)?;
     Ok(())
