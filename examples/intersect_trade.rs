@@ -140,4 +140,23 @@ fn main() {
          Each layout traced the same hits as the generic one with the same test in every pixel \
          (checked)."
     );
+    println!(
+        "\nWhy `wide, fast` can trail `wide, watertight` through the renderer: the renderer \
+         traces coherent primary rays as 8-ray packets (`WideBvh::closest_hits`), and the \
+         packet leaf test is the watertight one only, so a tree built for the fast test traces \
+         its batches ray by ray (`WideBvh::traces_packets`). On single rays, where both leaf \
+         tests run in the same 8-wide kernel, the fast test is 1.04–1.38× the watertight one \
+         (`docs/benchmarks.md`, issue #24). A Möller–Trumbore packet leaf is not written yet.\n\n\
+         Embree 3.13 on the same rays (`cargo test --release --features bench-embree --test \
+         watertight -- --nocapture`, which links the system's Embree and prints them):\n\n\
+         | mesh | rays | ours, watertight (generic and wide) | ours, fast (generic and wide) | Embree 3 default | Embree 3 robust |\n\
+         |---|---:|---:|---:|---:|---:|\n\
+         | icosphere at the origin | 1 146 912 | 0 | 113 929 | 56 383 | 138 |\n\
+         | icosphere 10⁴ away | 1 146 912 | 0 | 9 543 | 10 018 | 70 |\n\
+         | grid cube | 1 548 320 | 0 | 116 907 | 234 002 | 331 |\n\n\
+         Embree's robust mode (`RTC_SCENE_FLAG_ROBUST`), the mode our watertight default is \
+         measured against in `docs/benchmarks.md`, still lets 70–331 of these rays through \
+         shared edges and vertices; its default mode leaks about as often as our \
+         Möller–Trumbore."
+    );
 }

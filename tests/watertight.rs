@@ -209,6 +209,28 @@ fn leaks<P: Primitive>(prims: &[P], bvh: &Bvh<Aabb>, mesh: &Mesh) -> (usize, usi
     (rays, leaked)
 }
 
+/// Embree 3's leaks on the same rays, default and robust mode (for `docs/intersect.md`;
+/// `cargo test --release --features bench-embree --test watertight -- --nocapture`, which
+/// links the system's Embree 3).
+#[cfg(feature = "bench-embree")]
+fn embree_leaks(tris: &[Triangle], mesh: &Mesh) {
+    #[allow(dead_code)]
+    #[path = "../benches/embree/mod.rs"]
+    mod embree;
+    let device = embree::Device::new(1);
+    let targets = mesh.targets();
+    for robust in [false, true] {
+        let scene = device.scene_with(tris, robust);
+        let rays = mesh
+            .interior
+            .iter()
+            .flat_map(|&o| targets.iter().map(move |&t| Ray::new(o, t - o)));
+        let leaked = rays.filter(|ray| scene.closest_hit(ray).is_none()).count();
+        let mode = if robust { "robust" } else { "default" };
+        eprintln!("{}: Embree 3 {mode}: {leaked} leaks", mesh.name);
+    }
+}
+
 /// [`leaks`] through the wide layout.
 fn wide_leaks(wide: &WideBvh, mesh: &Mesh) -> usize {
     let targets = mesh.targets();
@@ -241,6 +263,8 @@ fn no_ray_escapes_closed_meshes() {
              wide: {wide_watertight} watertight, {wide_fast} fast",
             mesh.name
         );
+        #[cfg(feature = "bench-embree")]
+        embree_leaks(&tris, mesh);
         assert_eq!(watertight_leaks, 0, "{}: watertight test leaked", mesh.name);
         assert_eq!(
             wide_watertight, 0,

@@ -28,6 +28,9 @@ const RTC_BUFFER_TYPE_VERTEX: c_int = 1;
 const RTC_FORMAT_UINT3: c_int = 0x5003;
 const RTC_FORMAT_FLOAT3: c_int = 0x9003;
 const RTC_BUILD_QUALITY_MEDIUM: c_int = 1;
+/// `RTC_SCENE_FLAG_ROBUST` of `rtcore_scene.h`: raw vertices, the Plücker test and a
+/// conservative box test.
+const RTC_SCENE_FLAG_ROBUST: c_int = 1 << 2;
 const RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT: c_int = 0;
 const RTC_INVALID_GEOMETRY_ID: c_uint = u32::MAX;
 
@@ -203,6 +206,7 @@ extern "C" {
     fn rtcCommitGeometry(geometry: RTCGeometry);
     fn rtcAttachGeometry(scene: RTCScene, geometry: RTCGeometry) -> c_uint;
     fn rtcSetSceneBuildQuality(scene: RTCScene, quality: c_int);
+    fn rtcSetSceneFlags(scene: RTCScene, flags: c_int);
     fn rtcCommitScene(scene: RTCScene);
     fn rtcIntersect1(scene: RTCScene, context: *mut RTCIntersectContext, rayhit: *mut RTCRayHit);
     fn rtcOccluded1(scene: RTCScene, context: *mut RTCIntersectContext, ray: *mut RTCRay);
@@ -237,12 +241,20 @@ impl Device {
     /// A committed scene of one triangle mesh, medium build quality (Embree's default
     /// two-level-free static BVH, `RTC_BUILD_QUALITY_MEDIUM`).
     pub fn scene(&self, tris: &[Triangle]) -> Scene {
+        self.scene_with(tris, false)
+    }
+
+    /// [`Device::scene`], in Embree's robust mode (`RTC_SCENE_FLAG_ROBUST`) where `robust`.
+    pub fn scene_with(&self, tris: &[Triangle], robust: bool) -> Scene {
         // SAFETY: the buffers are allocated by Embree with the sizes written below; every
         // handle is released on drop (the geometry right after attaching, as the scene holds
         // a reference).
         unsafe {
             let scene = rtcNewScene(self.0);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
+            if robust {
+                rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
+            }
             let geom = rtcNewGeometry(self.0, RTC_GEOMETRY_TYPE_TRIANGLE);
             let n = tris.len();
             let v = rtcSetNewGeometryBuffer(
