@@ -7,97 +7,9 @@
 mod common;
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-/// A fresh directory for one test, removed when the test passes.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(test: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!(
-            "bvhrender-tree-files-{test}-{}",
-            std::process::id()
-        ));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        Self(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-
-    fn files(&self) -> Vec<String> {
-        let mut names: Vec<_> = fs::read_dir(&self.0)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-}
-
-fn bvhrender(dir: &TempDir, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bvhrender"))
-        .current_dir(&dir.0)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn assert_ok(o: &Output) {
-    assert!(o.status.success(), "stderr: {}", stderr(o));
-}
-
-/// A failure with status `code`, one stderr line containing every one of `expect`.
-fn assert_error(o: &Output, code: i32, expect: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(code), "stderr: {err}");
-    let lines: Vec<_> = err.lines().collect();
-    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
-    assert!(lines[0].starts_with("bvhrender: error: "), "{err}");
-    for e in expect {
-        assert!(lines[0].contains(e), "'{e}' missing from: {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
-}
-
-/// A wavy triangulated grid as OBJ (a triangle scene: the wide layout traces it), with vertex
-/// `moved` (if any) nudged — another scene of the same size.
-fn grid_obj(n: usize, moved: Option<usize>) -> String {
-    let mut s = String::new();
-    for j in 0..=n {
-        for i in 0..=n {
-            let (x, y) = (i as f32 / n as f32 - 0.5, j as f32 / n as f32 - 0.5);
-            let mut z = 0.1 * (7.0 * x).sin() * (5.0 * y).cos();
-            if moved == Some(j * (n + 1) + i) {
-                z += 0.01;
-            }
-            s += &format!("v {x} {y} {z}\n");
-        }
-    }
-    for j in 0..n {
-        for i in 0..n {
-            let a = j * (n + 1) + i + 1;
-            let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
-            s += &format!("f {a} {b} {d}\nf {a} {d} {c}\n");
-        }
-    }
-    s
-}
+use common::cli::{assert_error, assert_ok, bvhrender, grid_obj, TempDir, SMALL_NFF};
 
 fn json_number(json: &str, key: &str) -> Option<f64> {
     let at = json.find(&format!("\"{key}\":"))? + key.len() + 3;
@@ -161,24 +73,6 @@ fn assert_load_matches_build(dir: &TempDir, scene: &Path, flags: &[&str], tag: &
         .collect();
     assert!(strays.is_empty(), "{tag}: files left over: {strays:?}");
 }
-
-const SMALL_NFF: &str = "\
-v
-from 0 -6 2
-at 0 0 0
-up 0 0 1
-angle 40
-hither 1
-resolution 40 30
-l 3 -3 6
-f 0.8 0.4 0.2 1 0 0 0 1
-s 0 0 0.5 1
-p 4
--3 -3 -0.5
-3 -3 -0.5
-3 3 -0.5
--3 3 -0.5
-";
 
 #[test]
 fn a_loaded_tree_traces_the_built_trees_image() {

@@ -277,10 +277,17 @@ pub fn write_exr(frame: &Frame, out: &mut (impl Write + Seek)) -> Result<(), Str
         AnyChannel::new("bv_tests", u32s(|p| p.bv_tests)),
         AnyChannel::new("prim_tests", u32s(|p| p.prim_tests)),
     ];
+    // The tiles are compressed on several threads; `Increasing` has the encoder write them in
+    // file order whichever finishes first (FAST_LOSSLESS's `Unspecified` writes them as they
+    // finish), so the same frame is the same bytes on any thread count.
+    let encoding = Encoding {
+        line_order: LineOrder::Increasing,
+        ..Encoding::FAST_LOSSLESS
+    };
     let layer = Layer::new(
         (frame.width as usize, frame.height as usize),
         LayerAttributes::default(),
-        Encoding::FAST_LOSSLESS,
+        encoding,
         AnyChannels::sort(SmallVec::from_vec(channels)),
     );
     Image::from_layer(layer)

@@ -1,6 +1,7 @@
 //! Shared helpers for the integration tests: random scenes, rays, and the brute-force oracle.
 #![allow(dead_code)]
 
+pub mod cli;
 pub mod gltf;
 pub mod query_scenes;
 pub mod tree_file;
