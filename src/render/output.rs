@@ -21,13 +21,14 @@
 //! (`--cost-max`), so that two renders can be compared on one scale.
 
 use std::fmt;
-use std::fs::{self, File, OpenOptions};
+use std::fs::File;
 use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder};
+use tempfile::NamedTempFile;
 
 use super::{Frame, Pixel};
 
@@ -96,33 +97,14 @@ impl std::error::Error for OutputError {}
 /// [`OutputFile::create`] checks the destination at once — that its directory takes a new
 /// file, and, unless replacing is allowed, that nothing is there — so a bad output path is
 /// reported before any rendering. [`OutputFile::write`] then fills a temporary file beside the
-/// destination and moves it into place in one step: readers never see a half-written file,
-/// and an interrupted run leaves the destination as it was. Without `replace`, the move is a
-/// hard link (or an exclusive create), which fails if a file appeared there meanwhile.
+/// destination (`tempfile`), syncs it to disk and moves it into place in one step: readers
+/// never see a half-written file, and an interrupted run leaves the destination as it was.
+/// Without `replace`, the move is [`tempfile::TempPath::persist_noclobber`], which fails if a file
+/// appeared there meanwhile.
 #[derive(Debug)]
 pub struct OutputFile {
     path: PathBuf,
     replace: bool,
-}
-
-/// A temporary file removed when dropped, unless it was moved into place.
-struct TempFile(PathBuf);
-
-impl TempFile {
-    /// Moves the file to `to`, replacing what is there.
-    fn rename_to(mut self, to: &Path) -> io::Result<()> {
-        fs::rename(&self.0, to)?;
-        self.0 = PathBuf::new();
-        Ok(())
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        if !self.0.as_os_str().is_empty() {
-            let _ = fs::remove_file(&self.0);
-        }
-    }
 }
 
 impl OutputFile {
@@ -139,8 +121,9 @@ impl OutputFile {
         if !replace && path.symlink_metadata().is_ok() {
             return Err(OutputError::Exists(out.path));
         }
-        // Probe the directory with the same kind of file `write` will create.
-        drop(create_temp_beside(path).map_err(|e| out.io_error(e))?);
+        // Probe the directory with the same kind of file `write` will create (removed when
+        // dropped).
+        drop(temp_beside(path).map_err(|e| out.io_error(e))?);
         Ok(out)
     }
 
@@ -161,45 +144,33 @@ impl OutputFile {
         self,
         encode: impl FnOnce(&mut BufWriter<File>) -> Result<(), String>,
     ) -> Result<(), OutputError> {
-        let (temp, file) = create_temp_beside(&self.path).map_err(|e| self.io_error(e))?;
+        // The temporary path removes the file when dropped, on every early return below.
+        let (file, temp) = temp_beside(&self.path)
+            .map_err(|e| self.io_error(e))?
+            .into_parts();
         let mut out = BufWriter::new(file);
         encode(&mut out).map_err(|e| self.io_error(e))?;
         out.into_inner()
             .map_err(|e| self.io_error(e.error()))?
             .sync_all()
             .map_err(|e| self.io_error(e))?;
-        if self.replace {
-            return temp.rename_to(&self.path).map_err(|e| self.io_error(e));
-        }
-        match fs::hard_link(&temp.0, &self.path) {
+        let persisted = if self.replace {
+            temp.persist(&self.path)
+        } else {
+            temp.persist_noclobber(&self.path)
+        };
+        match persisted {
             Ok(()) => Ok(()),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+            Err(e) if !self.replace && e.error.kind() == io::ErrorKind::AlreadyExists => {
                 Err(OutputError::Exists(self.path.clone()))
             }
-            // A file system without hard links: reserve the name, then move over it.
-            Err(_) => {
-                match OpenOptions::new()
-                    .write(true)
-                    .create_new(true)
-                    .open(&self.path)
-                {
-                    Ok(_) => {}
-                    Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                        return Err(OutputError::Exists(self.path.clone()))
-                    }
-                    Err(e) => return Err(self.io_error(e)),
-                }
-                temp.rename_to(&self.path).map_err(|e| {
-                    let _ = fs::remove_file(&self.path);
-                    self.io_error(e)
-                })
-            }
+            Err(e) => Err(self.io_error(e.error)),
         }
     }
 }
 
-/// Creates `.<name>.<pid>.<n>.tmp` next to `path`, exclusively.
-fn create_temp_beside(path: &Path) -> io::Result<(TempFile, File)> {
+/// An exclusively created `.<name>.<random>.tmp` next to `path`, removed when dropped.
+fn temp_beside(path: &Path) -> io::Result<NamedTempFile> {
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::other("not a file name"))?
@@ -208,17 +179,15 @@ fn create_temp_beside(path: &Path) -> io::Result<(TempFile, File)> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let pid = std::process::id();
-    let mut last = None;
-    for n in 0..100 {
-        let temp = dir.join(format!(".{name}.{pid}.{n}.tmp"));
-        match OpenOptions::new().write(true).create_new(true).open(&temp) {
-            Ok(file) => return Ok((TempFile(temp), file)),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last = Some(e),
-            Err(e) => return Err(e),
-        }
-    }
-    Err(last.unwrap_or_else(|| io::Error::other("no free temporary name")))
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    // An output is a file like any other the user creates: `tempfile`'s owner-only default
+    // would carry over to the destination, so ask for what `File::create` gives (the umask
+    // still applies).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    builder.tempfile_in(dir)
 }
 
 /// Linear `[0, 1]` to an 8-bit sRGB code (IEC 61966-2-1 transfer function), clamping

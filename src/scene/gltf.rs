@@ -194,24 +194,12 @@ fn resolve_uri(dir: &Path, uri: &str) -> Result<PathBuf, String> {
     Ok(dir.join(percent_decode(uri)?))
 }
 
+/// `%XX` escapes decoded (`urlencoding`; an escape that is not two hex digits stays as
+/// written, as browsers keep it); the decoded bytes must be UTF-8.
 fn percent_decode(s: &str) -> Result<String, String> {
-    let bad = || format!("bad percent-encoding in URI '{s}'");
-    let mut out = Vec::with_capacity(s.len());
-    let mut bytes = s.bytes();
-    while let Some(b) = bytes.next() {
-        if b == b'%' {
-            let hex = [bytes.next(), bytes.next()];
-            let hex = match hex {
-                [Some(h), Some(l)] => [h, l],
-                _ => return Err(bad()),
-            };
-            let hex = std::str::from_utf8(&hex).map_err(|_| bad())?;
-            out.push(u8::from_str_radix(hex, 16).map_err(|_| bad())?);
-        } else {
-            out.push(b);
-        }
-    }
-    String::from_utf8(out).map_err(|_| bad())
+    urlencoding::decode(s)
+        .map(|decoded| decoded.into_owned())
+        .map_err(|_| format!("bad percent-encoding in URI '{s}': the bytes are not UTF-8"))
 }
 
 /// A node reached by the walk, with its world transform and the node it was reached from.
