@@ -50,14 +50,17 @@
 //!
 //! `docs/trade-report.md` compares the pick with the best of a measured sweep, scene by
 //! scene, and says what auto cost.
-//!//!
-//! The measuring (the ray sample, the timing loops, the CPU-time clock) is
-//! [`crate::render::measure`]'s; its names are re-exported here, where they were first found.
+//!
+//! The measuring (the ray sample, the timing loops, the CPU-time clock) is the crate's
+//! internal harness (`render::measure`, shared with the examples).
 
 mod wide;
 
 use super::camera::Camera;
-use super::measure::{measure_aabb, nlogn, time_trace};
+use super::measure::{
+    evenly_spread, measure, measure_aabb, nlogn, on_one_thread, time_trace, Measured, RaySample,
+    Stopwatch, Timing,
+};
 use super::{RenderError, RenderSettings};
 use crate::bvh::build::{
     BuildError, BuildParams, BuilderKind, BOTTOM_UP_GROUP, BOTTOM_UP_MAX_PRIMS,
@@ -66,11 +69,6 @@ use crate::bvh::volume::{Aabb, BvKind};
 use crate::bvh::{Bvh, TraversalKind};
 use crate::geometry::Shape;
 use crate::scene::Scene;
-
-pub use super::measure::{
-    evenly_spread, measure, measure_tree, measure_typed, ns_per_item, on_one_thread,
-    probe_build_seconds, test_costs, trace_time, walk, Measured, RaySample, Stopwatch, Timing,
-};
 
 /// The primitives of auto's first screening level (and of the trade report's build-time
 /// probe), at most.
@@ -219,7 +217,7 @@ pub struct AutoChoice {
     pub sample_shadow: usize,
     /// Primitives the candidates were built on (the scene's count, or the subset's).
     pub evaluated_prims: usize,
-    /// Seconds [`choose`] took, on its one thread ([`Stopwatch`]: CPU time where Linux tells).
+    /// Seconds [`choose`] took, on its one thread (CPU time where Linux tells).
     pub seconds: f64,
 }
 

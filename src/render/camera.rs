@@ -99,7 +99,7 @@ impl fmt::Display for CameraError {
 impl std::error::Error for CameraError {}
 
 /// Checks an image size against `2 ≤ side ≤` [`MAX_SIDE`].
-pub fn check_size(width: u32, height: u32) -> Result<(), CameraError> {
+fn check_size(width: u32, height: u32) -> Result<(), CameraError> {
     if width < 2 || height < 2 {
         Err(CameraError::TooSmall(width, height))
     } else if width > MAX_SIDE || height > MAX_SIDE {
@@ -109,14 +109,8 @@ pub fn check_size(width: u32, height: u32) -> Result<(), CameraError> {
     }
 }
 
-/// Parses `WxH` (e.g. `640x480`) and checks it with [`check_size`].
-///
-/// ```
-/// use bvhrender::render::camera::parse_size;
-/// assert_eq!(parse_size("640x480"), Ok((640, 480)));
-/// assert!(parse_size("1x480").is_err());
-/// ```
-pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+/// Parses `WxH` (e.g. `640x480`, as `--size` takes it) and checks it with [`check_size`].
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let bad = || format!("expected WIDTHxHEIGHT such as 640x480, got '{s}'");
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
     let w: u32 = w.trim().parse().map_err(|_| bad())?;

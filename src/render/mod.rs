@@ -21,23 +21,29 @@
 //! assert_eq!(frame.pixel(0, 0).prim, NO_HIT);
 //! ```
 //!
-//! Modules: [`camera`] (the ray convention), [`shade`] (Lambert + shadows), `dispatch` (the
-//! one place where run-time choices become generic instantiations), [`output`] (PNG, EXR,
-//! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags), [`auto`] (the
-//! `--bv auto` picker) and [`measure`] (the ray sample, timing loops and CPU-time clock it
-//! and the examples share).
+//! Modules: [`camera`] (the ray convention), [`shade`] (Lambert + shadows), [`output`] (PNG,
+//! EXR, cost heatmap) and [`auto`] (the `--bv auto` picker); `dispatch` is the one place where
+//! run-time choices become generic instantiations. The statistics of a render are
+//! [`RenderStats`] (text and JSON, keys in [`RenderStats::to_json`]).
 
 pub mod auto;
 pub mod camera;
+/// The `bvhrender` binary's flags, steps and error reporting: reached by `src/bin` only, not
+/// part of the library's API.
+#[doc(hidden)]
 pub mod cli;
 mod dispatch;
 mod instanced;
+/// The measuring harness (ray sample, timing loops, CPU-time clock) that [`auto`], the
+/// examples and the benchmarks share: a tool of the repository, not part of the library's
+/// API.
+#[doc(hidden)]
 pub mod measure;
 pub mod output;
 pub mod shade;
-pub mod stats;
+mod stats;
 mod trace;
-pub mod tree_file;
+mod tree_file;
 
 use std::fmt;
 use std::str::FromStr;
@@ -52,7 +58,7 @@ use crate::scene::{Scene, SceneHierarchy};
 use camera::{CameraError, CameraOrigin, CameraOverride};
 pub use instanced::instancing_obstacle;
 use shade::Lighting;
-pub use stats::{InstancingStats, RayCounts, RenderStats};
+pub use stats::{InstancingStats, RayCounts, RenderStats, WideTreeStats};
 pub use tree_file::TreeFile;
 
 /// The primitive index of a pixel whose primary ray hit nothing (EXR `id` channel).
@@ -196,7 +202,7 @@ pub struct RenderSettings {
     /// either way). Other layouts always trace ray by ray.
     pub packets: bool,
     /// Whether the tree is built, built and saved (`--save-bvh`), or loaded (`--load-bvh`)
-    /// instead of built; see [`tree_file`].
+    /// instead of built; see [`TreeFile`].
     pub tree_file: TreeFile,
 }
 
@@ -320,7 +326,7 @@ pub enum RenderError {
     /// two-level tree cannot serve ([`instancing_obstacle`]), or the two-level tree could not
     /// be built: what is wrong.
     Instancing(String),
-    /// A tree file could not be loaded or saved ([`tree_file`]).
+    /// A tree file could not be loaded or saved ([`TreeFile`]).
     TreeFile {
         /// The flag that named it.
         flag: &'static str,

@@ -192,13 +192,7 @@ fn temp_beside(path: &Path) -> io::Result<NamedTempFile> {
 
 /// Linear `[0, 1]` to an 8-bit sRGB code (IEC 61966-2-1 transfer function), clamping
 /// out-of-range values and mapping NaN to 0.
-///
-/// ```
-/// use bvhrender::render::output::linear_to_srgb8;
-/// assert_eq!((linear_to_srgb8(0.0), linear_to_srgb8(1.0)), (0, 255));
-/// assert_eq!(linear_to_srgb8(0.5), 188); // not 128: sRGB is not linear
-/// ```
-pub fn linear_to_srgb8(x: f32) -> u8 {
+pub(crate) fn linear_to_srgb8(x: f32) -> u8 {
     let x = if x > 0.0 { x.min(1.0) } else { 0.0 };
     let s = if x <= 0.003_130_8 {
         12.92 * x
@@ -275,7 +269,7 @@ pub fn cost_scale(frame: &Frame, fixed: Option<u64>) -> u64 {
 
 /// The viridis colour map at `t ∈ [0, 1]` as display (sRGB) values, by the degree-6
 /// polynomial fit of Matt Zucker (public domain), within about 1% of the tabulated map.
-pub fn viridis(t: f32) -> Vec3 {
+pub(crate) fn viridis(t: f32) -> Vec3 {
     const C: [Vec3; 7] = [
         Vec3::new(0.277_727_33, 0.005_407_344_5, 0.334_099_8),
         Vec3::new(0.105_093_04, 1.404_613_5, 1.384_590_2),
@@ -313,7 +307,9 @@ mod tests {
 
     #[test]
     fn srgb_matches_the_standard_curve() {
-        // The linear toe: 12.92 · 0.001 · 255 = 3.3.
+        assert_eq!((linear_to_srgb8(0.0), linear_to_srgb8(1.0)), (0, 255));
+        assert_eq!(linear_to_srgb8(0.5), 188); // not 128: sRGB is not linear
+                                               // The linear toe: 12.92 · 0.001 · 255 = 3.3.
         assert_eq!(linear_to_srgb8(0.001), 3);
         // The power segment: (1.055 · 0.1^(1/2.4) − 0.055) · 255 = 89.04.
         assert_eq!(linear_to_srgb8(0.1), 89);

@@ -1,38 +1,4 @@
 //! What a render measured, as text for people and as JSON for scripts.
-//!
-//! # JSON keys (`--stats-json`)
-//!
-//! One flat object. Configuration: `scene` (the path given), `builder`, `traverse`, `bv`
-//! (`traverse` and `bv` are `null` for `--builder brute`), `leaf_size`, `bins`, `arity`,
-//! `threads`, `width`, `height`, `primitives`, `shadows`, `layout` (`generic` or `wide`: the
-//! layout that traced, `--layout auto` resolved), `intersect` (`watertight` or `fast`),
-//! `hierarchy_groups` (the groups of the file's own hierarchy that `--builder scene-graph`
-//! used; `null` otherwise, and for a file without one), `auto_seconds` (what `--bv auto` or
-//! `--builder auto` spent choosing; `null` without them).
-//! Times: `build_seconds` (the BVH build; 0 for brute force), `trace_seconds` (casting and
-//! shading all primary and shadow rays, always without counting code; excludes loading,
-//! building and writing), `count_seconds` (the second, counted pass that gives the counters
-//! when they are wanted; `null` without one).
-//! Rays: `primary_rays`, `shadow_rays`, `rays_per_second` (both kinds over `trace_seconds`).
-//! Counters, means per ray over all rays: `bv_tests_per_ray` (the lecture's `n`),
-//! `bv_hits_per_ray` (`m`), `prim_tests_per_ray`, `nodes_visited_per_ray`; the same four
-//! with a `primary_` or `shadow_` prefix for each kind of ray alone (`null` where there are
-//! no rays of that kind). Packets (the wide layout's batch queries, counted pass only; `null`
-//! otherwise or without packets): `primary_rays_per_packet`, `primary_packet_fraction` (of
-//! the rays, those traced in packets), `primary_leaf_lanes_active` (of the lanes of the
-//! packets' leaf tests, those whose ray reached the leaf), and the same with `shadow_`. In the wide layout a node holds 4 or 8 child boxes: `n` counts the
-//! child boxes tested (occupied slots of each node tested), `m` the child boxes hit, and
-//! primitive tests the triangle lanes tested. Tree (all
-//! `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
-//! `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
-//! counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
-//! triangles copied in SIMD order; `null` for the generic layout, which holds indices into
-//! the scene's own shapes), and the leaf keys are `null`. Instancing (`null` for a flattened
-//! scene; the tree keys above are then `null`, these describe its two levels): `instances`
-//! (mesh instances placed), `meshes` (meshes stored), `unique_triangles` (every mesh once),
-//! `triangles` (placed in the world: the flattened scene's, also `primitives`),
-//! `blas_bytes` (the bottom level: each mesh's wide tree and triangle blocks, once),
-//! `tlas_bytes` (the top level: its tree and the per-instance data).
 
 use std::fmt::{self, Write as _};
 
@@ -187,7 +153,41 @@ impl RenderStats {
         matches!(self.builder, BuilderChoice::Bvh(_))
     }
 
-    /// The statistics as one JSON object (keys in the module documentation).
+    /// The statistics as one JSON object.
+    ///
+    /// # Keys (`--stats-json`)
+    ///
+    /// One flat object. Configuration: `scene` (the path given), `builder`, `traverse`, `bv`
+    /// (`traverse` and `bv` are `null` for `--builder brute`), `leaf_size`, `bins`, `arity`,
+    /// `threads`, `width`, `height`, `primitives`, `shadows`, `layout` (`generic` or `wide`: the
+    /// layout that traced, `--layout auto` resolved), `intersect` (`watertight` or `fast`),
+    /// `hierarchy_groups` (the groups of the file's own hierarchy that `--builder scene-graph`
+    /// used; `null` otherwise, and for a file without one), `auto_seconds` (what `--bv auto` or
+    /// `--builder auto` spent choosing; `null` without them).
+    /// Times: `build_seconds` (the BVH build; 0 for brute force), `trace_seconds` (casting and
+    /// shading all primary and shadow rays, always without counting code; excludes loading,
+    /// building and writing), `count_seconds` (the second, counted pass that gives the counters
+    /// when they are wanted; `null` without one).
+    /// Rays: `primary_rays`, `shadow_rays`, `rays_per_second` (both kinds over `trace_seconds`).
+    /// Counters, means per ray over all rays: `bv_tests_per_ray` (the lecture's `n`),
+    /// `bv_hits_per_ray` (`m`), `prim_tests_per_ray`, `nodes_visited_per_ray`; the same four
+    /// with a `primary_` or `shadow_` prefix for each kind of ray alone (`null` where there are
+    /// no rays of that kind). Packets (the wide layout's batch queries, counted pass only; `null`
+    /// otherwise or without packets): `primary_rays_per_packet`, `primary_packet_fraction` (of
+    /// the rays, those traced in packets), `primary_leaf_lanes_active` (of the lanes of the
+    /// packets' leaf tests, those whose ray reached the leaf), and the same with `shadow_`. In the wide layout a node holds 4 or 8 child boxes: `n` counts the
+    /// child boxes tested (occupied slots of each node tested), `m` the child boxes hit, and
+    /// primitive tests the triangle lanes tested. Tree (all
+    /// `null` for brute force): `nodes`, `leaves`, `max_depth`, `mean_leaf_depth`,
+    /// `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
+    /// counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
+    /// triangles copied in SIMD order; `null` for the generic layout, which holds indices into
+    /// the scene's own shapes), and the leaf keys are `null`. Instancing (`null` for a flattened
+    /// scene; the tree keys above are then `null`, these describe its two levels): `instances`
+    /// (mesh instances placed), `meshes` (meshes stored), `unique_triangles` (every mesh once),
+    /// `triangles` (placed in the world: the flattened scene's, also `primitives`),
+    /// `blas_bytes` (the bottom level: each mesh's wide tree and triangle blocks, once),
+    /// `tlas_bytes` (the top level: its tree and the per-instance data).
     pub fn to_json(&self, scene: &str) -> String {
         let mut j = JsonObject::default();
         j.string("scene", scene);

@@ -1,18 +1,5 @@
-//! Trees kept between runs: `--save-bvh FILE` writes the tree a render traced, `--load-bvh
-//! FILE` traces a saved one instead of building (issue #16).
-//!
-//! The file is the tree's own format (`docs/bvh-format.md`): a [`WideBvh`] when the render
-//! traces the wide layout, the generic [`Bvh`] of the render's volume kind for the generic
-//! layout, and a [`TwoLevelBvh`] (layout 3) when it traces an instanced scene. It records
-//! the scene's [`scene_hash`](crate::bvh::io::scene_hash) (over the scene's shapes; for a
-//! two-level tree over each mesh and the placements), so a load refuses a file saved for
-//! another scene, another volume kind or another layout — a flat tree for an instanced render
-//! or the reverse included — with the loader's [`LoadError`] naming what differs. A loaded tree is bit for bit the saved one, so
-//! the image is the built tree's; `build_seconds` is then the load's time (reading the file
-//! included).
-//!
-//! Saving goes through [`OutputFile`]: a temporary file beside the destination, moved into
-//! place once complete, so an error never leaves a half-written tree under the name.
+//! `--save-bvh` and `--load-bvh`: saving the tree a render traced and loading it back
+//! ([`TreeFile`] says what is kept and how).
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -27,6 +14,22 @@ use crate::bvh::Bvh;
 use crate::geometry::{Shape, Triangle};
 
 /// Whether a render builds its tree, builds and saves it, or loads it.
+///
+/// Trees kept between runs: `--save-bvh FILE` writes the tree a render traced, `--load-bvh
+/// FILE` traces a saved one instead of building (issue #16).
+///
+/// The file is the tree's own format (`docs/bvh-format.md`): a [`WideBvh`] when the render
+/// traces the wide layout, the generic [`Bvh`] of the render's volume kind for the generic
+/// layout, and a [`TwoLevelBvh`] (layout 3) when it traces an instanced scene. It records
+/// the scene's [`scene_hash`](crate::bvh::io::scene_hash) (over the scene's shapes; for a
+/// two-level tree over each mesh and the placements), so a load refuses a file saved for
+/// another scene, another volume kind or another layout — a flat tree for an instanced render
+/// or the reverse included — with the loader's [`LoadError`] naming what differs. A loaded tree is bit for bit the saved one, so
+/// the image is the built tree's; `build_seconds` is then the load's time (reading the file
+/// included).
+///
+/// Saving goes through [`OutputFile`]: a temporary file beside the destination, moved into
+/// place once complete, so an error never leaves a half-written tree under the name.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum TreeFile {
     /// Build the tree and keep it only for this render.

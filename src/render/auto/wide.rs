@@ -7,7 +7,8 @@
 //! measurement, not the `n·B + p·l` model: the wide kernel's cost per test is not the tight
 //! loops' `B` and `l`.
 
-use super::{Candidate, Estimate, RaySample, Stopwatch};
+use super::super::measure::{RaySample, Stopwatch};
+use super::{Candidate, Estimate};
 use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
 use crate::bvh::traverse::Counts;
 use crate::bvh::volume::{Aabb, BvKind};

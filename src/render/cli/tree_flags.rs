@@ -1,5 +1,5 @@
 //! `--save-bvh` and `--load-bvh`: the flags of a tree kept between runs
-//! ([`crate::render::tree_file`]).
+//! ([`crate::render::TreeFile`]).
 
 use std::path::{Path, PathBuf};
 
