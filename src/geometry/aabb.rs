@@ -155,8 +155,9 @@ impl Aabb {
     ///   (`far_ray_origins_lose_no_hit` in tests/robustness.rs; the ones seen were cones at
     ///   the same rounded `t`). The k-DOP and OBB tests have the same term (the bounding
     ///   volumes' `planes` module). The SIMD layout of the wide trees (triangles only) has
-    ///   no pad: it met no such ray in 20 000 at 1e7–1e8 and the same test checks it, while
-    ///   folding the pad into it cost 8 % of its primary-ray speed.
+    ///   no pad: it met no such ray at 1e7–1e8 and the same test checks it, while folding
+    ///   the pad into its lanes costs primary-ray speed (`docs/benchmarks.md`, "Where the
+    ///   defaults come from").
     #[inline]
     pub fn slab_interval(&self, ray: &Ray, t_max: f32) -> Option<Interval> {
         self.slab_interval_padded(ray, Aabb::origin_pad(ray), t_max)

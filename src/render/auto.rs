@@ -16,9 +16,10 @@
 //!   over the tests an unpruned walk makes (the method of `examples/bv_costs.rs`), once per
 //!   BV kind;
 //! - `c`: the traversal's own bookkeeping per BV test (stack, child ordering, queue), which
-//!   the tight loops leave out — without it the model reads 30–60 % low and overrates cheap
-//!   builds. It is measured once, on a *reference* tree (box, binned SAH: the renderer's
-//!   default), as its measured sample time minus its `n·B + p·l`, over its `n`;
+//!   the tight loops leave out — without it the model reads low and overrates cheap builds
+//!   (by how much: `docs/benchmarks.md`, "Where the defaults come from"). It is measured
+//!   once, on a *reference* tree (box, binned SAH: the renderer's default), as its measured
+//!   sample time minus its `n·B + p·l`, over its `n`;
 //! - `build`: the candidate's build time, measured.
 //!
 //! Everything is single-threaded CPU time; the renderer traces on every core, so on `k` cores

@@ -60,9 +60,9 @@ camera's left shoulder. Ambient light is 0.1 of each material's colour.";
 
 const AFTER_LONG_HELP: &str = "\
 Defaults: --builder binned --traverse ordered --bv aabb, the fastest AABB configuration \
-measured on the bunny, armadillo and samurai meshes: binned SAH builds in half the time of the \
-full sweep and traces as fast; ordered traversal traces 15-45% faster than dfs and within 10% \
-of pqueue. --builder brute uses no tree (every ray tests every primitive) and ignores \
+measured on the scanned meshes: binned SAH builds in about half the time of the full sweep and \
+traces as fast; ordered traversal traces faster than dfs and as fast as pqueue \
+(docs/benchmarks.md). --builder brute uses no tree (every ray tests every primitive) and ignores \
 --traverse and --bv. On any scene these defaults trace through the wide layout (--layout \
 auto), with or without --stats: counters never change the tree that is traced. --builder scene-graph takes the file's own grouping: the \
 glTF node tree, or OBJ's o/g groups; NFF has none, and it then builds the binned SAH's tree.
@@ -169,9 +169,10 @@ pub struct Args {
           value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub ploc_radius: u32,
 
-    /// Rounds of reinsertion after the build (0: off; 32 is the measured sweet spot): moves
-    /// subtrees to where they lower the SAH, for a lower cost per ray (up to −26 % SAH on
-    /// architecture) at 3–4× the full-sweep build's time. The top-down and clustering
+    /// Rounds of reinsertion after the build (0: off; 32 takes most of the gain): moves
+    /// subtrees to where they lower the SAH, for a lower cost per ray (most on architecture,
+    /// where top-down splits serve long thin triangles badly) at several times the full-sweep
+    /// build's time (figures: docs/benchmarks-history.md). The top-down and clustering
     /// builders take it; in the wide layout `--builder sah` then builds its high-quality tree.
     #[arg(long, value_name = "N", default_value_t = 0,
           value_parser = clap::value_parser!(u32).range(0..=10_000))]

@@ -207,16 +207,16 @@ pub struct RenderSettings {
 }
 
 impl RenderSettings {
-    /// The default builder: binned SAH. On the bunny, armadillo and samurai meshes (75k,
-    /// 52k, 125k triangles; AABBs, one thread) it builds in 40–50 % of the full sweep's time
-    /// (bunny 0.08 s against 0.16 s) and traces as fast (within 5 %), so a whole render is
-    /// fastest with it; the sweep traces about 15 % faster only on the small teapot, where
-    /// building costs nothing either way. `measure_default_configuration` in
-    /// `tests/render.rs` measures it.
+    /// The default builder: binned SAH. It builds in about half the full sweep's time and
+    /// traces about as fast, so a whole render is fastest with it; the sweep's better trees
+    /// pay off only on small scenes, where building costs nothing either way. Figures:
+    /// `docs/benchmarks.md`, "Where the defaults come from"; `measure_default_configuration`
+    /// in `tests/render.rs` measures it.
     pub const DEFAULT_BUILDER: BuilderKind = BuilderKind::BinnedSah;
-    /// The default traversal: ordered (nearer child first). On those meshes it traces 15–45 %
-    /// faster than depth-first order (bunny 0.032 s against 0.039 s at 320×240); the
-    /// priority queue is within 10 % of it either way, scene by scene, and needs a heap.
+    /// The default traversal: ordered (nearer child first). Visiting the nearer child first
+    /// shortens the ray before the farther one is tested, so it traces faster than
+    /// depth-first order; the priority queue prunes no better on these trees and needs a
+    /// heap (figures: `docs/benchmarks.md`, "Where the defaults come from").
     pub const DEFAULT_TRAVERSAL: TraversalKind = TraversalKind::Ordered;
     /// The default bounding volume.
     pub const DEFAULT_BV: BvKind = BvKind::Aabb;

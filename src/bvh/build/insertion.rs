@@ -86,8 +86,9 @@ impl SplitMix64 {
 /// coincident primitives side by side under one node (a ray through one goes through all).
 ///
 /// (Weighing children by the cost of adopting `O` instead, `k·ΔA + A(C ∪ O)`, sends
-/// primitives into small children they enlarge a lot: on the SPD scenes, shuffled orders then
-/// cost 20–140 % more intersection tests per ray.)
+/// primitives into small children they enlarge a lot, and on the SPD scenes shuffled orders
+/// then cost many more intersection tests per ray: `docs/insertion-order.md`, "Which child
+/// the insertion path follows".)
 ///
 /// Leaves hold one primitive each, as in the paper (so any [`BuildParams::max_leaf_size`] is
 /// respected). Nodes have as many children as the cost gives them; [`BuildParams::arity`]

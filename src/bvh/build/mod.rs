@@ -101,11 +101,11 @@ pub struct BuildParams {
     /// round tries to move the largest 5 % of the nodes not yet found unmovable to where
     /// they lower the SAH most; [`BuilderKind::build`] runs the rounds twice, first on leaves
     /// of single primitives, then again after gathering the leaves anew by the builder's own
-    /// leaf rule, so leaves may be regrouped. [`DEFAULT_REINSERTION_ROUNDS`] is the measured
-    /// sweet spot. It buys a lower SAH cost — most on scenes top-down splits serve badly,
-    /// such as architecture with long thin triangles (the samurai scene: −26 % from the
-    /// full-sweep SAH's tree), 4–5 % on the scanned meshes — for extra build time, 3–4× the
-    /// full-sweep SAH build's at the default. Applied to the binary trees of the
+    /// leaf rule, so leaves may be regrouped. [`DEFAULT_REINSERTION_ROUNDS`] takes most of the
+    /// gain. It buys a lower SAH cost — most on scenes top-down splits serve badly, such as
+    /// architecture with long thin triangles, least on scanned meshes — for extra build time,
+    /// several full-sweep SAH builds' worth at the default (figures:
+    /// `docs/benchmarks-history.md`, issue #8's third round). Applied to the binary trees of the
     /// top-down and clustering builders before they are collapsed to `arity`
     /// ([`BuilderKind::takes_reinsertion`]); the insertion builders (n-ary by construction)
     /// and [`BuilderKind::SceneGraph`] (whose nodes are the scene's own) ignore it.

@@ -24,9 +24,9 @@
 //! [`reinsert`] keeps the leaves it is given. [`BuilderKind::build`](super::BuilderKind::build)
 //! goes further, as obvhs does after its PLOC: it splits the builder's leaves into single
 //! primitives, reinserts, gathers the leaves again by the builder's own leaf rule and
-//! reinserts once more, so that a sliver can leave the leaf a top-down split put it in (the
-//! samurai scene: 44.6 against 46.4 for moving the builder's leaves whole, at the default
-//! rounds).
+//! reinserts once more, so that a sliver can leave the leaf a top-down split put it in
+//! (moving the builder's leaves only as wholes falls short of that: `docs/benchmarks-history.md`,
+//! issue #8's third round).
 
 use super::collapse::collapse;
 use super::draft::{Draft, DraftNode};
@@ -35,12 +35,9 @@ use crate::bvh::volume::{Aabb, BoundingVolume};
 use crate::bvh::Bvh;
 use crate::geometry::Primitive;
 
-/// The round count [`BuildParams::reinsertion_rounds`] suggests for "on". Measured on the
-/// shared meshes (binary trees, unit costs, leaves of up to 4) through
-/// [`BuilderKind::build`](super::BuilderKind::build): from the full-sweep SAH's 60.4, the
-/// samurai scene falls to 45.4 / 44.8 / 44.65 / 44.6 at 12 / 24 / 32 / 48 rounds, the bunny
-/// and armadillo by 4–5 % with the gain flattening out in the same way; 32 takes most
-/// of it for 3–4× the sweep build's time.
+/// The round count [`BuildParams::reinsertion_rounds`] suggests for "on": on the shared
+/// meshes the SAH gain flattens out past it, so more rounds buy build time and little else
+/// (the sweep of round counts: `docs/benchmarks-history.md`, issue #8's third round).
 pub const DEFAULT_REINSERTION_ROUNDS: u32 = 32;
 
 /// The share of the tree's nodes one round tries to move (of the tree of single-primitive
@@ -149,8 +146,8 @@ where
         return refitted(&collapse(own, params.arity), prims);
     }
     // The regrouped tree has fewer nodes (up to `max_leaf_size` times fewer leaves); the
-    // same number of candidates per round serves it better than its own 5 %, measured (the
-    // samurai scene: 44.65 against 44.76 at the default rounds, in the same time).
+    // same number of candidates per round serves it better than its own 5 %, at no extra
+    // time (`docs/benchmarks.md`, "Where the defaults come from").
     let batch = fine.batch();
     fine.optimise(rounds, batch);
     let mut coarse = fine.regrouped(prims, params);

@@ -5,9 +5,9 @@
 //! 8-byte words dealt in turn to four lanes, each lane a chain of `h = rotl((h ⊕ w)·K, 31)`
 //! steps. Each step is a bijection of the lane's state for a fixed word, and the lanes are
 //! folded into one state by the same steps, so changing any single word always changes the
-//! result. Four lanes because one chain is bound by the multiply's latency: version 1 hashed
-//! in a single chain at about 5 GB/s (measured 0.0147 s for a 71 MB wide tree, 15–20 % of its
-//! load), four run at the multiplier's throughput instead (`docs/queries.md`).
+//! result. Four lanes because one chain is bound by the multiply's latency, and four
+//! independent chains run at the multiplier's throughput instead (version 1's single chain
+//! and what it cost a load: `docs/queries.md`).
 
 use glam::Vec3;
 
