@@ -28,15 +28,14 @@
 
 pub mod auto;
 pub mod camera;
-/// The `bvhrender` binary's flags, steps and error reporting: reached by `src/bin` only, not
-/// part of the library's API.
+// The `bvhrender` binary's flags, steps and error reporting: reached by `src/bin` only, not
+// part of the library's API.
 #[doc(hidden)]
 pub mod cli;
 mod dispatch;
 mod instanced;
-/// The measuring harness (ray sample, timing loops, CPU-time clock) that [`auto`], the
-/// examples and the benchmarks share: a tool of the repository, not part of the library's
-/// API.
+// The measuring harness (ray sample, timing loops, CPU-time clock) that `auto`, the examples
+// and the benchmarks share: a tool of the repository, not part of the library's API.
 #[doc(hidden)]
 pub mod measure;
 pub mod output;
