@@ -23,7 +23,7 @@ impl Tracer for Scene {
 struct Packets<'a>(&'a Scene);
 
 impl BatchTracer for Packets<'_> {
-    fn trace_batch(&self, query: Query, rays: &[Ray], out: &mut [Answer]) {
+    fn trace_batch(&self, query: Query, rays: &[Ray], _: &[obvhs::ray::Ray], out: &mut [Answer]) {
         match query {
             Query::Closest => self.0.closest_hits16(rays, out),
             Query::Occluded => {

@@ -94,9 +94,10 @@ pub trait Tracer: Sync {
     fn trace(&self, query: Query, ray: &Ray, ob: &obvhs::ray::Ray) -> Answer;
 }
 
-/// A peer's tree as the batch groups trace it: a whole slice of rays at once.
+/// A peer's tree as the batch groups trace it: a whole slice of rays at once (`ob`: the same
+/// rays in obvhs's type, converted once outside the timing).
 pub trait BatchTracer {
-    fn trace_batch(&self, query: Query, rays: &[Ray], out: &mut [Answer]);
+    fn trace_batch(&self, query: Query, rays: &[Ray], ob: &[obvhs::ray::Ray], out: &mut [Answer]);
 }
 
 /// How many answers of a view may disagree with the reference's, of `rays`.
@@ -141,9 +142,9 @@ pub struct BuildView<'a> {
 pub struct Singles<'a>(pub &'a dyn Tracer);
 
 impl BatchTracer for Singles<'_> {
-    fn trace_batch(&self, query: Query, rays: &[Ray], out: &mut [Answer]) {
-        for (r, o) in rays.iter().zip(out) {
-            *o = self.0.trace(query, r, &obvhs_peer::ray(r));
+    fn trace_batch(&self, query: Query, rays: &[Ray], ob: &[obvhs::ray::Ray], out: &mut [Answer]) {
+        for ((r, ob), o) in rays.iter().zip(ob).zip(out) {
+            *o = self.0.trace(query, r, ob);
         }
     }
 }
@@ -454,11 +455,12 @@ fn bench_batches(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
         } else {
             &tiles
         };
+        let ob_rays: Vec<obvhs::ray::Ray> = rays.iter().map(obvhs_peer::ray).collect();
         let answers: Vec<Vec<Answer>> = views
             .iter()
             .map(|v| {
                 let mut o = vec![None; rays.len()];
-                v.tracer.trace_batch(query, rays, &mut o);
+                v.tracer.trace_batch(query, rays, &ob_rays, &mut o);
                 o
             })
             .collect();
@@ -475,7 +477,7 @@ fn bench_batches(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
             let best = best_of_rounds(rounds, views.len(), |k| {
                 views[k]
                     .tracer
-                    .trace_batch(query, black_box(rays), &mut out);
+                    .trace_batch(query, black_box(rays), &ob_rays, &mut out);
                 black_box(&out);
             });
             eprintln!("compare: {id}: best of {rounds} interleaved rounds");
@@ -493,7 +495,7 @@ fn bench_batches(c: &mut Criterion, b: &Bench, built: &Built, filters: &[String]
         criterion_group(c, id, rays.len(), names, |k| {
             views[k]
                 .tracer
-                .trace_batch(query, black_box(rays), &mut out);
+                .trace_batch(query, black_box(rays), &ob_rays, &mut out);
             out.iter().filter(|a| a.is_some()).count()
         });
     }

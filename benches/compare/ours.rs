@@ -45,7 +45,7 @@ impl Tracer for WideBvh {
 struct Batches<'a>(&'a WideBvh);
 
 impl BatchTracer for Batches<'_> {
-    fn trace_batch(&self, query: Query, rays: &[Ray], out: &mut [Answer]) {
+    fn trace_batch(&self, query: Query, rays: &[Ray], _: &[obvhs::ray::Ray], out: &mut [Answer]) {
         match query {
             Query::Closest => {
                 let mut hits = vec![None; rays.len()];
