@@ -40,9 +40,14 @@ mod instanced;
 pub mod measure;
 pub mod output;
 pub mod shade;
-mod stats;
+// The old paths of the statistics (`render::stats::RenderStats`, …) still compile; the names'
+// one documented path is the re-export below.
+#[doc(hidden)]
+pub mod stats;
 mod trace;
-mod tree_file;
+// Likewise `render::tree_file::TreeFile`.
+#[doc(hidden)]
+pub mod tree_file;
 
 use std::fmt;
 use std::str::FromStr;
