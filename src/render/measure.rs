@@ -1,7 +1,7 @@
 //! Measuring configurations: the sample of rays ([`RaySample`]), the timing loops
 //! ([`measure`], [`measure_tree`], [`trace_time`], [`test_costs`], [`ns_per_item`]) and the
 //! CPU-time clock ([`Stopwatch`]) that `--bv auto` ([`crate::render::auto`]), the trade report
-//! (`examples/trade_report.rs`) and `examples/bv_costs.rs` share.
+//! (`examples/trade_report/`) and `examples/bv_costs.rs` share.
 //!
 //! [`measure`] (or [`measure_typed`] for any primitive type, e.g.
 //! [`Fast`](crate::geometry::Fast)) builds a tree, counts and times; [`measure_tree`] and
