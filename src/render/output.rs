@@ -327,6 +327,65 @@ mod tests {
         assert!((mid - Vec3::new(0.128, 0.567, 0.551)).abs().max_element() < 0.02);
     }
 
+    /// The names in `dir`, sorted.
+    fn names(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn an_output_is_written_whole_and_never_over_a_file_nobody_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.png");
+        let write = |out: OutputFile, bytes: &'static [u8]| {
+            out.write(|w| w.write_all(bytes).map_err(|e| e.to_string()))
+        };
+        write(OutputFile::create(&path, false).unwrap(), b"first").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"first");
+        assert_eq!(
+            OutputFile::create(&path, false).unwrap_err(),
+            OutputError::Exists(path.clone())
+        );
+        // A file that appears between the check and the move is not replaced either.
+        let other = dir.path().join("b.png");
+        let late = OutputFile::create(&other, false).unwrap();
+        std::fs::write(&other, b"theirs").unwrap();
+        assert_eq!(
+            write(late, b"ours").unwrap_err(),
+            OutputError::Exists(other.clone())
+        );
+        assert_eq!(std::fs::read(&other).unwrap(), b"theirs");
+        write(OutputFile::create(&path, true).unwrap(), b"second").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        // A failed encoding leaves the destination as it was and no temporary file behind.
+        let failed = OutputFile::create(&path, true)
+            .unwrap()
+            .write(|_| Err("no".into()));
+        assert!(matches!(failed, Err(OutputError::Io { .. })));
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        assert_eq!(names(dir.path()), ["a.png", "b.png"]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_output_gets_the_permissions_file_create_gives() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain");
+        File::create(&plain).unwrap();
+        let path = dir.path().join("a.exr");
+        OutputFile::create(&path, false)
+            .unwrap()
+            .write(|_| Ok(()))
+            .unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&path), mode(&plain));
+    }
+
     #[test]
     fn extensions_choose_the_format() {
         assert_eq!(
