@@ -8,6 +8,9 @@ use std::fs;
 
 use common::cli::{assert_ok, bvhrender, grid_obj, TempDir, SMALL_NFF};
 
+/// Large enough for several of the EXR encoder's 64×64 tiles, whose order was the bug.
+const SIZE: &str = "160x120";
+
 /// `--stats-json` without what is measured by the clock (`*_seconds`, `rays_per_second`) and
 /// without `threads`, which records the one flag the runs differ in.
 fn stats_without_times(json: &str) -> String {
@@ -25,15 +28,7 @@ fn stats_without_times(json: &str) -> String {
 fn run(dir: &TempDir, scene: &str, flags: &[&str], threads: &str, tag: &str) -> Vec<Vec<u8>> {
     let names = ["png", "exr", "cost.png", "json"].map(|ext| format!("{tag}.{ext}"));
     for (image, cost) in [(&names[0], true), (&names[1], false)] {
-        let mut args = vec![
-            scene,
-            "--size",
-            "61x47",
-            "--threads",
-            threads,
-            "--out",
-            image,
-        ];
+        let mut args = vec![scene, "--size", SIZE, "--threads", threads, "--out", image];
         if cost {
             args.extend(["--aov", "cost", "--aov-out", &names[2]]);
             args.extend(["--stats-json", &names[3]]);
@@ -68,7 +63,7 @@ fn assert_same_bytes(dir: &TempDir, scene: &str, flags: &[&str]) {
         );
     }
     assert!(
-        String::from_utf8_lossy(&one[3]).contains("\"primary_rays\": 2867"),
+        String::from_utf8_lossy(&one[3]).contains("\"primary_rays\": 19200"),
         "{}",
         String::from_utf8_lossy(&one[3])
     );
