@@ -21,22 +21,32 @@
 //! assert_eq!(frame.pixel(0, 0).prim, NO_HIT);
 //! ```
 //!
-//! Modules: [`camera`] (the ray convention), [`shade`] (Lambert + shadows), `dispatch` (the
-//! one place where run-time choices become generic instantiations), [`output`] (PNG, EXR,
-//! cost heatmap), [`stats`] (text and JSON), [`cli`] (the binary's flags), [`auto`] (the
-//! `--bv auto` picker) and [`measure`] (the ray sample, timing loops and CPU-time clock it
-//! and the examples share).
+//! Modules: [`camera`] (the ray convention), [`shade`] (Lambert + shadows), [`output`] (PNG,
+//! EXR, cost heatmap) and [`auto`] (the `--bv auto` picker); `dispatch` is the one place where
+//! run-time choices become generic instantiations. The statistics of a render are
+//! [`RenderStats`] (text and JSON, keys in [`RenderStats::to_json`]).
 
 pub mod auto;
 pub mod camera;
+// The `bvhrender` binary's flags, steps and error reporting: reached by `src/bin` only, not
+// part of the library's API.
+#[doc(hidden)]
 pub mod cli;
 mod dispatch;
 mod instanced;
+// The measuring harness (ray sample, timing loops, CPU-time clock) that `auto`, the examples
+// and the benchmarks share: a tool of the repository, not part of the library's API.
+#[doc(hidden)]
 pub mod measure;
 pub mod output;
 pub mod shade;
+// The old paths of the statistics (`render::stats::RenderStats`, …) still compile; the names'
+// one documented path is the re-export below.
+#[doc(hidden)]
 pub mod stats;
 mod trace;
+// Likewise `render::tree_file::TreeFile`.
+#[doc(hidden)]
 pub mod tree_file;
 
 use std::fmt;
@@ -52,7 +62,7 @@ use crate::scene::{Scene, SceneHierarchy};
 use camera::{CameraError, CameraOrigin, CameraOverride};
 pub use instanced::instancing_obstacle;
 use shade::Lighting;
-pub use stats::{InstancingStats, RayCounts, RenderStats};
+pub use stats::{InstancingStats, RayCounts, RenderStats, WideTreeStats};
 pub use tree_file::TreeFile;
 
 /// The primitive index of a pixel whose primary ray hit nothing (EXR `id` channel).
@@ -194,21 +204,21 @@ pub struct RenderSettings {
     /// either way). Other layouts always trace ray by ray.
     pub packets: bool,
     /// Whether the tree is built, built and saved (`--save-bvh`), or loaded (`--load-bvh`)
-    /// instead of built; see [`tree_file`].
+    /// instead of built; see [`TreeFile`].
     pub tree_file: TreeFile,
 }
 
 impl RenderSettings {
-    /// The default builder: binned SAH. On the bunny, armadillo and samurai meshes (75k,
-    /// 52k, 125k triangles; AABBs, one thread) it builds in 40–50 % of the full sweep's time
-    /// (bunny 0.08 s against 0.16 s) and traces as fast (within 5 %), so a whole render is
-    /// fastest with it; the sweep traces about 15 % faster only on the small teapot, where
-    /// building costs nothing either way. `measure_default_configuration` in
-    /// `tests/render.rs` measures it.
+    /// The default builder: binned SAH. It builds in about half the full sweep's time and
+    /// traces about as fast, so a whole render is fastest with it; the sweep's better trees
+    /// pay off only on small scenes, where building costs nothing either way. Figures:
+    /// `docs/benchmarks.md`, "Where the defaults come from"; `measure_default_configuration`
+    /// in `tests/render.rs` measures it.
     pub const DEFAULT_BUILDER: BuilderKind = BuilderKind::BinnedSah;
-    /// The default traversal: ordered (nearer child first). On those meshes it traces 15–45 %
-    /// faster than depth-first order (bunny 0.032 s against 0.039 s at 320×240); the
-    /// priority queue is within 10 % of it either way, scene by scene, and needs a heap.
+    /// The default traversal: ordered (nearer child first). Visiting the nearer child first
+    /// shortens the ray before the farther one is tested, so it traces faster than
+    /// depth-first order; the priority queue prunes no better on these trees and needs a
+    /// heap (figures: `docs/benchmarks.md`, "Where the defaults come from").
     pub const DEFAULT_TRAVERSAL: TraversalKind = TraversalKind::Ordered;
     /// The default bounding volume.
     pub const DEFAULT_BV: BvKind = BvKind::Aabb;
@@ -318,7 +328,7 @@ pub enum RenderError {
     /// two-level tree cannot serve ([`instancing_obstacle`]), or the two-level tree could not
     /// be built: what is wrong.
     Instancing(String),
-    /// A tree file could not be loaded or saved ([`tree_file`]).
+    /// A tree file could not be loaded or saved ([`TreeFile`]).
     TreeFile {
         /// The flag that named it.
         flag: &'static str,

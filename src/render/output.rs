@@ -21,13 +21,14 @@
 //! (`--cost-max`), so that two renders can be compared on one scale.
 
 use std::fmt;
-use std::fs::{self, File, OpenOptions};
+use std::fs::File;
 use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder};
+use tempfile::NamedTempFile;
 
 use super::{Frame, Pixel};
 
@@ -96,33 +97,14 @@ impl std::error::Error for OutputError {}
 /// [`OutputFile::create`] checks the destination at once — that its directory takes a new
 /// file, and, unless replacing is allowed, that nothing is there — so a bad output path is
 /// reported before any rendering. [`OutputFile::write`] then fills a temporary file beside the
-/// destination and moves it into place in one step: readers never see a half-written file,
-/// and an interrupted run leaves the destination as it was. Without `replace`, the move is a
-/// hard link (or an exclusive create), which fails if a file appeared there meanwhile.
+/// destination (`tempfile`), syncs it to disk and moves it into place in one step: readers
+/// never see a half-written file, and an interrupted run leaves the destination as it was.
+/// Without `replace`, the move is [`tempfile::TempPath::persist_noclobber`], which fails if a file
+/// appeared there meanwhile.
 #[derive(Debug)]
 pub struct OutputFile {
     path: PathBuf,
     replace: bool,
-}
-
-/// A temporary file removed when dropped, unless it was moved into place.
-struct TempFile(PathBuf);
-
-impl TempFile {
-    /// Moves the file to `to`, replacing what is there.
-    fn rename_to(mut self, to: &Path) -> io::Result<()> {
-        fs::rename(&self.0, to)?;
-        self.0 = PathBuf::new();
-        Ok(())
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        if !self.0.as_os_str().is_empty() {
-            let _ = fs::remove_file(&self.0);
-        }
-    }
 }
 
 impl OutputFile {
@@ -139,8 +121,9 @@ impl OutputFile {
         if !replace && path.symlink_metadata().is_ok() {
             return Err(OutputError::Exists(out.path));
         }
-        // Probe the directory with the same kind of file `write` will create.
-        drop(create_temp_beside(path).map_err(|e| out.io_error(e))?);
+        // Probe the directory with the same kind of file `write` will create (removed when
+        // dropped).
+        drop(temp_beside(path).map_err(|e| out.io_error(e))?);
         Ok(out)
     }
 
@@ -161,45 +144,33 @@ impl OutputFile {
         self,
         encode: impl FnOnce(&mut BufWriter<File>) -> Result<(), String>,
     ) -> Result<(), OutputError> {
-        let (temp, file) = create_temp_beside(&self.path).map_err(|e| self.io_error(e))?;
+        // The temporary path removes the file when dropped, on every early return below.
+        let (file, temp) = temp_beside(&self.path)
+            .map_err(|e| self.io_error(e))?
+            .into_parts();
         let mut out = BufWriter::new(file);
         encode(&mut out).map_err(|e| self.io_error(e))?;
         out.into_inner()
             .map_err(|e| self.io_error(e.error()))?
             .sync_all()
             .map_err(|e| self.io_error(e))?;
-        if self.replace {
-            return temp.rename_to(&self.path).map_err(|e| self.io_error(e));
-        }
-        match fs::hard_link(&temp.0, &self.path) {
+        let persisted = if self.replace {
+            temp.persist(&self.path)
+        } else {
+            temp.persist_noclobber(&self.path)
+        };
+        match persisted {
             Ok(()) => Ok(()),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+            Err(e) if !self.replace && e.error.kind() == io::ErrorKind::AlreadyExists => {
                 Err(OutputError::Exists(self.path.clone()))
             }
-            // A file system without hard links: reserve the name, then move over it.
-            Err(_) => {
-                match OpenOptions::new()
-                    .write(true)
-                    .create_new(true)
-                    .open(&self.path)
-                {
-                    Ok(_) => {}
-                    Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                        return Err(OutputError::Exists(self.path.clone()))
-                    }
-                    Err(e) => return Err(self.io_error(e)),
-                }
-                temp.rename_to(&self.path).map_err(|e| {
-                    let _ = fs::remove_file(&self.path);
-                    self.io_error(e)
-                })
-            }
+            Err(e) => Err(self.io_error(e.error)),
         }
     }
 }
 
-/// Creates `.<name>.<pid>.<n>.tmp` next to `path`, exclusively.
-fn create_temp_beside(path: &Path) -> io::Result<(TempFile, File)> {
+/// An exclusively created `.<name>.<random>.tmp` next to `path`, removed when dropped.
+fn temp_beside(path: &Path) -> io::Result<NamedTempFile> {
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::other("not a file name"))?
@@ -208,28 +179,20 @@ fn create_temp_beside(path: &Path) -> io::Result<(TempFile, File)> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let pid = std::process::id();
-    let mut last = None;
-    for n in 0..100 {
-        let temp = dir.join(format!(".{name}.{pid}.{n}.tmp"));
-        match OpenOptions::new().write(true).create_new(true).open(&temp) {
-            Ok(file) => return Ok((TempFile(temp), file)),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last = Some(e),
-            Err(e) => return Err(e),
-        }
-    }
-    Err(last.unwrap_or_else(|| io::Error::other("no free temporary name")))
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    // An output is a file like any other the user creates: `tempfile`'s owner-only default
+    // would carry over to the destination, so ask for what `File::create` gives (the umask
+    // still applies).
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    builder.tempfile_in(dir)
 }
 
 /// Linear `[0, 1]` to an 8-bit sRGB code (IEC 61966-2-1 transfer function), clamping
 /// out-of-range values and mapping NaN to 0.
-///
-/// ```
-/// use bvhrender::render::output::linear_to_srgb8;
-/// assert_eq!((linear_to_srgb8(0.0), linear_to_srgb8(1.0)), (0, 255));
-/// assert_eq!(linear_to_srgb8(0.5), 188); // not 128: sRGB is not linear
-/// ```
-pub fn linear_to_srgb8(x: f32) -> u8 {
+pub(crate) fn linear_to_srgb8(x: f32) -> u8 {
     let x = if x > 0.0 { x.min(1.0) } else { 0.0 };
     let s = if x <= 0.003_130_8 {
         12.92 * x
@@ -277,10 +240,17 @@ pub fn write_exr(frame: &Frame, out: &mut (impl Write + Seek)) -> Result<(), Str
         AnyChannel::new("bv_tests", u32s(|p| p.bv_tests)),
         AnyChannel::new("prim_tests", u32s(|p| p.prim_tests)),
     ];
+    // The tiles are compressed on several threads; `Increasing` has the encoder write them in
+    // file order whichever finishes first (FAST_LOSSLESS's `Unspecified` writes them as they
+    // finish), so the same frame is the same bytes on any thread count.
+    let encoding = Encoding {
+        line_order: LineOrder::Increasing,
+        ..Encoding::FAST_LOSSLESS
+    };
     let layer = Layer::new(
         (frame.width as usize, frame.height as usize),
         LayerAttributes::default(),
-        Encoding::FAST_LOSSLESS,
+        encoding,
         AnyChannels::sort(SmallVec::from_vec(channels)),
     );
     Image::from_layer(layer)
@@ -299,7 +269,7 @@ pub fn cost_scale(frame: &Frame, fixed: Option<u64>) -> u64 {
 
 /// The viridis colour map at `t ∈ [0, 1]` as display (sRGB) values, by the degree-6
 /// polynomial fit of Matt Zucker (public domain), within about 1% of the tabulated map.
-pub fn viridis(t: f32) -> Vec3 {
+pub(crate) fn viridis(t: f32) -> Vec3 {
     const C: [Vec3; 7] = [
         Vec3::new(0.277_727_33, 0.005_407_344_5, 0.334_099_8),
         Vec3::new(0.105_093_04, 1.404_613_5, 1.384_590_2),
@@ -337,7 +307,9 @@ mod tests {
 
     #[test]
     fn srgb_matches_the_standard_curve() {
-        // The linear toe: 12.92 · 0.001 · 255 = 3.3.
+        assert_eq!((linear_to_srgb8(0.0), linear_to_srgb8(1.0)), (0, 255));
+        assert_eq!(linear_to_srgb8(0.5), 188); // not 128: sRGB is not linear
+                                               // The linear toe: 12.92 · 0.001 · 255 = 3.3.
         assert_eq!(linear_to_srgb8(0.001), 3);
         // The power segment: (1.055 · 0.1^(1/2.4) − 0.055) · 255 = 89.04.
         assert_eq!(linear_to_srgb8(0.1), 89);
@@ -353,6 +325,65 @@ mod tests {
         assert!((hi - Vec3::new(0.993, 0.906, 0.144)).abs().max_element() < 0.02);
         let mid = viridis(0.5);
         assert!((mid - Vec3::new(0.128, 0.567, 0.551)).abs().max_element() < 0.02);
+    }
+
+    /// The names in `dir`, sorted.
+    fn names(dir: &Path) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+
+    #[test]
+    fn an_output_is_written_whole_and_never_over_a_file_nobody_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.png");
+        let write = |out: OutputFile, bytes: &'static [u8]| {
+            out.write(|w| w.write_all(bytes).map_err(|e| e.to_string()))
+        };
+        write(OutputFile::create(&path, false).unwrap(), b"first").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"first");
+        assert_eq!(
+            OutputFile::create(&path, false).unwrap_err(),
+            OutputError::Exists(path.clone())
+        );
+        // A file that appears between the check and the move is not replaced either.
+        let other = dir.path().join("b.png");
+        let late = OutputFile::create(&other, false).unwrap();
+        std::fs::write(&other, b"theirs").unwrap();
+        assert_eq!(
+            write(late, b"ours").unwrap_err(),
+            OutputError::Exists(other.clone())
+        );
+        assert_eq!(std::fs::read(&other).unwrap(), b"theirs");
+        write(OutputFile::create(&path, true).unwrap(), b"second").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        // A failed encoding leaves the destination as it was and no temporary file behind.
+        let failed = OutputFile::create(&path, true)
+            .unwrap()
+            .write(|_| Err("no".into()));
+        assert!(matches!(failed, Err(OutputError::Io { .. })));
+        assert_eq!(std::fs::read(&path).unwrap(), b"second");
+        assert_eq!(names(dir.path()), ["a.png", "b.png"]);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn an_output_gets_the_permissions_file_create_gives() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain");
+        File::create(&plain).unwrap();
+        let path = dir.path().join("a.exr");
+        OutputFile::create(&path, false)
+            .unwrap()
+            .write(|_| Ok(()))
+            .unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&path), mode(&plain));
     }
 
     #[test]

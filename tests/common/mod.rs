@@ -1,7 +1,9 @@
 //! Shared helpers for the integration tests: random scenes, rays, and the brute-force oracle.
 #![allow(dead_code)]
 
+pub mod cli;
 pub mod gltf;
+pub mod loaders;
 pub mod query_scenes;
 pub mod tree_file;
 
