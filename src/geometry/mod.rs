@@ -19,13 +19,16 @@ mod sphere;
 mod triangle;
 
 pub use aabb::{Aabb, Interval};
-pub use cone::Cone;
+pub use cone::{cone_root, Cone, ConeRay, ConeRoot};
 pub use fast::{Fast, FastIntersect};
 pub use float::offset_ray_origin;
 pub use hit::{closer, Hit, PrimHit};
 pub use primitive::Primitive;
 pub use ray::Ray;
 pub use shape::Shape;
-pub use sphere::{ray_sphere_roots, SpherePrim};
+pub use sphere::{
+    dir_in_f32_range, dot_f32, max_f32, ray_sphere_roots, scale_in_f32_range, sphere_roots,
+    sphere_scale, SpherePrim, F32_DIR2_MAX, F32_DIR2_MIN, F32_SCALE_MAX, F32_SCALE_MIN,
+};
 pub use triangle::Triangle;
 pub(crate) use triangle::{t_error_bound, watertight_shear};

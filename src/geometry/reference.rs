@@ -8,9 +8,11 @@ use super::{Ray, Shape};
 /// this is the supporting plane's distance, so a hit the f32 test found on an edge still has a
 /// reference; `None` only when the f64 computation has no root (a ray parallel to the plane).
 ///
-/// Spheres and cones are intersected in f64 by this crate already, so their reference
-/// differs from the f32 result only by the final rounding; triangles are where f32 shows.
-/// Cones have no reference (`None`).
+/// Spheres from the quadratic `a·t² + 2b·t + c` of `|o + t·d − c|² = r²`; cones from the
+/// quadratic of their lateral surface in the base's frame (as [`super::Cone::intersect_f64`]
+/// sets it up), with no height test: the root nearest the f32 hit is the one it found.
+/// Both in f64, against which the f32 tests (`sphere_roots`, `cone_root`) and their f64
+/// predecessors are measured (`tests/precision.rs`).
 ///
 /// ```
 /// use bvhrender::geometry::{reference::reference_distance, Ray, Shape, SpherePrim};
@@ -43,9 +45,26 @@ pub fn reference_distance(shape: &Shape, ray: &Ray, near_t: f32) -> Option<f64> 
             );
             quadratic(a, b, c).and_then(nearest)
         }
-        // Cones are intersected in f64 and only rounded once to f32: there is no f32
-        // arithmetic to measure, and a second f64 implementation would only restate the first.
-        Shape::Cone(_) => None,
+        Shape::Cone(c) => {
+            let e = c.apex.as_dvec3() - c.base.as_dvec3();
+            let h = e.length();
+            if !(h > 0.0 && h.is_finite()) {
+                return None;
+            }
+            let w = e / h;
+            let (r0, k) = (
+                c.base_radius as f64,
+                (c.apex_radius as f64 - c.base_radius as f64) / h,
+            );
+            let f = o - c.base.as_dvec3();
+            let (fs, ds) = (f.dot(w), d.dot(w));
+            let (fp, dp) = (f - w * fs, d - w * ds);
+            let rf = r0 + k * fs;
+            let a = dp.length_squared() - k * k * ds * ds;
+            let b = fp.dot(dp) - k * rf * ds;
+            let c = fp.length_squared() - rf * rf;
+            quadratic(a, b, c).and_then(nearest)
+        }
     }
 }
 
@@ -62,7 +81,7 @@ fn quadratic(a: f64, b: f64, c: f64) -> Option<[f64; 2]> {
 /// How far f32 hit distances are from the f64 reference over a set of hits.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PrecisionStats {
-    /// Hits that had a reference (cone hits are not counted).
+    /// Hits that had a reference.
     pub hits: usize,
     /// Largest `|t32 − t64| / t64`.
     pub max_relative: f64,

@@ -1,5 +1,6 @@
-//! Sphere primitives and the stable ray–sphere root finder both spheres (primitive and
-//! bounding volume) share.
+//! Sphere primitives, the f32 ray–sphere test the primitive uses (projected centre, on eight
+//! lanes in the wide layout), and the f64 root finder the bounding volumes and the f32
+//! test's out-of-range fallback share.
 
 use glam::Vec3;
 
@@ -35,6 +36,89 @@ pub fn ray_sphere_roots(origin: Vec3, dir: Vec3, center: Vec3, radius: f32) -> O
     }
     let (t0, t1) = ((c / q) as f32, (q / a) as f32);
     Some((t0.min(t1), t0.max(t1)))
+}
+
+/// The bounds of the range in which the f32 sphere and cone tests ([`sphere_roots`],
+/// [`super::Cone`]'s `intersect`) are used: a squared direction length `d·d` within
+/// `[F32_DIR2_MIN, F32_DIR2_MAX]` and a primitive scale (the largest of the centre's offset
+/// from the ray origin, per axis, and the radius) within `[F32_SCALE_MIN, F32_SCALE_MAX]`.
+/// Inside it no product of the tests overflows and none that matters underflows (every
+/// square stays above 2⁻¹⁰⁰, far from f32's 2⁻¹²⁶), so the f32 arithmetic keeps its
+/// relative accuracy; outside it (a sphere of radius 1e30, a scene of size 1e-30, a
+/// direction of length 1e-25) the same answer is computed in f64 instead. Powers of two,
+/// so that the scalar and the lane tests decide identically.
+pub const F32_SCALE_MIN: f32 = 1.0 / (1u64 << 30) as f32;
+/// See [`F32_SCALE_MIN`].
+pub const F32_SCALE_MAX: f32 = (1u64 << 36) as f32;
+/// See [`F32_SCALE_MIN`].
+pub const F32_DIR2_MIN: f32 = 1.0 / (1u64 << 40) as f32;
+/// See [`F32_SCALE_MIN`].
+pub const F32_DIR2_MAX: f32 = (1u64 << 40) as f32;
+
+/// `d·d` in the order every f32 test computes it: `(x² + y²) + z²`.
+#[inline(always)]
+pub fn dot_f32(a: Vec3, b: Vec3) -> f32 {
+    (a.x * b.x + a.y * b.y) + a.z * b.z
+}
+
+/// Whether the f32 tests may take a ray of direction `dir`: `d·d` (from [`dot_f32`]) within
+/// `[F32_DIR2_MIN, F32_DIR2_MAX]`.
+#[inline(always)]
+pub fn dir_in_f32_range(a: f32) -> bool {
+    (F32_DIR2_MIN..=F32_DIR2_MAX).contains(&a)
+}
+
+/// Whether a primitive of scale `s` (see [`F32_SCALE_MIN`]) is tested in f32.
+#[inline(always)]
+pub fn scale_in_f32_range(s: f32) -> bool {
+    (F32_SCALE_MIN..=F32_SCALE_MAX).contains(&s)
+}
+
+/// The larger of two floats as the lane tests compute it (`a > b ? a : b`; NaN gives `b`).
+#[inline(always)]
+pub fn max_f32(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// Both roots `t0 ≤ t1` of `|o + t·d − c|² = r²` in f32, in the projected-centre form
+/// (Haines, Günther & Akenine-Möller, Ray Tracing Gems ch. 7; Embree's sphere test):
+/// the centre is projected onto the ray first, `tp = (c − o)·d / d·d`, and the roots are
+/// `tp ∓ √((r² − l²) / d·d)` with `l` the centre's distance from the line, taken from the
+/// perpendicular vector `(c − o) − tp·d` rather than from `|c − o|² − tp²·d·d`. The naive
+/// `b² − 4ac` subtracts two numbers of size `|c − o|²` and loses every digit of a small far
+/// sphere; here the only subtraction of that size is the perpendicular vector's, whose
+/// error is a few ulps of `|c − o|` — relative to the hit distance, a few ulps.
+///
+/// `inv_a` is `1 / (d·d)` (`d·d` from [`dot_f32`]). The operations, their order and the
+/// absence of fused multiply-adds are exactly those of the wide layout's sphere lanes
+/// (`bvh::wide`), which give the same roots bit for bit. Returns `None` when the line misses
+/// the ball. Only valid within the f32 range (see [`F32_SCALE_MIN`]); [`SpherePrim`]'s test
+/// checks it and falls back to [`ray_sphere_roots`].
+#[inline(always)]
+pub fn sphere_roots(origin: Vec3, dir: Vec3, inv_a: f32, center: Vec3, radius: f32) -> Option<(f32, f32)> {
+    let f = center - origin;
+    let b = dot_f32(f, dir);
+    let tp = b * inv_a;
+    let p = f - dir * tp;
+    let l2 = dot_f32(p, p);
+    let disc = radius * radius - l2;
+    if !(disc >= 0.0) {
+        return None;
+    }
+    let td = (disc * inv_a).sqrt();
+    Some((tp - td, tp + td))
+}
+
+/// The scale the f32 range check of a sphere takes: the largest per-axis offset of its
+/// centre from the ray origin, or its radius.
+#[inline(always)]
+pub fn sphere_scale(origin: Vec3, center: Vec3, radius: f32) -> f32 {
+    let f = (center - origin).abs();
+    max_f32(max_f32(f.x, f.y), max_f32(f.z, radius))
 }
 
 /// A sphere primitive.
@@ -106,9 +190,18 @@ impl Primitive for SpherePrim {
     }
 
     /// The nearer root inside `[t_min, t_max]`, else the farther one (the ray starts inside).
-    /// `u` is the hit's cosine against +z and `v` zero.
+    /// `u` is the hit's cosine against +z and `v` zero. The roots come from the f32
+    /// [`sphere_roots`] within its range ([`F32_SCALE_MIN`]) and from the f64
+    /// [`ray_sphere_roots`] outside it.
     fn intersect(&self, ray: &Ray) -> Option<PrimHit> {
-        let (t0, t1) = ray_sphere_roots(ray.origin, ray.dir, self.center, self.radius)?;
+        let a = dot_f32(ray.dir, ray.dir);
+        let in_range = dir_in_f32_range(a)
+            && scale_in_f32_range(sphere_scale(ray.origin, self.center, self.radius));
+        let (t0, t1) = if in_range {
+            sphere_roots(ray.origin, ray.dir, 1.0 / a, self.center, self.radius)?
+        } else {
+            ray_sphere_roots(ray.origin, ray.dir, self.center, self.radius)?
+        };
         let t = if ray.accepts(t0) {
             t0
         } else if ray.accepts(t1) {
