@@ -173,7 +173,10 @@ fn assert_forms(name: &str, scale: f32, shapes: &[Shape], rays: &[Ray]) {
             new.mean()
         );
         assert!(new.max <= MAX_RELATIVE, "{name} {kind} ×{scale:e}: {new:?}");
-        assert!(new.mean() <= MEAN_RELATIVE, "{name} {kind} ×{scale:e}: {new:?}");
+        assert!(
+            new.mean() <= MEAN_RELATIVE,
+            "{name} {kind} ×{scale:e}: {new:?}"
+        );
     }
 }
 

@@ -119,7 +119,11 @@ pub fn cone_root(c: &Cone, r: &ConeRay) -> ConeRoot {
 /// let hit = c.intersect(&Ray::new(Vec3::new(-5.0, 0.0, 1.0), Vec3::X)).unwrap();
 /// assert!((hit.t - 4.0).abs() < 1e-6);
 /// ```
+///
+/// `repr(C)`: eight f32 in the order base, base radius, apex, apex radius (the saved wide
+/// tree's order too), which the wide layout's cone lanes load as one 32-byte row per cone.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
 pub struct Cone {
     /// Centre of the base disc.
     pub base: Vec3,
@@ -213,7 +217,6 @@ impl Cone {
             })
         })
     }
-
 
     fn ends(&self) -> [(Vec3, f32); 2] {
         [(self.base, self.base_radius), (self.apex, self.apex_radius)]

@@ -99,7 +99,13 @@ pub fn max_f32(a: f32, b: f32) -> f32 {
 /// the ball. Only valid within the f32 range (see [`F32_SCALE_MIN`]); [`SpherePrim`]'s test
 /// checks it and falls back to [`ray_sphere_roots`].
 #[inline(always)]
-pub fn sphere_roots(origin: Vec3, dir: Vec3, inv_a: f32, center: Vec3, radius: f32) -> Option<(f32, f32)> {
+pub fn sphere_roots(
+    origin: Vec3,
+    dir: Vec3,
+    inv_a: f32,
+    center: Vec3,
+    radius: f32,
+) -> Option<(f32, f32)> {
     let f = center - origin;
     let b = dot_f32(f, dir);
     let tp = b * inv_a;

@@ -1,325 +1,489 @@
-//! Eight f32 lanes as plain arrays, and the sphere and cone tests written on them.
+//! The sphere and cone tests on eight f32 lanes (AVX2), two blocks at a time.
 //!
-//! Every operation is an `inline(always)` function over `[f32; 8]` (or `[bool; 8]` for
-//! masks) with a loop the compiler unrolls: inlined into the 8-wide traversal, which is
-//! compiled with AVX2, each one becomes one AVX2 instruction on a `ymm` register
-//! (`vsubps`, `vmulps`, `vsqrtps`, `vdivps`, `vcmpps`, `vblendvps`); in the 4-wide traversal
-//! (SSE2) two `xmm` ones. There are no closures here: a closure is a function of its own,
-//! compiled without the caller's AVX2 feature (see `traverse.rs`).
-//!
-//! The tests are [`sphere_roots`](crate::geometry::sphere_roots) and
+//! [`sphere_roots`](crate::geometry::sphere_roots) and
 //! [`cone_root`](crate::geometry::cone_root) statement for statement: the same IEEE
-//! operations on the same operands in the same order, no fused multiply-add in either, so
-//! every lane gives the scalar test's bits.
+//! operations on the same operands in the same order, no fused multiply-add in either
+//! (`vmaxps` is `a > b ? a : b`, as `max_f32`; the compares are the ordered ones, false on
+//! NaN, as Rust's), so every lane gives the scalar test's bits.
+//!
+//! Every function here is a `target_feature(enable = "avx2")` one, reached only after
+//! `is_x86_feature_detected!("avx2")` (see `closest_in_leaf`): inlined into the 8-wide
+//! traversal, which is compiled with AVX2, they become straight-line AVX2 code. No closure
+//! touches a lane value: a closure is a function of its own, compiled without the feature
+//! (see `traverse.rs`). A first version on plain `[f32; 8]` arrays left to the compiler's
+//! vectorizer came out as 4-wide halves, lane inserts and scalar compares.
 
-use crate::geometry::{F32_SCALE_MAX, F32_SCALE_MIN};
+use std::arch::x86_64::*;
 
-/// Lanes per test.
-pub(super) const N: usize = 8;
-/// Eight f32 lanes.
-pub(super) type F = [f32; N];
-/// Eight lane flags.
-pub(super) type M = [bool; N];
+use crate::bvh::traverse::Counter;
+use crate::geometry::{closer, Cone, Primitive, Ray, F32_SCALE_MAX, F32_SCALE_MIN};
 
-#[inline(always)]
-pub(super) fn splat(x: f32) -> F {
-    [x; N]
-}
+use super::{pair, pair_len, At, Best, ConeBlock, MixedLeaf, SphereBlock};
 
-#[inline(always)]
-pub(super) fn add(a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i] + b[i];
+/// Eight f32 lanes; a mask is a `V8` whose true lanes have every bit set.
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+struct V8(__m256);
+
+const _: () = assert!(std::mem::size_of::<Cone>() == 32);
+const _: () = assert!(std::mem::offset_of!(Cone, base_radius) == 12);
+const _: () = assert!(std::mem::offset_of!(Cone, apex) == 16);
+const _: () = assert!(std::mem::offset_of!(Cone, apex_radius) == 28);
+
+// The lane operations: one AVX2 instruction each (two for `copysign` and `abs`).
+impl V8 {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn splat(x: f32) -> Self {
+        V8(_mm256_set1_ps(x))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn sub(a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i] - b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load2(lo: &[f32; 4], hi: &[f32; 4]) -> Self {
+        // SAFETY: two in-bounds reads of four f32.
+        V8(unsafe { _mm256_loadu2_m128(hi.as_ptr(), lo.as_ptr()) })
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn mul(a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i] * b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn to_array(self) -> [f32; 8] {
+        let mut out = [0.0f32; 8];
+        // SAFETY: an in-bounds write of eight f32.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) };
+        out
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn div(a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i] / b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add(self, o: Self) -> Self {
+        V8(_mm256_add_ps(self.0, o.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn sqrt(a: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i].sqrt();
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sub(self, o: Self) -> Self {
+        V8(_mm256_sub_ps(self.0, o.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn abs(a: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = a[i].abs();
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mul(self, o: Self) -> Self {
+        V8(_mm256_mul_ps(self.0, o.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn neg(a: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = -a[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn div(self, o: Self) -> Self {
+        V8(_mm256_div_ps(self.0, o.0))
     }
-    r
-}
-
-/// `x` with the sign of `s` (a bit operation, exact).
-#[inline(always)]
-pub(super) fn copysign(x: F, s: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = x[i].copysign(s[i]);
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sqrt(self) -> Self {
+        V8(_mm256_sqrt_ps(self.0))
     }
-    r
-}
-
-/// `a > b ? a : b`, lane by lane, as [`max_f32`](crate::geometry::max_f32).
-#[inline(always)]
-pub(super) fn max(a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = if a[i] > b[i] { a[i] } else { b[i] };
+    /// `self > o ? self : o` (what `vmaxps` computes, NaN giving `o`), as `max_f32`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn max(self, o: Self) -> Self {
+        V8(_mm256_max_ps(self.0, o.0))
     }
-    r
-}
-
-/// `a·b` for three-lane vectors, `(x + y) + z` as [`dot_f32`](crate::geometry::dot_f32).
-#[inline(always)]
-pub(super) fn dot(a: [F; 3], b: [F; 3]) -> F {
-    add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
-}
-
-#[inline(always)]
-pub(super) fn ge(a: F, b: F) -> M {
-    let mut r = [false; N];
-    for i in 0..N {
-        r[i] = a[i] >= b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn abs(self) -> Self {
+        V8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn le(a: F, b: F) -> M {
-    let mut r = [false; N];
-    for i in 0..N {
-        r[i] = a[i] <= b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn neg(self) -> Self {
+        V8(_mm256_xor_ps(_mm256_set1_ps(-0.0), self.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn lt(a: F, b: F) -> M {
-    let mut r = [false; N];
-    for i in 0..N {
-        r[i] = a[i] < b[i];
+    /// `self` with the sign of `s`, as `f32::copysign`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn copysign(self, s: Self) -> Self {
+        let sign = _mm256_set1_ps(-0.0);
+        V8(_mm256_or_ps(
+            _mm256_andnot_ps(sign, self.0),
+            _mm256_and_ps(sign, s.0),
+        ))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn and(a: M, b: M) -> M {
-    let mut r = [false; N];
-    for i in 0..N {
-        r[i] = a[i] & b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn ge(self, o: Self) -> Self {
+        V8(_mm256_cmp_ps::<_CMP_GE_OQ>(self.0, o.0))
     }
-    r
-}
-
-#[inline(always)]
-pub(super) fn or(a: M, b: M) -> M {
-    let mut r = [false; N];
-    for i in 0..N {
-        r[i] = a[i] | b[i];
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn le(self, o: Self) -> Self {
+        V8(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0))
     }
-    r
-}
-
-/// `m ? a : b`, lane by lane.
-#[inline(always)]
-pub(super) fn select(m: M, a: F, b: F) -> F {
-    let mut r = [0.0; N];
-    for i in 0..N {
-        r[i] = if m[i] { a[i] } else { b[i] };
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lt(self, o: Self) -> Self {
+        V8(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0))
     }
-    r
-}
-
-/// The flags as bits, lane `i` in bit `i`.
-#[inline(always)]
-pub(super) fn bits(m: M) -> u32 {
-    let mut r = 0u32;
-    for (i, &x) in m.iter().enumerate() {
-        r |= (x as u32) << i;
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn and(self, o: Self) -> Self {
+        V8(_mm256_and_ps(self.0, o.0))
     }
-    r
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn or(self, o: Self) -> Self {
+        V8(_mm256_or_ps(self.0, o.0))
+    }
+    /// `m ? a : b` per lane, `m` a mask.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn select(m: Self, a: Self, b: Self) -> Self {
+        V8(_mm256_blendv_ps(b.0, a.0, m.0))
+    }
+    /// A mask's lanes as bits, lane `i` in bit `i`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn bits(self) -> u32 {
+        _mm256_movemask_ps(self.0) as u32
+    }
 }
 
-/// `t ∈ [t_min, t_max]` and finite, as [`Ray::accepts`](crate::geometry::Ray::accepts).
-#[inline(always)]
-pub(super) fn accepts(t: F, t_min: F, t_max: F) -> M {
-    and(
-        and(ge(t, t_min), le(t, t_max)),
-        lt(abs(t), splat(f32::INFINITY)),
-    )
+/// `a·b` of three-lane vectors, `(x + y) + z` as `dot_f32`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn dot(a: &[V8; 3], b: &[V8; 3]) -> V8 {
+    a[0].mul(b[0]).add(a[1].mul(b[1])).add(a[2].mul(b[2]))
 }
 
-/// Whether a scale is within the f32 tests' range
-/// ([`scale_in_f32_range`](crate::geometry::scale_in_f32_range)).
-#[inline(always)]
-pub(super) fn in_scale_range(s: F) -> M {
-    and(ge(s, splat(F32_SCALE_MIN)), le(s, splat(F32_SCALE_MAX)))
+/// `t ∈ [t_min, t_max]` and finite, as `Ray::accepts`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn accepts(t: V8, t_min: V8, t_max: V8) -> V8 {
+    t.ge(t_min)
+        .and(t.le(t_max))
+        .and(t.abs().lt(V8::splat(f32::INFINITY)))
 }
 
-/// A ray's values splatted over the lanes: origin, direction, `1 / d·d`, the interval.
-pub(super) struct RayLanes {
-    pub o: [F; 3],
-    pub d: [F; 3],
-    pub inv_a: F,
-    pub t_min: F,
+/// A scale within the f32 tests' range (`scale_in_f32_range`).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn in_scale_range(s: V8) -> V8 {
+    s.ge(V8::splat(F32_SCALE_MIN))
+        .and(s.le(V8::splat(F32_SCALE_MAX)))
+}
+
+/// A ray's values in every lane: origin, direction, `1 / d·d`, `t_min`.
+struct RayLanes {
+    o: [V8; 3],
+    d: [V8; 3],
+    inv_a: V8,
+    t_min: V8,
 }
 
 impl RayLanes {
-    #[inline(always)]
-    pub fn new(o: glam::Vec3, d: glam::Vec3, inv_a: f32, t_min: f32) -> Self {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn new(ray: &Ray, inv_a: f32) -> Self {
+        let (o, d) = (ray.origin, ray.dir);
         Self {
-            o: [splat(o.x), splat(o.y), splat(o.z)],
-            d: [splat(d.x), splat(d.y), splat(d.z)],
-            inv_a: splat(inv_a),
-            t_min: splat(t_min),
+            o: [V8::splat(o.x), V8::splat(o.y), V8::splat(o.z)],
+            d: [V8::splat(d.x), V8::splat(d.y), V8::splat(d.z)],
+            inv_a: V8::splat(inv_a),
+            t_min: V8::splat(ray.t_min),
         }
     }
 }
 
-/// Eight spheres against a ray: the lanes whose nearer accepted root lies in
-/// `[t_min, t_max]`, their `t`, and the lanes outside the f32 range (their answer is the
-/// scalar test's f64 one). [`sphere_roots`](crate::geometry::sphere_roots) and
-/// [`SpherePrim`](crate::geometry::SpherePrim)'s choice of root, statement for statement.
-#[inline(always)]
-pub(super) fn spheres(c: &[F; 3], radius: F, r: &RayLanes, t_max: F) -> (u32, F, u32) {
-    let f = [sub(c[0], r.o[0]), sub(c[1], r.o[1]), sub(c[2], r.o[2])];
-    let scale = max(max(abs(f[0]), abs(f[1])), max(abs(f[2]), radius));
-    let in_range = in_scale_range(scale);
-    let b = dot(f, r.d);
-    let tp = mul(b, r.inv_a);
-    let p = [
-        sub(f[0], mul(r.d[0], tp)),
-        sub(f[1], mul(r.d[1], tp)),
-        sub(f[2], mul(r.d[2], tp)),
+/// Eight spheres (blocks `b0`, `b1`) against a ray: the lanes whose nearer accepted root
+/// lies in `[t_min, t_max]`, their `t`, and the lanes outside the f32 range.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn spheres(b0: &SphereBlock, b1: &SphereBlock, r: &RayLanes, t_max: V8) -> (u32, [f32; 8], u32) {
+    let f = [
+        V8::load2(&b0.center[0], &b1.center[0]).sub(r.o[0]),
+        V8::load2(&b0.center[1], &b1.center[1]).sub(r.o[1]),
+        V8::load2(&b0.center[2], &b1.center[2]).sub(r.o[2]),
     ];
-    let l2 = dot(p, p);
-    let disc = sub(mul(radius, radius), l2);
-    let ok = ge(disc, splat(0.0));
-    let td = sqrt(mul(disc, r.inv_a));
-    let (t0, t1) = (sub(tp, td), add(tp, td));
-    let near = accepts(t0, r.t_min, t_max);
-    let t = select(near, t0, t1);
-    let hit = and(and(ok, in_range), accepts(t, r.t_min, t_max));
-    (bits(hit), t, !bits(in_range) & 0xff)
+    let radius = V8::load2(&b0.radius, &b1.radius);
+    let scale = f[0].abs().max(f[1].abs()).max(f[2].abs().max(radius));
+    let in_range = in_scale_range(scale);
+    let tp = dot(&f, &r.d).mul(r.inv_a);
+    let p = [
+        f[0].sub(r.d[0].mul(tp)),
+        f[1].sub(r.d[1].mul(tp)),
+        f[2].sub(r.d[2].mul(tp)),
+    ];
+    let disc = radius.mul(radius).sub(dot(&p, &p));
+    let ok = disc.ge(V8::splat(0.0));
+    let td = disc.mul(r.inv_a).sqrt();
+    let (t0, t1) = (tp.sub(td), tp.add(td));
+    let t = V8::select(accepts(t0, r.t_min, t_max), t0, t1);
+    let hit = ok.and(in_range).and(accepts(t, r.t_min, t_max));
+    (hit.bits(), t.to_array(), !in_range.bits() & 0xff)
 }
 
-/// Eight cones (base, base radius, apex, apex radius per lane) against a ray: the lanes hit
-/// within `[t_min, t_max]`, their `t` and `u`, and the lanes outside the f32 range.
-/// [`cone_root`](crate::geometry::cone_root), statement for statement.
-#[inline(always)]
-pub(super) fn cones(
-    base: &[F; 3],
-    apex: &[F; 3],
-    r0: F,
-    r1: F,
+/// One cone as a row of eight floats (base, base radius, apex, apex radius).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn cone_row(c: &Cone) -> __m256 {
+    // SAFETY: `Cone` is `repr(C)`, eight f32 (asserted above): an in-bounds read.
+    unsafe { _mm256_loadu_ps((c as *const Cone).cast::<f32>()) }
+}
+
+/// Two cone blocks' cones in lanes: base `[0..3]`, base radius, apex `[4..7]`, apex radius,
+/// by an 8×8 transpose of their rows.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn cone_lanes(b0: &ConeBlock, b1: &ConeBlock) -> [V8; 8] {
+    let r = [
+        cone_row(&b0.cones[0]),
+        cone_row(&b0.cones[1]),
+        cone_row(&b0.cones[2]),
+        cone_row(&b0.cones[3]),
+        cone_row(&b1.cones[0]),
+        cone_row(&b1.cones[1]),
+        cone_row(&b1.cones[2]),
+        cone_row(&b1.cones[3]),
+    ];
+    let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+    let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+    let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+    let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+    let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+    let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+    let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+    let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+    let s0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+    let s1 = _mm256_shuffle_ps::<0xee>(t0, t2);
+    let s2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+    let s3 = _mm256_shuffle_ps::<0xee>(t1, t3);
+    let s4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+    let s5 = _mm256_shuffle_ps::<0xee>(t4, t6);
+    let s6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+    let s7 = _mm256_shuffle_ps::<0xee>(t5, t7);
+    [
+        V8(_mm256_permute2f128_ps::<0x20>(s0, s4)),
+        V8(_mm256_permute2f128_ps::<0x20>(s1, s5)),
+        V8(_mm256_permute2f128_ps::<0x20>(s2, s6)),
+        V8(_mm256_permute2f128_ps::<0x20>(s3, s7)),
+        V8(_mm256_permute2f128_ps::<0x31>(s0, s4)),
+        V8(_mm256_permute2f128_ps::<0x31>(s1, s5)),
+        V8(_mm256_permute2f128_ps::<0x31>(s2, s6)),
+        V8(_mm256_permute2f128_ps::<0x31>(s3, s7)),
+    ]
+}
+
+/// Eight cones (blocks `b0`, `b1`) against a ray: the lanes hit within `[t_min, t_max]`,
+/// their `t` and `u`, and the lanes outside the f32 range.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn cones(
+    b0: &ConeBlock,
+    b1: &ConeBlock,
     r: &RayLanes,
-    t_max: F,
-) -> (u32, F, F, u32) {
-    let half = splat(0.5);
+    t_max: V8,
+) -> (u32, [f32; 8], [f32; 8], u32) {
+    let c = cone_lanes(b0, b1);
+    let (base, r0, apex, r1) = ([c[0], c[1], c[2]], c[3], [c[4], c[5], c[6]], c[7]);
+    let half = V8::splat(0.5);
     let e = [
-        sub(apex[0], base[0]),
-        sub(apex[1], base[1]),
-        sub(apex[2], base[2]),
+        apex[0].sub(base[0]),
+        apex[1].sub(base[1]),
+        apex[2].sub(base[2]),
     ];
-    let m = [
-        mul(add(base[0], apex[0]), half),
-        mul(add(base[1], apex[1]), half),
-        mul(add(base[2], apex[2]), half),
+    let g = [
+        base[0].add(apex[0]).mul(half).sub(r.o[0]),
+        base[1].add(apex[1]).mul(half).sub(r.o[1]),
+        base[2].add(apex[2]).mul(half).sub(r.o[2]),
     ];
-    let g = [sub(m[0], r.o[0]), sub(m[1], r.o[1]), sub(m[2], r.o[2])];
-    let ee = dot(e, e);
-    let scale = max(
-        max(max(abs(g[0]), abs(g[1])), max(abs(g[2]), abs(e[0]))),
-        max(max(abs(e[1]), abs(e[2])), max(r0, r1)),
-    );
-    let in_range = and(
-        in_scale_range(scale),
-        ge(ee, splat(F32_SCALE_MIN * F32_SCALE_MIN)),
-    );
+    let ee = dot(&e, &e);
+    let scale = g[0]
+        .abs()
+        .max(g[1].abs())
+        .max(g[2].abs().max(e[0].abs()))
+        .max(e[1].abs().max(e[2].abs()).max(r0.max(r1)));
+    let in_range = in_scale_range(scale).and(ee.ge(V8::splat(F32_SCALE_MIN * F32_SCALE_MIN)));
     let d = &r.d;
-    let dt = mul(dot(g, *d), r.inv_a);
+    let dt = dot(&g, d).mul(r.inv_a);
     let f = [
-        sub(mul(d[0], dt), g[0]),
-        sub(mul(d[1], dt), g[1]),
-        sub(mul(d[2], dt), g[2]),
+        d[0].mul(dt).sub(g[0]),
+        d[1].mul(dt).sub(g[1]),
+        d[2].mul(dt).sub(g[2]),
     ];
-    let inv_e = div(splat(1.0), ee);
-    let yf = mul(dot(f, e), inv_e);
-    let yd = mul(dot(*d, e), inv_e);
+    let inv_e = V8::splat(1.0).div(ee);
+    let yf = dot(&f, &e).mul(inv_e);
+    let yd = dot(d, &e).mul(inv_e);
     let fp = [
-        sub(f[0], mul(e[0], yf)),
-        sub(f[1], mul(e[1], yf)),
-        sub(f[2], mul(e[2], yf)),
+        f[0].sub(e[0].mul(yf)),
+        f[1].sub(e[1].mul(yf)),
+        f[2].sub(e[2].mul(yf)),
     ];
     let dp = [
-        sub(d[0], mul(e[0], yd)),
-        sub(d[1], mul(e[1], yd)),
-        sub(d[2], mul(e[2], yd)),
+        d[0].sub(e[0].mul(yd)),
+        d[1].sub(e[1].mul(yd)),
+        d[2].sub(e[2].mul(yd)),
     ];
-    let rm = mul(add(r0, r1), half);
-    let dr = sub(r1, r0);
-    let rc = add(rm, mul(dr, yf));
-    let k = mul(dr, yd);
-    let qa = sub(dot(dp, dp), mul(k, k));
-    let qb = sub(dot(fp, dp), mul(rc, k));
-    let qc = sub(dot(fp, fp), mul(rc, rc));
-    let disc = sub(mul(qb, qb), mul(qa, qc));
-    let q = sub(neg(qb), copysign(sqrt(disc), qb));
-    let (x0, x1) = (div(qc, q), div(q, qa));
-    let first = lt(x0, x1);
-    let (lo, hi) = (select(first, x0, x1), select(first, x1, x0));
-    let (ylo, yhi) = (add(yf, mul(yd, lo)), add(yf, mul(yd, hi)));
-    let (tlo, thi) = (add(lo, dt), add(hi, dt));
-    let near = and(on_height(ylo), accepts(tlo, r.t_min, t_max));
-    let far = and(on_height(yhi), accepts(thi, r.t_min, t_max));
-    let t = select(near, tlo, thi);
-    let u = add(select(near, ylo, yhi), half);
-    let hit = and(in_range, or(near, far));
-    (bits(hit), t, u, !bits(in_range) & 0xff)
+    let rm = r0.add(r1).mul(half);
+    let dr = r1.sub(r0);
+    let rc = rm.add(dr.mul(yf));
+    let k = dr.mul(yd);
+    let qa = dot(&dp, &dp).sub(k.mul(k));
+    let qb = dot(&fp, &dp).sub(rc.mul(k));
+    let qc = dot(&fp, &fp).sub(rc.mul(rc));
+    let disc = qb.mul(qb).sub(qa.mul(qc));
+    let q = qb.neg().sub(disc.sqrt().copysign(qb));
+    let (x0, x1) = (qc.div(q), q.div(qa));
+    let first = x0.lt(x1);
+    let (lo, hi) = (V8::select(first, x0, x1), V8::select(first, x1, x0));
+    let (ylo, yhi) = (yf.add(yd.mul(lo)), yf.add(yd.mul(hi)));
+    let (tlo, thi) = (lo.add(dt), hi.add(dt));
+    let near = on_height(ylo).and(accepts(tlo, r.t_min, t_max));
+    let far = on_height(yhi).and(accepts(thi, r.t_min, t_max));
+    let t = V8::select(near, tlo, thi);
+    let u = V8::select(near, ylo, yhi).add(half);
+    let hit = in_range.and(near.or(far));
+    (
+        hit.bits(),
+        t.to_array(),
+        u.to_array(),
+        !in_range.bits() & 0xff,
+    )
 }
 
 /// A height fraction from the cone's centre within `[−½, ½]`.
-#[inline(always)]
-fn on_height(y: F) -> M {
-    and(ge(y, splat(-0.5)), le(y, splat(0.5)))
+#[inline]
+#[target_feature(enable = "avx2")]
+fn on_height(y: V8) -> V8 {
+    y.ge(V8::splat(-0.5)).and(y.le(V8::splat(0.5)))
+}
+
+/// `closest_in_leaf` on lanes, for a ray within the f32 range (`inv_a = 1 / d·d`).
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn closest<C: Counter>(
+    spheres_: &[SphereBlock],
+    cones_: &[ConeBlock],
+    leaf: &MixedLeaf,
+    ray: &Ray,
+    inv_a: f32,
+    best: &mut Best,
+    counter: &mut C,
+) {
+    let r = RayLanes::new(ray, inv_a);
+    let mut k = 0;
+    while k < spheres_.len() {
+        let (b0, b1, valid) = pair(spheres_, k);
+        if C::ENABLED {
+            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
+        }
+        let (hit, t, slow) = spheres(b0, b1, &r, V8::splat(best.t));
+        let mut hit = hit & valid;
+        while hit != 0 {
+            let l = hit.trailing_zeros() as usize;
+            hit &= hit - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            if closer(t[l], b.prim[bl], best.t, best.prim) {
+                let at = At::Sphere(leaf.spheres[0] + (k + l / 4) as u32, bl as u32);
+                *best = Best {
+                    t: t[l],
+                    prim: b.prim[bl],
+                    u: 0.0,
+                    v: 0.0,
+                    at,
+                };
+            }
+        }
+        let mut slow = slow & valid;
+        while slow != 0 {
+            let l = slow.trailing_zeros() as usize;
+            slow &= slow - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            let at = At::Sphere(leaf.spheres[0] + (k + l / 4) as u32, bl as u32);
+            super::scalar_closest(&b.sphere(bl), b.prim[bl], at, ray, best);
+        }
+        k += 2;
+    }
+    let mut k = 0;
+    while k < cones_.len() {
+        let (b0, b1, valid) = pair(cones_, k);
+        if C::ENABLED {
+            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
+        }
+        let (hit, t, u, slow) = cones(b0, b1, &r, V8::splat(best.t));
+        let mut hit = hit & valid;
+        while hit != 0 {
+            let l = hit.trailing_zeros() as usize;
+            hit &= hit - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            if closer(t[l], b.prim[bl], best.t, best.prim) {
+                let at = At::Cone(leaf.cones[0] + (k + l / 4) as u32, bl as u32);
+                *best = Best {
+                    t: t[l],
+                    prim: b.prim[bl],
+                    u: u[l],
+                    v: 0.0,
+                    at,
+                };
+            }
+        }
+        let mut slow = slow & valid;
+        while slow != 0 {
+            let l = slow.trailing_zeros() as usize;
+            slow &= slow - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            let at = At::Cone(leaf.cones[0] + (k + l / 4) as u32, bl as u32);
+            super::scalar_closest(&b.cones[bl], b.prim[bl], at, ray, best);
+        }
+        k += 2;
+    }
+}
+
+/// `any_in_leaf` on lanes, for a ray within the f32 range (`inv_a = 1 / d·d`).
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn any<C: Counter>(
+    spheres_: &[SphereBlock],
+    cones_: &[ConeBlock],
+    ray: &Ray,
+    inv_a: f32,
+    counter: &mut C,
+) -> bool {
+    let r = RayLanes::new(ray, inv_a);
+    let t_max = V8::splat(ray.t_max);
+    let mut k = 0;
+    while k < spheres_.len() {
+        let (b0, b1, valid) = pair(spheres_, k);
+        if C::ENABLED {
+            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
+        }
+        let (hit, _, slow) = spheres(b0, b1, &r, t_max);
+        if hit & valid != 0 {
+            return true;
+        }
+        let mut slow = slow & valid;
+        while slow != 0 {
+            let l = slow.trailing_zeros() as usize;
+            slow &= slow - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            if b.sphere(bl).occludes(ray) {
+                return true;
+            }
+        }
+        k += 2;
+    }
+    let mut k = 0;
+    while k < cones_.len() {
+        let (b0, b1, valid) = pair(cones_, k);
+        if C::ENABLED {
+            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
+        }
+        let (hit, _, _, slow) = cones(b0, b1, &r, t_max);
+        if hit & valid != 0 {
+            return true;
+        }
+        let mut slow = slow & valid;
+        while slow != 0 {
+            let l = slow.trailing_zeros() as usize;
+            slow &= slow - 1;
+            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
+            if b.cones[bl].occludes(ray) {
+                return true;
+            }
+        }
+        k += 2;
+    }
+    false
 }

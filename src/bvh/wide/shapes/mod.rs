@@ -25,16 +25,15 @@
 
 use std::ops::Range;
 
+#[cfg(target_arch = "x86_64")]
 mod lanes;
 
 use crate::bvh::traverse::Counter;
 use crate::geometry::{
-    closer, dir_in_f32_range, dot_f32, Cone, PrimHit, Primitive, Ray, Shape, SpherePrim,
-    Triangle,
+    closer, dir_in_f32_range, dot_f32, Cone, PrimHit, Primitive, Ray, Shape, SpherePrim, Triangle,
 };
 
 use super::node::{TriBlock, MIXED_BIT, WIDTH};
-use lanes::RayLanes;
 
 /// Up to four spheres, `center[axis][lane]` and `radius[lane]`, plus the caller's index of
 /// each. A block of fewer than four repeats its first sphere (index included) in the lanes
@@ -275,9 +274,10 @@ pub(crate) struct Best {
 }
 
 /// Tests the spheres and cones of a mixed leaf against `best`; the caller tests its
-/// triangle blocks. Two blocks at a time on eight f32 lanes ([`lanes`]); a ray whose
-/// direction is outside the f32 range, and the lanes whose primitive is, are answered by the
-/// primitive's own scalar test (which then runs in f64), so every hit is the generic tree's.
+/// triangle blocks. With AVX2, two blocks at a time on eight f32 lanes (`lanes.rs`), where
+/// the lanes whose primitive is outside the f32 range go to the primitive's own test (which
+/// then runs in f64); without AVX2, or for a ray whose direction is outside the range, every
+/// lane is the primitive's own test. Either way every hit is the generic tree's.
 #[inline(always)]
 pub(crate) fn closest_in_leaf<C: Counter>(
     shapes: &Shapes,
@@ -291,86 +291,20 @@ pub(crate) fn closest_in_leaf<C: Counter>(
     if spheres.is_empty() && cones.is_empty() {
         return;
     }
-    let a = dot_f32(ray.dir, ray.dir);
-    if !dir_in_f32_range(a) {
-        return closest_scalar(spheres, cones, leaf, ray, best, counter);
-    }
-    let r = RayLanes::new(ray.origin, ray.dir, 1.0 / a, ray.t_min);
-    for k in (0..spheres.len()).step_by(2) {
-        let (b0, b1, valid) = pair(spheres, k);
-        if C::ENABLED {
-            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
-        }
-        let (c, radius) = sphere_lanes(b0, b1);
-        let (hit, t, slow) = lanes::spheres(&c, radius, &r, lanes::splat(best.t));
-        let mut hit = hit & valid;
-        while hit != 0 {
-            let l = hit.trailing_zeros() as usize;
-            hit &= hit - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            if closer(t[l], b.prim[bl], best.t, best.prim) {
-                let at = At::Sphere(leaf.spheres[0] + (k + l / 4) as u32, bl as u32);
-                *best = Best {
-                    t: t[l],
-                    prim: b.prim[bl],
-                    u: 0.0,
-                    v: 0.0,
-                    at,
-                };
-            }
-        }
-        let mut slow = slow & valid;
-        while slow != 0 {
-            let l = slow.trailing_zeros() as usize;
-            slow &= slow - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            let at = At::Sphere(leaf.spheres[0] + (k + l / 4) as u32, bl as u32);
-            scalar_closest(&b.sphere(bl), b.prim[bl], at, ray, best);
+    #[cfg(target_arch = "x86_64")]
+    {
+        let a = dot_f32(ray.dir, ray.dir);
+        if dir_in_f32_range(a) && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above; the detection is cached).
+            unsafe { lanes::closest(spheres, cones, leaf, ray, 1.0 / a, best, counter) };
+            return;
         }
     }
-    for k in (0..cones.len()).step_by(2) {
-        let (b0, b1, valid) = pair(cones, k);
-        if C::ENABLED {
-            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
-        }
-        let g = ConeLanes::gather(b0, b1);
-        let (hit, t, u, slow) = lanes::cones(
-            &g.base,
-            &g.apex,
-            g.r0,
-            g.r1,
-            &r,
-            lanes::splat(best.t),
-        );
-        let mut hit = hit & valid;
-        while hit != 0 {
-            let l = hit.trailing_zeros() as usize;
-            hit &= hit - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            if closer(t[l], b.prim[bl], best.t, best.prim) {
-                let at = At::Cone(leaf.cones[0] + (k + l / 4) as u32, bl as u32);
-                *best = Best {
-                    t: t[l],
-                    prim: b.prim[bl],
-                    u: u[l],
-                    v: 0.0,
-                    at,
-                };
-            }
-        }
-        let mut slow = slow & valid;
-        while slow != 0 {
-            let l = slow.trailing_zeros() as usize;
-            slow &= slow - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            let at = At::Cone(leaf.cones[0] + (k + l / 4) as u32, bl as u32);
-            scalar_closest(&b.cones[bl], b.prim[bl], at, ray, best);
-        }
-    }
+    closest_scalar(spheres, cones, leaf, ray, best, counter);
 }
 
-/// Whether a sphere or cone of a mixed leaf occludes the ray: [`closest_in_leaf`]'s lane
-/// tests over the ray's whole interval.
+/// Whether a sphere or cone of a mixed leaf occludes the ray: [`closest_in_leaf`]'s tests
+/// over the ray's whole interval.
 #[inline(always)]
 pub(crate) fn any_in_leaf<C: Counter>(
     shapes: &Shapes,
@@ -383,53 +317,15 @@ pub(crate) fn any_in_leaf<C: Counter>(
     if spheres.is_empty() && cones.is_empty() {
         return false;
     }
-    let a = dot_f32(ray.dir, ray.dir);
-    if !dir_in_f32_range(a) {
-        return any_scalar(spheres, cones, ray, counter);
-    }
-    let r = RayLanes::new(ray.origin, ray.dir, 1.0 / a, ray.t_min);
-    let t_max = lanes::splat(ray.t_max);
-    for k in (0..spheres.len()).step_by(2) {
-        let (b0, b1, valid) = pair(spheres, k);
-        if C::ENABLED {
-            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
-        }
-        let (c, radius) = sphere_lanes(b0, b1);
-        let (hit, _, slow) = lanes::spheres(&c, radius, &r, t_max);
-        if hit & valid != 0 {
-            return true;
-        }
-        let mut slow = slow & valid;
-        while slow != 0 {
-            let l = slow.trailing_zeros() as usize;
-            slow &= slow - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            if b.sphere(bl).occludes(ray) {
-                return true;
-            }
+    #[cfg(target_arch = "x86_64")]
+    {
+        let a = dot_f32(ray.dir, ray.dir);
+        if dir_in_f32_range(a) && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above; the detection is cached).
+            return unsafe { lanes::any(spheres, cones, ray, 1.0 / a, counter) };
         }
     }
-    for k in (0..cones.len()).step_by(2) {
-        let (b0, b1, valid) = pair(cones, k);
-        if C::ENABLED {
-            counter.add_prim_tests(pair_len(b0.len(), b1.len(), valid));
-        }
-        let g = ConeLanes::gather(b0, b1);
-        let (hit, _, _, slow) = lanes::cones(&g.base, &g.apex, g.r0, g.r1, &r, t_max);
-        if hit & valid != 0 {
-            return true;
-        }
-        let mut slow = slow & valid;
-        while slow != 0 {
-            let l = slow.trailing_zeros() as usize;
-            slow &= slow - 1;
-            let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
-            if b.cones[bl].occludes(ray) {
-                return true;
-            }
-        }
-    }
-    false
+    any_scalar(spheres, cones, ray, counter)
 }
 
 /// Blocks `k` and `k + 1` of `blocks` and the lanes that count: all eight, or the first
@@ -449,62 +345,6 @@ fn pair_len(len0: usize, len1: usize, valid: u32) -> u64 {
     (len0 + if valid == 0xff { len1 } else { 0 }) as u64
 }
 
-/// Two blocks' four lanes as eight.
-#[inline(always)]
-fn concat(a: &[f32; WIDTH], b: &[f32; WIDTH]) -> lanes::F {
-    let mut r = [0.0; lanes::N];
-    r[..WIDTH].copy_from_slice(a);
-    r[WIDTH..].copy_from_slice(b);
-    r
-}
-
-/// Two sphere blocks' centres and radii as eight lanes.
-#[inline(always)]
-fn sphere_lanes(b0: &SphereBlock, b1: &SphereBlock) -> ([lanes::F; 3], lanes::F) {
-    let c = [
-        concat(&b0.center[0], &b1.center[0]),
-        concat(&b0.center[1], &b1.center[1]),
-        concat(&b0.center[2], &b1.center[2]),
-    ];
-    (c, concat(&b0.radius, &b1.radius))
-}
-
-/// Two cone blocks' cones in structure-of-arrays form: base, apex and radii per lane.
-struct ConeLanes {
-    base: [lanes::F; 3],
-    apex: [lanes::F; 3],
-    r0: lanes::F,
-    r1: lanes::F,
-}
-
-impl ConeLanes {
-    /// Cone blocks store their cones whole (the saved tree's layout, `io/mod.rs`): the lanes
-    /// are gathered here, lane by lane.
-    #[inline(always)]
-    fn gather(b0: &ConeBlock, b1: &ConeBlock) -> Self {
-        let mut g = ConeLanes {
-            base: [[0.0; lanes::N]; 3],
-            apex: [[0.0; lanes::N]; 3],
-            r0: [0.0; lanes::N],
-            r1: [0.0; lanes::N],
-        };
-        for l in 0..lanes::N {
-            let c = if l < WIDTH {
-                &b0.cones[l]
-            } else {
-                &b1.cones[l - WIDTH]
-            };
-            for axis in 0..3 {
-                g.base[axis][l] = c.base[axis];
-                g.apex[axis][l] = c.apex[axis];
-            }
-            g.r0[l] = c.base_radius;
-            g.r1[l] = c.apex_radius;
-        }
-        g
-    }
-}
-
 /// `prim`'s own test against `best`, over `[t_min, best.t]`.
 #[inline(always)]
 fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut Best) {
@@ -517,7 +357,11 @@ fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut 
             *best = Best {
                 t: h.t,
                 prim,
-                u: if matches!(at, At::Sphere(..)) { 0.0 } else { h.u },
+                u: if matches!(at, At::Sphere(..)) {
+                    0.0
+                } else {
+                    h.u
+                },
                 v: h.v,
                 at,
             };
@@ -525,9 +369,8 @@ fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut 
     }
 }
 
-/// [`closest_in_leaf`] for a ray outside the f32 range: the primitives' own tests, which
-/// then run in f64.
-#[cold]
+/// [`closest_in_leaf`] without AVX2 or for a ray outside the f32 range: the primitives'
+/// own tests.
 fn closest_scalar<C: Counter>(
     spheres: &[SphereBlock],
     cones: &[ConeBlock],
@@ -552,8 +395,7 @@ fn closest_scalar<C: Counter>(
     }
 }
 
-/// [`any_in_leaf`] for a ray outside the f32 range.
-#[cold]
+/// [`any_in_leaf`] without AVX2 or for a ray outside the f32 range.
 fn any_scalar<C: Counter>(
     spheres: &[SphereBlock],
     cones: &[ConeBlock],
