@@ -98,7 +98,7 @@ pub fn cone_root(c: &Cone, r: &ConeRay) -> ConeRoot {
     let (ylo, yhi) = (yf + yd * lo, yf + yd * hi);
     let (tlo, thi) = (lo + dt, hi + dt);
     let on = |y: f32, t: f32| {
-        y >= -0.5 && y <= 0.5 && t >= r.t_min && t <= r.t_max && t.abs() < f32::INFINITY
+        (-0.5..=0.5).contains(&y) && t >= r.t_min && t <= r.t_max && t.abs() < f32::INFINITY
     };
     if on(ylo, tlo) {
         ConeRoot::Hit(tlo, ylo + 0.5)
