@@ -2,26 +2,36 @@
 //! triangle blocks, and their tests.
 //!
 //! - **spheres** ([`SphereBlock`]): four per block, centre and radius in structure-of-arrays
-//!   form, tested with [`ray_sphere_roots`]'s arithmetic on four f64 lanes — the same IEEE
-//!   operations in the same order (no fused multiply-add), so the same roots bit for bit. The
-//!   lanes are plain `[f64; 4]` arrays written statement by statement, which the compiler
-//!   turns into one AVX2 register per statement in the 8-wide traversal (compiled with AVX2)
-//!   and two SSE2 registers in the 4-wide one;
-//! - **cones** ([`ConeBlock`]): four per block, each run through the scalar
-//!   [`Cone::intersect`] lane by lane (its linear-equation branch and height test do not map
-//!   onto lanes without changing the rounding); the wide nodes do the culling.
+//!   form;
+//! - **cones** ([`ConeBlock`]): four per block, stored whole.
+//!
+//! Both are tested two blocks at a time on eight f32 lanes (`lanes.rs`) with the scalar
+//! tests' own arithmetic — [`sphere_roots`] (the projected centre) and [`cone_root`] (the
+//! origin moved to the cone's centre) — the same IEEE operations in the same order, no fused
+//! multiply-add in either, so the same hits bit for bit. The lanes are plain `[f32; 8]`
+//! arrays written statement by statement, which the compiler turns into one AVX2 register
+//! per statement in the 8-wide traversal (compiled with AVX2) and two SSE2 registers in the
+//! 4-wide one. What lies outside the f32 tests' range ([`F32_SCALE_MIN`]) goes to the scalar
+//! test, which answers it in f64.
 //!
 //! A leaf holding anything but triangles is a *mixed* leaf: its code names an entry of
 //! [`Shapes::leaves`], which gives a range of triangle blocks, of sphere blocks and of cone
 //! blocks. Triangle-only leaves keep their direct code, so triangle-only trees are traced as
 //! before.
 //!
-//! [`ray_sphere_roots`]: crate::geometry::ray_sphere_roots
+//! [`sphere_roots`]: crate::geometry::sphere_roots
+//! [`cone_root`]: crate::geometry::cone_root
+//! [`F32_SCALE_MIN`]: crate::geometry::F32_SCALE_MIN
 
 use std::ops::Range;
 
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
 use crate::bvh::traverse::Counter;
-use crate::geometry::{closer, Cone, PrimHit, Primitive, Ray, Shape, SpherePrim, Triangle};
+use crate::geometry::{
+    closer, dir_in_f32_range, dot_f32, Cone, PrimHit, Primitive, Ray, Shape, SpherePrim, Triangle,
+};
 
 use super::node::{TriBlock, MIXED_BIT, WIDTH};
 
@@ -243,70 +253,6 @@ pub(crate) fn emit_leaf(
     super::node::LEAF_BIT | MIXED_BIT | (index as u32 & (MIXED_BIT - 1))
 }
 
-/// What the sphere test reuses of a ray: its origin and direction in f64 and `d·d`.
-pub(crate) struct SphereRay {
-    o: [f64; 3],
-    d: [f64; 3],
-    a: f64,
-}
-
-impl SphereRay {
-    #[inline(always)]
-    pub fn new(ray: &Ray) -> Self {
-        let d = ray.dir.as_dvec3();
-        Self {
-            o: ray.origin.as_dvec3().to_array(),
-            d: d.to_array(),
-            a: d.length_squared(),
-        }
-    }
-}
-
-/// [`SpherePrim::intersect`]'s choice of root on four lanes: the lanes hit within
-/// `[t_min, t_max]` and their `t`. [`ray_sphere_roots`](crate::geometry::ray_sphere_roots),
-/// statement for statement.
-#[inline(always)]
-fn sphere_block(b: &SphereBlock, r: &SphereRay, t_min: f32, t_max: f32) -> (u32, [f32; WIDTH]) {
-    let fx = map(|l| r.o[0] - f64::from(b.center[0][l]));
-    let fy = map(|l| r.o[1] - f64::from(b.center[1][l]));
-    let fz = map(|l| r.o[2] - f64::from(b.center[2][l]));
-    let [dx, dy, dz] = r.d;
-    let a = r.a;
-    let rad = map(|l| f64::from(b.radius[l]));
-    let bb = map(|l| fx[l] * dx + fy[l] * dy + fz[l] * dz);
-    let s = map(|l| bb[l] / a);
-    let px = map(|l| fx[l] - dx * s[l]);
-    let py = map(|l| fy[l] - dy * s[l]);
-    let pz = map(|l| fz[l] - dz * s[l]);
-    let rr = map(|l| rad[l] * rad[l]);
-    let disc = map(|l| rr[l] - (px[l] * px[l] + py[l] * py[l] + pz[l] * pz[l]));
-    let c = map(|l| (fx[l] * fx[l] + fy[l] * fy[l] + fz[l] * fz[l]) - rr[l]);
-    let q = map(|l| -bb[l] - (a * disc[l]).sqrt().copysign(bb[l]));
-    let mut hit = 0u32;
-    let mut t = [0.0f32; WIDTH];
-    for l in 0..WIDTH {
-        let (lo, hi) = if q[l] == 0.0 {
-            let t = (-bb[l] / a) as f32;
-            (t, t)
-        } else {
-            let (t0, t1) = ((c[l] / q[l]) as f32, (q[l] / a) as f32);
-            (t0.min(t1), t0.max(t1))
-        };
-        let accepts = |t: f32| t >= t_min && t <= t_max && t.is_finite();
-        let ok = disc[l] >= 0.0;
-        let pick = if accepts(lo) { lo } else { hi };
-        t[l] = pick;
-        hit |= ((ok && accepts(pick)) as u32) << l;
-    }
-    (hit, t)
-}
-
-/// Four f64 lanes, one statement of the lane-wise arithmetic.
-#[inline(always)]
-fn map<F: Fn(usize) -> f64>(f: F) -> [f64; WIDTH] {
-    [f(0), f(1), f(2), f(3)]
-}
-
 /// The kind of primitive a best hit so far is, with its block and lane, for the normal.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum At {
@@ -328,7 +274,10 @@ pub(crate) struct Best {
 }
 
 /// Tests the spheres and cones of a mixed leaf against `best`; the caller tests its
-/// triangle blocks.
+/// triangle blocks. With AVX2, two blocks at a time on eight f32 lanes (`lanes.rs`), where
+/// the lanes whose primitive is outside the f32 range go to the primitive's own test (which
+/// then runs in f64); without AVX2, or for a ray whose direction is outside the range, every
+/// lane is the primitive's own test. Either way every hit is the generic tree's.
 #[inline(always)]
 pub(crate) fn closest_in_leaf<C: Counter>(
     shapes: &Shapes,
@@ -338,56 +287,24 @@ pub(crate) fn closest_in_leaf<C: Counter>(
     counter: &mut C,
 ) {
     let spheres = shapes.sphere_blocks(leaf);
-    if !spheres.is_empty() {
-        let r = SphereRay::new(ray);
-        for (k, b) in spheres.iter().enumerate() {
-            if C::ENABLED {
-                counter.add_prim_tests(b.len() as u64);
-            }
-            let (mut hit, t) = sphere_block(b, &r, ray.t_min, best.t);
-            while hit != 0 {
-                let l = hit.trailing_zeros() as usize;
-                hit &= hit - 1;
-                if closer(t[l], b.prim[l], best.t, best.prim) {
-                    let at = At::Sphere(leaf.spheres[0] + k as u32, l as u32);
-                    *best = Best {
-                        t: t[l],
-                        prim: b.prim[l],
-                        u: 0.0,
-                        v: 0.0,
-                        at,
-                    };
-                }
-            }
+    let cones = shapes.cone_blocks(leaf);
+    if spheres.is_empty() && cones.is_empty() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        let a = dot_f32(ray.dir, ray.dir);
+        if dir_in_f32_range(a) && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above; the detection is cached).
+            unsafe { lanes::closest(spheres, cones, leaf, ray, 1.0 / a, best, counter) };
+            return;
         }
     }
-    for (k, b) in shapes.cone_blocks(leaf).iter().enumerate() {
-        if C::ENABLED {
-            counter.add_prim_tests(b.len() as u64);
-        }
-        let clipped = Ray {
-            t_max: best.t,
-            ..*ray
-        };
-        // The distinct cones come first; the padding lanes repeat lane 0.
-        for l in 0..b.len() {
-            if let Some(h) = b.cones[l].intersect(&clipped) {
-                if closer(h.t, b.prim[l], best.t, best.prim) {
-                    let at = At::Cone(leaf.cones[0] + k as u32, l as u32);
-                    *best = Best {
-                        t: h.t,
-                        prim: b.prim[l],
-                        u: h.u,
-                        v: h.v,
-                        at,
-                    };
-                }
-            }
-        }
-    }
+    closest_scalar(spheres, cones, leaf, ray, best, counter);
 }
 
-/// Whether a sphere or cone of a mixed leaf occludes the ray.
+/// Whether a sphere or cone of a mixed leaf occludes the ray: [`closest_in_leaf`]'s tests
+/// over the ray's whole interval.
 #[inline(always)]
 pub(crate) fn any_in_leaf<C: Counter>(
     shapes: &Shapes,
@@ -396,25 +313,105 @@ pub(crate) fn any_in_leaf<C: Counter>(
     counter: &mut C,
 ) -> bool {
     let spheres = shapes.sphere_blocks(leaf);
-    if !spheres.is_empty() {
-        let r = SphereRay::new(ray);
-        for b in spheres {
-            if C::ENABLED {
-                counter.add_prim_tests(b.len() as u64);
-            }
-            if sphere_block(b, &r, ray.t_min, ray.t_max).0 != 0 {
-                return true;
-            }
+    let cones = shapes.cone_blocks(leaf);
+    if spheres.is_empty() && cones.is_empty() {
+        return false;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        let a = dot_f32(ray.dir, ray.dir);
+        if dir_in_f32_range(a) && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above; the detection is cached).
+            return unsafe { lanes::any(spheres, cones, ray, 1.0 / a, counter) };
         }
     }
-    for b in shapes.cone_blocks(leaf) {
-        if C::ENABLED {
-            counter.add_prim_tests(b.len() as u64);
+    any_scalar(spheres, cones, ray, counter)
+}
+
+/// Blocks `k` and `k + 1` of `blocks` and the lanes that count: all eight, or the first
+/// four when `k` is the last block (its copy fills the upper lanes).
+#[inline(always)]
+fn pair<B>(blocks: &[B], k: usize) -> (&B, &B, u32) {
+    let b0 = &blocks[k];
+    match blocks.get(k + 1) {
+        Some(b1) => (b0, b1, 0xff),
+        None => (b0, b0, 0x0f),
+    }
+}
+
+/// Primitive tests of a block pair (the distinct lanes of the blocks that count).
+#[inline(always)]
+fn pair_len(len0: usize, len1: usize, valid: u32) -> u64 {
+    (len0 + if valid == 0xff { len1 } else { 0 }) as u64
+}
+
+/// `prim`'s own test against `best`, over `[t_min, best.t]`.
+#[inline(always)]
+fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut Best) {
+    let clipped = Ray {
+        t_max: best.t,
+        ..*ray
+    };
+    if let Some(h) = p.intersect(&clipped) {
+        if closer(h.t, prim, best.t, best.prim) {
+            *best = Best {
+                t: h.t,
+                prim,
+                u: if matches!(at, At::Sphere(..)) {
+                    0.0
+                } else {
+                    h.u
+                },
+                v: h.v,
+                at,
+            };
         }
+    }
+}
+
+/// [`closest_in_leaf`] without AVX2 or for a ray outside the f32 range: the primitives'
+/// own tests.
+fn closest_scalar<C: Counter>(
+    spheres: &[SphereBlock],
+    cones: &[ConeBlock],
+    leaf: &MixedLeaf,
+    ray: &Ray,
+    best: &mut Best,
+    counter: &mut C,
+) {
+    for (k, b) in spheres.iter().enumerate() {
+        counter.add_prim_tests(b.len() as u64);
         for l in 0..b.len() {
-            if b.cones[l].occludes(ray) {
-                return true;
-            }
+            let at = At::Sphere(leaf.spheres[0] + k as u32, l as u32);
+            scalar_closest(&b.sphere(l), b.prim[l], at, ray, best);
+        }
+    }
+    for (k, b) in cones.iter().enumerate() {
+        counter.add_prim_tests(b.len() as u64);
+        for l in 0..b.len() {
+            let at = At::Cone(leaf.cones[0] + k as u32, l as u32);
+            scalar_closest(&b.cones[l], b.prim[l], at, ray, best);
+        }
+    }
+}
+
+/// [`any_in_leaf`] without AVX2 or for a ray outside the f32 range.
+fn any_scalar<C: Counter>(
+    spheres: &[SphereBlock],
+    cones: &[ConeBlock],
+    ray: &Ray,
+    counter: &mut C,
+) -> bool {
+    for b in spheres {
+        counter.add_prim_tests(b.len() as u64);
+        if (0..b.len()).any(|l| b.sphere(l).occludes(ray)) {
+            return true;
+        }
+    }
+    for b in cones {
+        counter.add_prim_tests(b.len() as u64);
+        if (0..b.len()).any(|l| b.cones[l].occludes(ray)) {
+            return true;
         }
     }
     false
