@@ -556,3 +556,32 @@ fn the_fast_leaf_test_agrees_with_brute_force_over_fast_triangles() {
     let built = WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap();
     assert_eq!(built.leaf_test(), LeafTest::Fast);
 }
+
+/// A tree built for the fast leaf test loads as one (the test is recorded in the width
+/// word's bit 16), and a watertight tree's file loads as watertight.
+#[test]
+fn the_leaf_test_survives_a_round_trip() {
+    use bvhrender::bvh::wide::LeafTest;
+    let mut rng = Rng(3);
+    let tris = soup(500, 1.0, &mut rng);
+    let rays = rays(&tris, 300, &mut rng);
+    for (tree, leaf) in [
+        (
+            WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap(),
+            LeafTest::Fast,
+        ),
+        (
+            WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap(),
+            LeafTest::Watertight,
+        ),
+    ] {
+        let mut file = Vec::new();
+        tree.write_to(&mut file).unwrap();
+        let loaded = WideBvh::read_for(&file[..], &tris).unwrap();
+        assert_eq!(loaded.leaf_test(), leaf);
+        assert_eq!(loaded, tree);
+        for ray in &rays {
+            assert_eq!(loaded.closest_hit(ray), tree.closest_hit(ray));
+        }
+    }
+}

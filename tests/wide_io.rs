@@ -135,25 +135,6 @@ fn round_trip_every_builder_and_width() {
     }
 }
 
-/// A tree built for the fast leaf test loads as one (the test is recorded in the width
-/// word's bit 16), and a watertight tree's file is what it was before that bit existed.
-#[test]
-fn the_leaf_test_survives_a_round_trip() {
-    use bvhrender::bvh::wide::LeafTest;
-    let tris = soup(500);
-    let fast = WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap();
-    let loaded = WideBvh::read_for(&save(&fast, &tris)[..], &tris).unwrap();
-    assert_eq!(loaded.leaf_test(), LeafTest::Fast);
-    assert_eq!(loaded, fast);
-    let watertight = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
-    let file = save(&watertight, &tris);
-    let loaded = WideBvh::read_for(&file[..], &tris).unwrap();
-    assert_eq!(loaded.leaf_test(), LeafTest::Watertight);
-    let mut rng = common::Rng(3);
-    let rays = common::rays_into(common::bounds_of(&tris), 500, &mut rng);
-    assert_same_answers(&loaded, &watertight, &rays);
-}
-
 #[test]
 fn the_provenance_and_the_scene_are_checked() {
     let tris = soup(40);
