@@ -256,29 +256,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
                     let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, best.t, counter) else {
                         continue;
                     };
-                    let mut hits = h.hit | h.fallback;
-                    while hits != 0 {
-                        let lane = hits.trailing_zeros() as usize;
-                        hits &= hits - 1;
-                        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                        let at = At::Tri((bi + lane / 4) as u32, l as u32);
-                        let prim = block.prim[l];
-                        let (t, u, v) = if h.fallback & (1 << lane) != 0 {
-                            let clipped = Ray {
-                                t_max: best.t,
-                                ..*ray
-                            };
-                            match block.triangle(l).intersect_watertight(&clipped) {
-                                Some(p) => (p.t, p.u, p.v),
-                                None => continue,
-                            }
-                        } else {
-                            (h.t[lane], h.u[lane], h.v[lane])
-                        };
-                        if closer(t, prim, best.t, best.prim) {
-                            best = Best { t, prim, u, v, at };
-                        }
-                    }
+                    take_closest(&h, (b0, b1, bi), ray, &mut best);
                 }
             }
         }
@@ -293,17 +271,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
             }
         }
     }
-    if best.prim == u32::MAX {
-        return None;
-    }
-    let (u, v, normal) = shapes::finish(tree.shapes, tree.blocks, ray, &best);
-    Some(Hit {
-        t: best.t,
-        prim: best.prim,
-        u,
-        v,
-        normal,
-    })
+    hit_of(tree, ray, &best)
 }
 
 /// Whether a valid ray hits anything within its range.
@@ -359,17 +327,8 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
                     else {
                         continue;
                     };
-                    if h.hit != 0 {
+                    if h.hit != 0 || fallback_hits(h.fallback, (b0, b1), ray) {
                         return true;
-                    }
-                    let mut fb = h.fallback;
-                    while fb != 0 {
-                        let lane = fb.trailing_zeros() as usize;
-                        fb &= fb - 1;
-                        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                        if block.triangle(l).intersect_watertight(ray).is_some() {
-                            return true;
-                        }
                     }
                 }
             }
@@ -379,6 +338,77 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
             None => return false,
         }
     }
+}
+
+/// The hit `best` holds, if any, with its barycentrics and normal.
+#[inline(always)]
+pub(crate) fn hit_of<const W: usize>(tree: &Tree<'_, W>, ray: &Ray, best: &Best) -> Option<Hit> {
+    if best.prim == u32::MAX {
+        return None;
+    }
+    let (u, v, normal) = shapes::finish(tree.shapes, tree.blocks, ray, best);
+    Some(Hit {
+        t: best.t,
+        prim: best.prim,
+        u,
+        v,
+        normal,
+    })
+}
+
+/// Takes the lanes a leaf test of blocks `b0` (lanes 0–3) and `b1` (4–7), the first at index
+/// `bi`, found into `best`: the hit lanes as they are, the fallback lanes through the scalar
+/// watertight test itself (clipped to the best hit so far), each kept if [`closer`]. Shared by
+/// every single-ray loop (`ray8.rs` too).
+#[inline(always)]
+pub(crate) fn take_closest<const N: usize>(
+    h: &LaneHits<N>,
+    (b0, b1, bi): (&TriBlock, &TriBlock, usize),
+    ray: &Ray,
+    best: &mut Best,
+) {
+    let mut hits = h.hit | h.fallback;
+    while hits != 0 {
+        let lane = hits.trailing_zeros() as usize;
+        hits &= hits - 1;
+        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+        let prim = block.prim[l];
+        let (t, u, v) = if h.fallback & (1 << lane) != 0 {
+            let clipped = Ray {
+                t_max: best.t,
+                ..*ray
+            };
+            match block.triangle(l).intersect_watertight(&clipped) {
+                Some(p) => (p.t, p.u, p.v),
+                None => continue,
+            }
+        } else {
+            (h.t[lane], h.u[lane], h.v[lane])
+        };
+        if closer(t, prim, best.t, best.prim) {
+            let at = At::Tri((bi + lane / 4) as u32, l as u32);
+            *best = Best { t, prim, u, v, at };
+        }
+    }
+}
+
+/// Whether any of a leaf test's `fallback` lanes (of blocks `b0`, lanes 0–3, and `b1`, 4–7)
+/// is hit by the scalar watertight test itself.
+#[inline(always)]
+pub(crate) fn fallback_hits(
+    mut fallback: u32,
+    (b0, b1): (&TriBlock, &TriBlock),
+    ray: &Ray,
+) -> bool {
+    while fallback != 0 {
+        let lane = fallback.trailing_zeros() as usize;
+        fallback &= fallback - 1;
+        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
+        if block.triangle(l).intersect_watertight(ray).is_some() {
+            return true;
+        }
+    }
+    false
 }
 
 /// The closest hit among a fast tree's leaf blocks ([`LeafTest::Fast`](super::LeafTest::Fast))

@@ -4,7 +4,7 @@
 
 use std::arch::x86_64::*;
 
-use super::super::kernel::sure_of_t;
+use super::super::kernel::{sure_of_t, LaneHits};
 use super::super::node::{leaf_blocks, TriBlock, MIXED_BIT};
 use super::super::shapes;
 use super::super::simd::F8;
@@ -40,18 +40,6 @@ pub(super) unsafe fn frame<const FAST: bool>(ray: &Ray) -> Frame {
             }
         }
     }
-}
-
-/// What a leaf test found: the lanes hit (in range, past the error bound of `t`), the lanes
-/// that need the scalar test's f64 path, and per lane `t`, the barycentrics' numerators and
-/// `1/det` to scale them by.
-pub(super) struct LaneHits {
-    pub(super) hit: u32,
-    pub(super) fallback: u32,
-    pub(super) t: [f32; 8],
-    pub(super) u: [f32; 8],
-    pub(super) v: [f32; 8],
-    pub(super) inv_det: [f32; 8],
 }
 
 /// Coordinate `k` of vertex `i` of two blocks: `a` in lanes 0–3, `b` in 4–7.
@@ -96,7 +84,7 @@ unsafe fn tri_test(
     r: &SlabRay,
     s: &Frame,
     t_max: f32,
-) -> Option<LaneHits> {
+) -> Option<LaneHits<8>> {
     // SAFETY: AVX2 forwarded.
     unsafe {
         let [ax, ay, az] = sheared(b0, b1, 0, r, s);
@@ -186,9 +174,8 @@ unsafe fn tri_test(
             hit,
             fallback,
             t: to_array(t),
-            u: to_array(v),
-            v: to_array(w),
-            inv_det: to_array(inv_det),
+            u: to_array(_mm256_mul_ps(v, inv_det)),
+            v: to_array(_mm256_mul_ps(w, inv_det)),
         })
     }
 }
@@ -231,7 +218,7 @@ unsafe fn mt_test(
     r: &SlabRay,
     f: &Frame,
     (t_max, best_t): (f32, f32),
-) -> Option<LaneHits> {
+) -> Option<LaneHits<8>> {
     let [dx, dy, dz] = f.s;
     // SAFETY: AVX2 forwarded; the rows are the blocks' own.
     unsafe {
@@ -292,9 +279,8 @@ unsafe fn mt_test(
             hit,
             fallback: 0,
             t: to_array(_mm256_mul_ps(t, inv_det)),
-            u: to_array(u),
-            v: to_array(v),
-            inv_det: to_array(inv_det),
+            u: to_array(_mm256_mul_ps(u, inv_det)),
+            v: to_array(_mm256_mul_ps(v, inv_det)),
         })
     }
 }
@@ -306,7 +292,7 @@ pub(super) unsafe fn leaf_test<const FAST: bool>(
     r: &SlabRay,
     f: &Frame,
     (t_max, best_t): (f32, f32),
-) -> Option<LaneHits> {
+) -> Option<LaneHits<8>> {
     // SAFETY: AVX2 forwarded.
     unsafe {
         if FAST {

@@ -34,9 +34,9 @@ use std::arch::x86_64::*;
 use super::kernel::SLACK;
 use super::node::{Node8, LEAF_BIT};
 use super::shapes::{self, At, Best};
-use super::traverse::Tree;
+use super::traverse::{fallback_hits, hit_of, take_closest, Tree};
 use crate::bvh::traverse::Counter;
-use crate::geometry::{closer, Hit, Ray};
+use crate::geometry::{Hit, Ray};
 use leaf::{block_pairs, frame, lanes_tested, leaf_parts, leaf_test, Frame};
 pub(crate) use stack::fits;
 use stack::{compact, push_ordered, push_sorted, push_unordered, Stack};
@@ -230,30 +230,7 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
             else {
                 continue;
             };
-            let mut lanes_hit = h.hit | h.fallback;
-            while lanes_hit != 0 {
-                let lane = lanes_hit.trailing_zeros() as usize;
-                lanes_hit &= lanes_hit - 1;
-                let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                let prim = block.prim[l];
-                let (t, u, v) = if h.fallback & (1 << lane) != 0 {
-                    let clipped = Ray {
-                        t_max: best.t,
-                        ..*ray
-                    };
-                    match block.triangle(l).intersect_watertight(&clipped) {
-                        Some(p) => (p.t, p.u, p.v),
-                        None => continue,
-                    }
-                } else {
-                    let inv = h.inv_det[lane];
-                    (h.t[lane], h.u[lane] * inv, h.v[lane] * inv)
-                };
-                if closer(t, prim, best.t, best.prim) {
-                    let at = At::Tri((bi + lane / 4) as u32, l as u32);
-                    best = Best { t, prim, u, v, at };
-                }
-            }
+            take_closest(&h, (b0, b1, bi), ray, &mut best);
         }
         if best.t < before {
             // SAFETY: AVX2 forwarded.
@@ -268,17 +245,7 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
             None => break,
         }
     }
-    if best.prim == u32::MAX {
-        return None;
-    }
-    let (u, v, normal) = shapes::finish(tree.shapes, tree.blocks, ray, &best);
-    Some(Hit {
-        t: best.t,
-        prim: best.prim,
-        u,
-        v,
-        normal,
-    })
+    hit_of(tree, ray, &best)
 }
 
 /// Whether a valid ray with `t_min ≥ 0` hits anything in its range, through an 8-wide tree
@@ -344,17 +311,8 @@ unsafe fn any<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, 
             else {
                 continue;
             };
-            if h.hit != 0 {
+            if h.hit != 0 || fallback_hits(h.fallback, (b0, b1), ray) {
                 return true;
-            }
-            let mut fb = h.fallback;
-            while fb != 0 {
-                let lane = fb.trailing_zeros() as usize;
-                fb &= fb - 1;
-                let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-                if block.triangle(l).intersect_watertight(ray).is_some() {
-                    return true;
-                }
             }
         }
         // ---- pop ----
