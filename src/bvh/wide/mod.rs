@@ -270,7 +270,7 @@ enum Nodes {
 /// A 4- or 8-wide BVH over triangles, compiled for fast SIMD traversal (see the [module
 /// documentation](self)). Which width is chosen at build time ([`NodeWidth`]; by default the
 /// widest this CPU runs), and every query dispatches on it once.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct WideBvh {
     nodes: Nodes,
     blocks: Vec<TriBlock>,
@@ -281,6 +281,25 @@ pub struct WideBvh {
     prims: usize,
     /// The triangle test of the leaves.
     leaf: LeafTest,
+    /// An 8-wide tree of triangles' copy for the single rays (`ray8/arena.rs`): nodes and
+    /// leaf blocks in one array, each node's leaves after it. Made with the tree, remade
+    /// by a refit; `None` for 4-wide trees and trees with spheres or cones.
+    #[cfg(target_arch = "x86_64")]
+    arena: Option<ray8::Arena8>,
+}
+
+/// Trees are equal when their nodes, blocks, shapes and leaf test are: the arena is made from
+/// those (and compared, it would tell a refitted `−0` from a built `+0` in a box, bit for
+/// bit, where the nodes' `f32`s do not).
+impl PartialEq for WideBvh {
+    fn eq(&self, other: &Self) -> bool {
+        self.nodes == other.nodes
+            && self.blocks == other.blocks
+            && self.shapes == other.shapes
+            && self.depth == other.depth
+            && self.prims == other.prims
+            && self.leaf == other.leaf
+    }
 }
 
 /// The binary box tree `builder` makes over `prims`, for compiling into the wide layout.
@@ -327,7 +346,11 @@ impl WideBvh {
 
     /// The same tree with another leaf test (the blocks serve both).
     pub fn with_leaf_test(mut self, leaf: LeafTest) -> Self {
-        self.leaf = leaf;
+        if leaf != self.leaf {
+            self.leaf = leaf;
+            // A fast tree's arena holds edges.
+            self.make_arena();
+        }
         self
     }
 
@@ -426,7 +449,29 @@ impl WideBvh {
             depth,
             prims: prims_len,
             leaf: LeafTest::Watertight,
-        })
+            #[cfg(target_arch = "x86_64")]
+            arena: None,
+        }
+        .with_arena())
+    }
+
+    /// Makes the single rays' arena of an 8-wide tree of triangles (see the field).
+    fn with_arena(mut self) -> Self {
+        self.make_arena();
+        self
+    }
+
+    /// Remakes the arena from the nodes and blocks (after a refit).
+    fn make_arena(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.arena = match &self.nodes {
+                Nodes::Eight(nodes) if self.shapes.leaves.is_empty() => {
+                    ray8::Arena8::new(nodes, &self.blocks, self.leaf == LeafTest::Fast)
+                }
+                _ => None,
+            };
+        }
     }
 
     /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
@@ -481,7 +526,7 @@ impl WideBvh {
             Nodes::Eight(nodes) => unsafe {
                 let tree = self.tree(nodes);
                 if ray.t_min >= 0.0 && ray8::fits(tree.depth) {
-                    ray8::closest_hit(&tree, ray, counter)
+                    ray8::closest_hit(&tree, self.arena.as_ref(), ray, counter)
                 } else {
                     traverse::closest_hit8(&tree, ray, counter)
                 }
@@ -504,7 +549,7 @@ impl WideBvh {
             Nodes::Eight(nodes) => unsafe {
                 let tree = self.tree(nodes);
                 if ray.t_min >= 0.0 && ray8::fits(tree.depth) {
-                    ray8::any_hit(&tree, ray, counter)
+                    ray8::any_hit(&tree, self.arena.as_ref(), ray, counter)
                 } else {
                     traverse::any_hit8(&tree, ray, counter)
                 }
@@ -583,6 +628,18 @@ impl WideBvh {
     /// primitive indices.
     pub fn memory_bytes(&self) -> usize {
         std::mem::size_of_val(self.nodes()) + std::mem::size_of_val(self.nodes8())
+    }
+
+    /// Bytes of the 8-wide single rays' arena (0 when the tree has none): a second copy of
+    /// the nodes and triangles, laid out for those queries (each node's leaves after it,
+    /// eight triangles to a block), next to [`WideBvh::memory_bytes`] and
+    /// [`WideBvh::triangle_bytes`], which the other queries, refit and saving read.
+    pub fn arena_bytes(&self) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(a) = &self.arena {
+            return a.bytes();
+        }
+        0
     }
 
     /// Bytes of the leaf blocks: the copied triangles (and spheres, cones and the mixed

@@ -48,6 +48,8 @@ impl WideBvh {
             Nodes::Four(nodes) => refit_nodes(nodes, &mut self.blocks, tris),
             Nodes::Eight(nodes) => refit_nodes(nodes, &mut self.blocks, tris),
         }
+        // The arena copies the boxes and vertices just refitted.
+        self.make_arena();
         Ok(())
     }
 

@@ -484,7 +484,10 @@ fn parse_with(
         depth: counts.depth as usize,
         prims: counts.prims as usize,
         leaf,
-    };
+        #[cfg(target_arch = "x86_64")]
+        arena: None,
+    }
+    .with_arena();
     Ok((wide, provenance))
 }
 

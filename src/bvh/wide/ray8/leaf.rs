@@ -9,6 +9,7 @@ use super::super::node::{leaf_blocks, TriBlock, MIXED_BIT};
 use super::super::shapes;
 use super::super::simd::F8;
 use super::super::traverse::Tree;
+use super::arena::Tri8;
 use super::{finite, splat, to_array, SlabRay};
 use crate::geometry::{t_error_bound, watertight_shear, Ray};
 
@@ -42,25 +43,67 @@ pub(super) unsafe fn frame<const FAST: bool>(ray: &Ray) -> Frame {
     }
 }
 
-/// Coordinate `k` of vertex `i` of two blocks: `a` in lanes 0–3, `b` in 4–7.
+/// Where a leaf test reads its eight lanes of vertex coordinates from.
+pub(super) trait Rows {
+    /// Whether rows 1 and 2 hold the edges `v1 − v0`, `v2 − v0` rather than vertices.
+    const EDGES: bool = false;
+
+    /// Coordinate `k` of vertex `i` of the eight lanes.
+    ///
+    /// # Safety
+    /// AVX2, as for every function here.
+    unsafe fn row(&self, i: usize, k: usize) -> __m256;
+}
+
+/// Two blocks: `a` in lanes 0–3, `b` in 4–7.
+impl Rows for (&TriBlock, &TriBlock) {
+    #[inline(always)]
+    unsafe fn row(&self, i: usize, k: usize) -> __m256 {
+        // SAFETY: two in-bounds 4-float rows; AVX2 forwarded.
+        unsafe { _mm256_loadu2_m128(self.1.v[i][k].as_ptr(), self.0.v[i][k].as_ptr()) }
+    }
+}
+
+/// An arena's 8-lane block: whole aligned rows.
+impl Rows for &Tri8 {
+    #[inline(always)]
+    unsafe fn row(&self, i: usize, k: usize) -> __m256 {
+        // SAFETY: an in-bounds 8-float row, 32-byte aligned (`Tri8` is `align(64)` and its
+        // rows are 32 bytes); AVX2 forwarded.
+        unsafe { _mm256_load_ps(self.v[i][k].as_ptr()) }
+    }
+}
+
+/// An arena's 8-lane block of `v0` and edges (a fast tree's arena).
+pub(super) struct Edges<'a>(pub &'a Tri8);
+
+impl Rows for Edges<'_> {
+    const EDGES: bool = true;
+    #[inline(always)]
+    unsafe fn row(&self, i: usize, k: usize) -> __m256 {
+        // SAFETY: as for `&Tri8`.
+        unsafe { _mm256_load_ps(self.0.v[i][k].as_ptr()) }
+    }
+}
+
 #[inline(always)]
-unsafe fn rows(a: &TriBlock, b: &TriBlock, i: usize, k: usize) -> __m256 {
-    // SAFETY: two in-bounds 4-float rows; AVX2 forwarded.
-    unsafe { _mm256_loadu2_m128(b.v[i][k].as_ptr(), a.v[i][k].as_ptr()) }
+unsafe fn rows<R: Rows>(b: &R, i: usize, k: usize) -> __m256 {
+    // SAFETY: forwarded.
+    unsafe { b.row(i, k) }
 }
 
 /// Vertex `i` of two blocks (`a` in lanes 0–3, `b` in 4–7) in the ray's sheared frame:
 /// `Triangle::intersect_watertight`'s `(a_x − s_x·a_z, a_y − s_y·a_z, s_z·a_z)` with
 /// `a = v − o` permuted by the frame's axes.
 #[inline(always)]
-unsafe fn sheared(a: &TriBlock, b: &TriBlock, i: usize, r: &SlabRay, s: &Frame) -> [__m256; 3] {
+unsafe fn sheared<R: Rows>(b: &R, i: usize, r: &SlabRay, s: &Frame) -> [__m256; 3] {
     let [kx, ky, kz] = s.k;
     let [sx, sy, sz] = s.s;
     // SAFETY: in-bounds 4-float rows of the two blocks; AVX2 forwarded.
     unsafe {
-        let ax = _mm256_sub_ps(rows(a, b, i, kx), r.o[kx]);
-        let ay = _mm256_sub_ps(rows(a, b, i, ky), r.o[ky]);
-        let az = _mm256_sub_ps(rows(a, b, i, kz), r.o[kz]);
+        let ax = _mm256_sub_ps(rows(b, i, kx), r.o[kx]);
+        let ay = _mm256_sub_ps(rows(b, i, ky), r.o[ky]);
+        let az = _mm256_sub_ps(rows(b, i, kz), r.o[kz]);
         [
             _mm256_sub_ps(ax, _mm256_mul_ps(sx, az)),
             _mm256_sub_ps(ay, _mm256_mul_ps(sy, az)),
@@ -79,17 +122,17 @@ unsafe fn sheared(a: &TriBlock, b: &TriBlock, i: usize, r: &SlabRay, s: &Frame) 
 /// `fl(a) − fl(b)`, or an overflow to ±∞, has the exact sign of `a − b` for the rounded
 /// products, and the scalar test's f64 path recomputes those products exactly).
 #[inline(always)]
-unsafe fn tri_test(
-    (b0, b1, lanes): (&TriBlock, &TriBlock, u32),
+unsafe fn tri_test<R: Rows>(
+    (b, lanes): (&R, u32),
     r: &SlabRay,
     s: &Frame,
     t_max: f32,
 ) -> Option<LaneHits<8>> {
     // SAFETY: AVX2 forwarded.
     unsafe {
-        let [ax, ay, az] = sheared(b0, b1, 0, r, s);
-        let [bx, by, bz] = sheared(b0, b1, 1, r, s);
-        let [cx, cy, cz] = sheared(b0, b1, 2, r, s);
+        let [ax, ay, az] = sheared(b, 0, r, s);
+        let [bx, by, bz] = sheared(b, 1, r, s);
+        let [cx, cy, cz] = sheared(b, 2, r, s);
         let u = _mm256_sub_ps(_mm256_mul_ps(cx, by), _mm256_mul_ps(cy, bx));
         let v = _mm256_sub_ps(_mm256_mul_ps(ax, cy), _mm256_mul_ps(ay, cx));
         let w = _mm256_sub_ps(_mm256_mul_ps(bx, ay), _mm256_mul_ps(by, ax));
@@ -213,8 +256,8 @@ unsafe fn dot([ax, ay, az]: [__m256; 3], [bx, by, bz]: [__m256; 3]) -> __m256 {
 /// could still reach `best_t` (`t·det ≤ fl(best_t·det)·(1 + 2⁻²⁰)`, above the three
 /// roundings between them), so a tie at `best_t` is never lost.
 #[inline(always)]
-unsafe fn mt_test(
-    (b0, b1, lanes): (&TriBlock, &TriBlock, u32),
+unsafe fn mt_test<R: Rows>(
+    (b, lanes): (&R, u32),
     r: &SlabRay,
     f: &Frame,
     (t_max, best_t): (f32, f32),
@@ -222,13 +265,26 @@ unsafe fn mt_test(
     let [dx, dy, dz] = f.s;
     // SAFETY: AVX2 forwarded; the rows are the blocks' own.
     unsafe {
-        let (v0x, v0y, v0z) = (rows(b0, b1, 0, 0), rows(b0, b1, 0, 1), rows(b0, b1, 0, 2));
-        let e1x = _mm256_sub_ps(rows(b0, b1, 1, 0), v0x);
-        let e1y = _mm256_sub_ps(rows(b0, b1, 1, 1), v0y);
-        let e1z = _mm256_sub_ps(rows(b0, b1, 1, 2), v0z);
-        let e2x = _mm256_sub_ps(rows(b0, b1, 2, 0), v0x);
-        let e2y = _mm256_sub_ps(rows(b0, b1, 2, 1), v0y);
-        let e2z = _mm256_sub_ps(rows(b0, b1, 2, 2), v0z);
+        let (v0x, v0y, v0z) = (rows(b, 0, 0), rows(b, 0, 1), rows(b, 0, 2));
+        let (e1x, e1y, e1z, e2x, e2y, e2z) = if R::EDGES {
+            (
+                rows(b, 1, 0),
+                rows(b, 1, 1),
+                rows(b, 1, 2),
+                rows(b, 2, 0),
+                rows(b, 2, 1),
+                rows(b, 2, 2),
+            )
+        } else {
+            (
+                _mm256_sub_ps(rows(b, 1, 0), v0x),
+                _mm256_sub_ps(rows(b, 1, 1), v0y),
+                _mm256_sub_ps(rows(b, 1, 2), v0z),
+                _mm256_sub_ps(rows(b, 2, 0), v0x),
+                _mm256_sub_ps(rows(b, 2, 1), v0y),
+                _mm256_sub_ps(rows(b, 2, 2), v0z),
+            )
+        };
         let [px, py, pz] = cross([dx, dy, dz], [e2x, e2y, e2z]);
         let det = dot([e1x, e1y, e1z], [px, py, pz]);
         let (sx, sy, sz) = (
@@ -287,8 +343,8 @@ unsafe fn mt_test(
 
 /// The leaf test the tree was built for.
 #[inline(always)]
-pub(super) unsafe fn leaf_test<const FAST: bool>(
-    pair: (&TriBlock, &TriBlock, u32),
+pub(super) unsafe fn leaf_test<const FAST: bool, R: Rows>(
+    pair: (&R, u32),
     r: &SlabRay,
     f: &Frame,
     (t_max, best_t): (f32, f32),

@@ -14,9 +14,13 @@
 //!   a hit shortens the ray ([`compact`]), so every entry left on it starts no later than the
 //!   closest hit — exactly the entries a test on each pop would let through, at a cost paid
 //!   once per hit rather than once per pop (tinybvh's `BVH8_CPU` does the same);
-//! - **leaf** (the primitive intersector, [`tri_test`]): the leaf's 4-triangle blocks two at
-//!   a time through the watertight test; spheres and cones of a mixed leaf through
-//!   `shapes.rs`.
+//! - **leaf** (the primitive intersector, `leaf.rs`): the watertight test or Möller–Trumbore
+//!   on eight triangles at once. A tree of triangles is read from its arena (`arena.rs`):
+//!   nodes and 8-triangle leaf blocks in one array, each node's leaves right after it, so a
+//!   leaf's eight lanes are whole aligned rows, most likely in lines the node's read brought
+//!   in. A tree with spheres or cones is read from its own nodes and 4-triangle blocks (two
+//!   at a time), its spheres and cones through `shapes.rs`. `store.rs` holds the two
+//!   readers; the loops below are written once over them.
 //!
 //! Only rays with `t_min ≥ 0` come here (the prescaled node test needs it), and only trees
 //! whose depth fits the fixed stack ([`fits`]); the others take the general traversal of
@@ -26,20 +30,25 @@
 //! entry points at the bottom, and no closure touches a lane value (a closure is a function
 //! of its own, compiled without the feature).
 
+mod arena;
 mod leaf;
 mod stack;
+mod store;
+
+pub(crate) use arena::Arena8;
 
 use std::arch::x86_64::*;
 
 use super::kernel::SLACK;
 use super::node::{Node8, LEAF_BIT};
-use super::shapes::{self, At, Best};
-use super::traverse::{fallback_hits, hit_of, take_closest, Tree};
+use super::shapes::{At, Best};
+use super::traverse::Tree;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{Hit, Ray};
-use leaf::{block_pairs, frame, lanes_tested, leaf_parts, leaf_test, Frame};
+use leaf::{frame, Frame};
 pub(crate) use stack::fits;
 use stack::{compact, push_ordered, push_sorted, push_unordered, Stack};
+use store::Store;
 
 /// The ray's slab-test values in every lane: origin, and `1/d` prescaled by `1 ∓ 2γ(3)` for
 /// the entry and exit planes (see `kernel::slab_test`).
@@ -145,8 +154,15 @@ fn octant(ray: &Ray) -> (bool, bool, bool) {
 
 /// The closest hit of a valid ray with `t_min ≥ 0` through an 8-wide tree that [`fits`].
 #[inline(always)]
-unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, C: Counter>(
-    tree: &Tree<'_, 8>,
+unsafe fn closest<
+    const NX: bool,
+    const NY: bool,
+    const NZ: bool,
+    const FAST: bool,
+    S: Store,
+    C: Counter,
+>(
+    tree: &S,
     ray: &Ray,
     counter: &mut C,
 ) -> Option<Hit> {
@@ -209,29 +225,15 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
         // ---- leaf ----
         counter.node_visit();
         let before = best.t;
-        let (tri_blocks, mixed) = leaf_parts(tree, cur);
-        if let Some(leaf) = mixed {
-            shapes::closest_in_leaf(tree.shapes, leaf, ray, &mut best, counter);
-        }
         if leaf_frame.is_none() {
             // SAFETY: AVX2 forwarded.
             leaf_frame = Some(unsafe { frame::<FAST>(ray) });
         }
-        let Some(s) = &leaf_frame else {
+        let Some(f) = &leaf_frame else {
             unreachable!("made just above")
         };
-        for (b0, b1, lanes, bi) in block_pairs(tree, tri_blocks) {
-            if C::ENABLED {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
-            }
-            // SAFETY: AVX2 forwarded.
-            let Some(h) =
-                (unsafe { leaf_test::<FAST>((b0, b1, lanes), &r, s, (ray.t_max, best.t)) })
-            else {
-                continue;
-            };
-            take_closest(&h, (b0, b1, bi), ray, &mut best);
-        }
+        // SAFETY: AVX2 forwarded.
+        unsafe { tree.closest_in_leaf::<FAST, C>(cur, (ray, &r, f), &mut best, counter) };
         if best.t < before {
             // SAFETY: AVX2 forwarded.
             unsafe {
@@ -245,14 +247,21 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
             None => break,
         }
     }
-    hit_of(tree, ray, &best)
+    tree.finish(ray, &best)
 }
 
 /// Whether a valid ray with `t_min ≥ 0` hits anything in its range, through an 8-wide tree
 /// that [`fits`].
 #[inline(always)]
-unsafe fn any<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, C: Counter>(
-    tree: &Tree<'_, 8>,
+unsafe fn any<
+    const NX: bool,
+    const NY: bool,
+    const NZ: bool,
+    const FAST: bool,
+    S: Store,
+    C: Counter,
+>(
+    tree: &S,
     ray: &Ray,
     counter: &mut C,
 ) -> bool {
@@ -288,32 +297,16 @@ unsafe fn any<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, 
         }
         // ---- leaf ----
         counter.node_visit();
-        let (tri_blocks, mixed) = leaf_parts(tree, cur);
-        if let Some(leaf) = mixed {
-            if shapes::any_in_leaf(tree.shapes, leaf, ray, counter) {
-                return true;
-            }
-        }
         if leaf_frame.is_none() {
             // SAFETY: AVX2 forwarded.
             leaf_frame = Some(unsafe { frame::<FAST>(ray) });
         }
-        let Some(s) = &leaf_frame else {
+        let Some(f) = &leaf_frame else {
             unreachable!("made just above")
         };
-        for (b0, b1, lanes, _) in block_pairs(tree, tri_blocks) {
-            if C::ENABLED {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
-            }
-            // SAFETY: AVX2 forwarded.
-            let Some(h) =
-                (unsafe { leaf_test::<FAST>((b0, b1, lanes), &r, s, (ray.t_max, ray.t_max)) })
-            else {
-                continue;
-            };
-            if h.hit != 0 || fallback_hits(h.fallback, (b0, b1), ray) {
-                return true;
-            }
+        // SAFETY: AVX2 forwarded.
+        if unsafe { tree.any_in_leaf::<FAST, C>(cur, (ray, &r, f), counter) } {
+            return true;
         }
         // ---- pop ----
         match stack.pop() {
@@ -325,51 +318,70 @@ unsafe fn any<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, 
 
 /// Picks the instantiation of `$query` for the ray's octant and the tree's leaf test.
 macro_rules! by_octant {
-    ($query:ident, $tree:expr, $ray:expr, $c:expr) => {
-        match ($tree.fast, octant($ray)) {
+    ($query:ident, $fast:expr, $tree:expr, $ray:expr, $c:expr) => {
+        match ($fast, octant($ray)) {
             (false, (false, false, false)) => {
-                $query::<false, false, false, false, C>($tree, $ray, $c)
+                $query::<false, false, false, false, _, C>($tree, $ray, $c)
             }
             (false, (false, false, true)) => {
-                $query::<false, false, true, false, C>($tree, $ray, $c)
+                $query::<false, false, true, false, _, C>($tree, $ray, $c)
             }
             (false, (false, true, false)) => {
-                $query::<false, true, false, false, C>($tree, $ray, $c)
+                $query::<false, true, false, false, _, C>($tree, $ray, $c)
             }
-            (false, (false, true, true)) => $query::<false, true, true, false, C>($tree, $ray, $c),
+            (false, (false, true, true)) => {
+                $query::<false, true, true, false, _, C>($tree, $ray, $c)
+            }
             (false, (true, false, false)) => {
-                $query::<true, false, false, false, C>($tree, $ray, $c)
+                $query::<true, false, false, false, _, C>($tree, $ray, $c)
             }
-            (false, (true, false, true)) => $query::<true, false, true, false, C>($tree, $ray, $c),
-            (false, (true, true, false)) => $query::<true, true, false, false, C>($tree, $ray, $c),
-            (false, (true, true, true)) => $query::<true, true, true, false, C>($tree, $ray, $c),
+            (false, (true, false, true)) => {
+                $query::<true, false, true, false, _, C>($tree, $ray, $c)
+            }
+            (false, (true, true, false)) => {
+                $query::<true, true, false, false, _, C>($tree, $ray, $c)
+            }
+            (false, (true, true, true)) => $query::<true, true, true, false, _, C>($tree, $ray, $c),
             (true, (false, false, false)) => {
-                $query::<false, false, false, true, C>($tree, $ray, $c)
+                $query::<false, false, false, true, _, C>($tree, $ray, $c)
             }
-            (true, (false, false, true)) => $query::<false, false, true, true, C>($tree, $ray, $c),
-            (true, (false, true, false)) => $query::<false, true, false, true, C>($tree, $ray, $c),
-            (true, (false, true, true)) => $query::<false, true, true, true, C>($tree, $ray, $c),
-            (true, (true, false, false)) => $query::<true, false, false, true, C>($tree, $ray, $c),
-            (true, (true, false, true)) => $query::<true, false, true, true, C>($tree, $ray, $c),
-            (true, (true, true, false)) => $query::<true, true, false, true, C>($tree, $ray, $c),
-            (true, (true, true, true)) => $query::<true, true, true, true, C>($tree, $ray, $c),
+            (true, (false, false, true)) => {
+                $query::<false, false, true, true, _, C>($tree, $ray, $c)
+            }
+            (true, (false, true, false)) => {
+                $query::<false, true, false, true, _, C>($tree, $ray, $c)
+            }
+            (true, (false, true, true)) => $query::<false, true, true, true, _, C>($tree, $ray, $c),
+            (true, (true, false, false)) => {
+                $query::<true, false, false, true, _, C>($tree, $ray, $c)
+            }
+            (true, (true, false, true)) => $query::<true, false, true, true, _, C>($tree, $ray, $c),
+            (true, (true, true, false)) => $query::<true, true, false, true, _, C>($tree, $ray, $c),
+            (true, (true, true, true)) => $query::<true, true, true, true, _, C>($tree, $ray, $c),
         }
     };
 }
 
-/// The closest hit of a valid ray with `t_min ≥ 0` through an 8-wide tree that [`fits`].
+/// The closest hit of a valid ray with `t_min ≥ 0` through an 8-wide tree that [`fits`]:
+/// read from its arena where it has one, else from its nodes and blocks.
 ///
 /// # Safety
 /// The CPU must have AVX2 and POPCNT ([`NodeWidth::eight_available`](super::NodeWidth::eight_available)).
 #[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_hit<C: Counter>(
     tree: &Tree<'_, 8>,
+    arena: Option<&Arena8>,
     ray: &Ray,
     c: &mut C,
 ) -> Option<Hit> {
     debug_assert!(ray.t_min >= 0.0 && fits(tree.depth));
     // SAFETY: this function runs with AVX2.
-    unsafe { by_octant!(closest, tree, ray, c) }
+    unsafe {
+        match arena {
+            Some(a) => by_octant!(closest, tree.fast, a, ray, c),
+            None => by_octant!(closest, tree.fast, tree, ray, c),
+        }
+    }
 }
 
 /// Whether a valid ray with `t_min ≥ 0` hits anything, through an 8-wide tree that [`fits`].
@@ -377,8 +389,18 @@ pub(crate) unsafe fn closest_hit<C: Counter>(
 /// # Safety
 /// As [`closest_hit`].
 #[target_feature(enable = "avx2,popcnt")]
-pub(crate) unsafe fn any_hit<C: Counter>(tree: &Tree<'_, 8>, ray: &Ray, c: &mut C) -> bool {
+pub(crate) unsafe fn any_hit<C: Counter>(
+    tree: &Tree<'_, 8>,
+    arena: Option<&Arena8>,
+    ray: &Ray,
+    c: &mut C,
+) -> bool {
     debug_assert!(ray.t_min >= 0.0 && fits(tree.depth));
     // SAFETY: this function runs with AVX2.
-    unsafe { by_octant!(any, tree, ray, c) }
+    unsafe {
+        match arena {
+            Some(a) => by_octant!(any, tree.fast, a, ray, c),
+            None => by_octant!(any, tree.fast, tree, ray, c),
+        }
+    }
 }
