@@ -344,3 +344,82 @@ fn scanned_meshes_match_single_rays() {
         }
     }
 }
+
+/// Rays of one packet in every way the 8-wide culling loops must stay conservative:
+/// tiles that straddle a sign change of a direction component (mixed octants, which go ray
+/// by ray), lanes parallel to an axis with origins on the boxes' planes (`0·∞` in the
+/// slab test), lanes of one packet with different `t_max` (and some already closer than
+/// any hit), origins spread apart, and short packets at a batch's end; both widths.
+#[test]
+fn culled_packets_stay_the_single_rays() {
+    // The unit grid in z = 0 puts box planes at integers; a soup above it.
+    let mut tris = Vec::new();
+    for i in -8..8 {
+        for j in -8..8 {
+            let (x, y) = (i as f32, j as f32);
+            let p = |a: f32, b: f32| Vec3::new(x + a, y + b, 0.0);
+            tris.push(Triangle::new(p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0)));
+            tris.push(Triangle::new(p(0.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)));
+        }
+    }
+    let mut rng = Rng(25);
+    tris.extend(soup(1200, &mut rng));
+    for (width, wide) in builds(&tris) {
+        // Straight at the centre: the middle tiles hold both signs of x and y.
+        // 30 pixels: the tiles at 12..16 straddle the centre.
+        let cam = camera(Vec3::new(0.0, 0.0, -30.0), Vec3::ZERO, 30, 30, 0.9);
+        let c = check(&wide, &tiles(&cam, 30, 30), &format!("{width:?} centred tiles"));
+        if NodeWidth::eight_available() {
+            assert!(c.single_rays > 0 && c.packets > 0, "{c:?}");
+        }
+        // Eight lanes alternating the sign of x: one incoherent group.
+        let mixed: Vec<Ray> = (0..8)
+            .map(|k| {
+                let sx = if k % 2 == 0 { 0.05 } else { -0.05 };
+                Ray::new(Vec3::new(0.5, 0.5, 20.0), Vec3::new(sx, 0.01, -1.0))
+            })
+            .collect();
+        check(&wide, &mixed, &format!("{width:?} mixed signs"));
+        // Axis-parallel lanes: x (and for half the lanes y) exactly zero, origins on the
+        // grid's planes, others just off them; one direction sign throughout.
+        let mut parallel = Vec::new();
+        for k in 0..64 {
+            let x = (k % 8) as f32 - 4.0 + if k % 3 == 0 { 0.0 } else { 0.25 };
+            let y = (k / 8) as f32 - 4.0;
+            let dy = if k % 2 == 0 { 0.0 } else { 0.002 * k as f32 };
+            parallel.push(Ray::new(Vec3::new(x, y, 12.0), Vec3::new(0.0, dy, -1.0)));
+        }
+        let c = check(&wide, &parallel, &format!("{width:?} axis-parallel lanes"));
+        if NodeWidth::eight_available() {
+            assert!(c.packets > 0, "parallel lanes should make packets: {c:?}");
+        }
+        // Along x through the grid's plane z = 0 (every lane on a plane of every box).
+        let along: Vec<Ray> = (0..24)
+            .map(|k| Ray::new(Vec3::new(-20.0, k as f32 * 0.5 - 6.0, 0.0), Vec3::X))
+            .collect();
+        check(&wide, &along, &format!("{width:?} in the plane"));
+        // Different ranges in one packet: t_max around the hits, some below every hit.
+        let ranged: Vec<Ray> = tiles(&cam, 30, 30)
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let t_max = [5.0, 25.0, 28.0, 29.5, 30.0, 31.0, 40.0, f32::INFINITY][i % 8];
+                Ray::with_interval(r.origin, r.dir, (i % 3) as f32 * 0.5, t_max)
+            })
+            .collect();
+        check(&wide, &ranged, &format!("{width:?} ranges per lane"));
+        // Origins spread over the soup, directions nearly shared: a wide frustum.
+        let spread: Vec<Ray> = (0..256)
+            .map(|_| {
+                let d = Vec3::new(0.2, 0.3, -1.0) + rng.vec3(-0.05, 0.05);
+                Ray::new(rng.vec3(-10.0, 10.0) + Vec3::Z * 12.0, d.normalize())
+            })
+            .collect();
+        check(&wide, &spread, &format!("{width:?} spread origins"));
+        // Short packets at the end of a batch: 4 to 7 rays.
+        let rays = tiles(&cam, 30, 30);
+        for n in 12..16 {
+            check(&wide, &rays[500..500 + n], &format!("{width:?} {n} rays"));
+        }
+    }
+}

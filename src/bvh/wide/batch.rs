@@ -154,16 +154,19 @@ impl WideBvh {
             }
             return;
         }
+        // A ray alone takes the public single-ray query (the 8-wide kernel of `ray8/` where it
+        // applies), so an incoherent group costs what its rays cost alone.
+        let single = |r: &Ray, c: &mut C| alone(self, r, c);
         match &self.nodes {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: AVX2 was detected just above.
             Nodes::Four(nodes) => unsafe {
-                super::packet::trace4::<Q, C>(&self.tree(nodes), rays, out, counter, packets)
+                super::packet::trace4::<Q, C>(&self.tree(nodes), rays, out, counter, packets, single)
             },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above (8-wide nodes also exist only where AVX2 was detected).
             Nodes::Eight(nodes) => unsafe {
-                super::packet::trace8::<Q, C>(&self.tree(nodes), rays, out, counter, packets)
+                super::packet::trace8::<Q, C>(&self.tree(nodes), rays, out, counter, packets, single)
             },
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!("packets are traced on x86_64 only"),

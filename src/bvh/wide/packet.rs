@@ -54,6 +54,8 @@ use super::batch::{PacketCounts, MIN_PACKET, PACKET};
 
 mod any;
 mod closest;
+mod cull;
+mod frustum;
 
 /// A packet's rays, one per lane, as the node and triangle tests read them.
 pub(crate) struct Packet<L> {
@@ -188,22 +190,40 @@ pub(crate) trait PacketQuery: Query {
         counter: &mut C,
         stats: &mut PacketCounts,
     );
+
+    /// The answers for one packet's `rays` (sharing their direction signs, `t_min ≥ 0`)
+    /// through an 8-wide tree that `cull::fits`, culling whole nodes (`cull.rs`).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    unsafe fn culled<C: Counter>(
+        tree: &Tree<'_, 8>,
+        p: &Packet<F8>,
+        rays: &[Ray],
+        out: &mut [Self::Answer],
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    );
 }
 
-/// `Q` for a batch through `tree`: packets where the rays agree, else `single`.
+/// `Q` for a batch through `tree`: packets where the rays agree, else `single` (the public
+/// single-ray query, so that an incoherent batch costs what its rays cost alone plus the
+/// check). With `CULL` (an 8-wide tree that `cull::fits`), packets with `t_min ≥ 0` take
+/// the culling loops of `cull.rs`; the others take the per-lane loops.
 ///
 /// # Safety
 /// The CPU must have AVX2.
 #[inline(always)]
-unsafe fn trace<const W: usize, Q: PacketQuery, C: Counter>(
+unsafe fn trace<const W: usize, const CULL: bool, Q: PacketQuery, C: Counter>(
     tree: &Tree<'_, W>,
     rays: &[Ray],
     out: &mut [Q::Answer],
     counter: &mut C,
     stats: &mut PacketCounts,
     single: impl Fn(&Ray, &mut C) -> Q::Answer,
+    culled: impl Fn(&Tree<'_, W>, &[Ray], &mut [Q::Answer], &mut C, &mut PacketCounts),
 ) {
-    let mut stack = Vec::with_capacity((W - 1) * tree.depth + 1);
+    let mut stack = Vec::new();
     for (group, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
         let packet = if group.len() >= MIN_PACKET {
             coherent(group)
@@ -215,7 +235,9 @@ unsafe fn trace<const W: usize, Q: PacketQuery, C: Counter>(
                 stats.packets += 1;
                 stats.packet_rays += group.len() as u64;
                 // SAFETY (`Packet::new`): forwarded from the caller.
-                if nonneg {
+                if CULL && nonneg {
+                    culled(tree, group, out, counter, stats);
+                } else if nonneg {
                     let p = unsafe { Packet::<F8>::new::<true>(group) };
                     Q::packet::<W, F8, C, true>(tree, &p, group, out, &mut stack, counter, stats);
                 } else {
@@ -233,7 +255,7 @@ unsafe fn trace<const W: usize, Q: PacketQuery, C: Counter>(
     }
 }
 
-/// `Q` for a batch through a 4-wide tree, rays in AVX2 lanes.
+/// `Q` for a batch through a 4-wide tree, rays in AVX2 lanes; `single` answers a ray alone.
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -244,32 +266,63 @@ pub(crate) unsafe fn trace4<Q: PacketQuery, C: Counter>(
     out: &mut [Q::Answer],
     counter: &mut C,
     stats: &mut PacketCounts,
+    single: impl Fn(&Ray, &mut C) -> Q::Answer,
 ) {
-    // SAFETY: forwarded from the caller.
+    // SAFETY: forwarded from the caller. The culling loops are 8-wide only: never called.
     unsafe {
-        trace::<4, Q, C>(tree, rays, out, counter, stats, |r, c| {
-            super::traverse::query4::<Q, C>(tree, r, c)
+        trace::<4, false, Q, C>(tree, rays, out, counter, stats, single, |_, _, _, _, _| {
+            unreachable!("4-wide packets do not cull")
         })
     }
 }
 
-/// `Q` for a batch through an 8-wide tree, compiled with AVX2.
+/// `Q` for a batch through an 8-wide tree, compiled with AVX2; `single` answers a ray alone.
 ///
 /// # Safety
 /// The CPU must have AVX2 (and POPCNT, for the single rays: 8-wide trees exist only where
 /// both were detected).
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn trace8<Q: PacketQuery, C: Counter>(
     tree: &Tree<'_, 8>,
     rays: &[Ray],
     out: &mut [Q::Answer],
     counter: &mut C,
     stats: &mut PacketCounts,
+    single: impl Fn(&Ray, &mut C) -> Q::Answer,
 ) {
-    // SAFETY: forwarded from the caller (twice: the packets, and the single rays' AVX2 code).
+    // The closure touches no lane value: it passes rays on to the AVX2 function `culled`,
+    // which makes its packet there.
+    // SAFETY (the closure's call): the caller's AVX2, and `trace` calls it only for
+    // coherent groups with `t_min ≥ 0` through a tree that fits (`CULL`).
+    let cull = |t: &Tree<'_, 8>, r: &[Ray], o: &mut [Q::Answer], c: &mut C, s: &mut PacketCounts| unsafe {
+        culled::<Q, C>(t, r, o, c, s)
+    };
+    // SAFETY: forwarded from the caller.
     unsafe {
-        trace::<8, Q, C>(tree, rays, out, counter, stats, |r, c| {
-            super::traverse::query8::<Q, C>(tree, r, c)
-        })
+        if cull::fits(tree.depth) {
+            trace::<8, true, Q, C>(tree, rays, out, counter, stats, single, cull)
+        } else {
+            trace::<8, false, Q, C>(tree, rays, out, counter, stats, single, cull)
+        }
+    }
+}
+
+/// One coherent group with `t_min ≥ 0` through the culling loops.
+///
+/// # Safety
+/// The CPU must have AVX2; `rays` must agree ([`coherent`], with `t_min ≥ 0`) and `tree`
+/// must `cull::fits`.
+#[target_feature(enable = "avx2,popcnt")]
+unsafe fn culled<Q: PacketQuery, C: Counter>(
+    tree: &Tree<'_, 8>,
+    rays: &[Ray],
+    out: &mut [Q::Answer],
+    counter: &mut C,
+    stats: &mut PacketCounts,
+) {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        let p = Packet::<F8>::new::<true>(rays);
+        Q::culled::<C>(tree, &p, rays, out, counter, stats)
     }
 }

@@ -5,7 +5,7 @@ use super::{load, Packet, PacketQuery};
 use crate::bvh::traverse::Counter;
 use crate::bvh::wide::batch::{PacketCounts, PACKET};
 use crate::bvh::wide::node::{leaf_blocks, EMPTY_CHILD, LEAF_BIT};
-use crate::bvh::wide::simd::Lanes;
+use crate::bvh::wide::simd::{Lanes, F8};
 use crate::bvh::wide::traverse::{Any, Tree};
 use crate::geometry::Ray;
 
@@ -14,7 +14,7 @@ use crate::geometry::Ray;
 /// dispatched here.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn leaf_any<const W: usize, L: Lanes<PACKET>, C: Counter>(
+pub(super) fn leaf_any<const W: usize, L: Lanes<PACKET>, C: Counter>(
     tree: &Tree<'_, W>,
     code: u32,
     p: &Packet<L>,
@@ -134,5 +134,18 @@ impl PacketQuery for Any {
         for (lane, o) in out.iter_mut().enumerate() {
             *o = occluded & (1 << lane) != 0;
         }
+    }
+
+    #[inline(always)]
+    unsafe fn culled<C: Counter>(
+        tree: &Tree<'_, 8>,
+        p: &Packet<F8>,
+        rays: &[Ray],
+        out: &mut [bool],
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    ) {
+        // SAFETY: forwarded from the caller.
+        unsafe { super::cull::any::<C>(tree, p, rays, out, counter, stats) }
     }
 }

@@ -5,25 +5,64 @@ use super::{load, Packet, PacketQuery};
 use crate::bvh::traverse::Counter;
 use crate::bvh::wide::batch::{PacketCounts, PACKET};
 use crate::bvh::wide::node::{leaf_blocks, EMPTY_CHILD, LEAF_BIT};
-use crate::bvh::wide::simd::Lanes;
+use crate::bvh::wide::simd::{Lanes, F8};
 use crate::bvh::wide::traverse::{Closest, Tree};
 use crate::geometry::{closer, Hit, Ray};
 
 /// Each lane's closest hit so far.
-struct Best {
-    t: [f32; PACKET],
-    prim: [u32; PACKET],
-    u: [f32; PACKET],
-    v: [f32; PACKET],
+pub(super) struct Best {
+    pub(super) t: [f32; PACKET],
+    pub(super) prim: [u32; PACKET],
+    pub(super) u: [f32; PACKET],
+    pub(super) v: [f32; PACKET],
     /// Block and lane of the hit, for its normal.
-    at: [(u32, u32); PACKET],
+    pub(super) at: [(u32, u32); PACKET],
+}
+
+impl Best {
+    /// No hit yet: each lane's range is its ray's (the lanes past the rays at `−∞`, so
+    /// they never widen a bound taken over the lanes).
+    #[inline(always)]
+    pub(super) fn start(rays: &[Ray]) -> Self {
+        let mut best = Best {
+            t: [f32::NEG_INFINITY; PACKET],
+            prim: [u32::MAX; PACKET],
+            u: [0.0; PACKET],
+            v: [0.0; PACKET],
+            at: [(0, 0); PACKET],
+        };
+        for (lane, r) in rays.iter().enumerate() {
+            best.t[lane] = r.t_max;
+        }
+        best
+    }
+
+    /// Each ray's closest hit, into `out`.
+    #[inline(always)]
+    pub(super) fn answers<const W: usize>(&self, tree: &Tree<'_, W>, out: &mut [Option<Hit>]) {
+        for (lane, o) in out.iter_mut().enumerate() {
+            *o = if self.prim[lane] == u32::MAX {
+                None
+            } else {
+                let (b, l) = self.at[lane];
+                let tri = tree.blocks[b as usize].triangle(l as usize);
+                Some(Hit {
+                    t: self.t[lane],
+                    prim: self.prim[lane],
+                    u: self.u[lane],
+                    v: self.v[lane],
+                    normal: tri.scaled_normal().normalize_or_zero(),
+                })
+            };
+        }
+    }
 }
 
 /// The leaf `code` for the `active` lanes, closest hits. The one place a packet tests a
 /// leaf for closest hits: another block kind would be dispatched here.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn leaf_closest<const W: usize, L: Lanes<PACKET>, C: Counter>(
+pub(super) fn leaf_closest<const W: usize, L: Lanes<PACKET>, C: Counter>(
     tree: &Tree<'_, W>,
     code: u32,
     p: &Packet<L>,
@@ -89,16 +128,7 @@ impl PacketQuery for Closest {
         counter: &mut C,
         stats: &mut PacketCounts,
     ) {
-        let mut best = Best {
-            t: [f32::NEG_INFINITY; PACKET],
-            prim: [u32::MAX; PACKET],
-            u: [0.0; PACKET],
-            v: [0.0; PACKET],
-            at: [(0, 0); PACKET],
-        };
-        for (lane, r) in rays.iter().enumerate() {
-            best.t[lane] = r.t_max;
-        }
+        let mut best = Best::start(rays);
         stack.clear();
         let mut cur = 0u32;
         let mut active = p.lanes();
@@ -165,20 +195,19 @@ impl PacketQuery for Closest {
                 }
             }
         }
-        for (lane, o) in out.iter_mut().enumerate() {
-            *o = if best.prim[lane] == u32::MAX {
-                None
-            } else {
-                let (b, l) = best.at[lane];
-                let tri = tree.blocks[b as usize].triangle(l as usize);
-                Some(Hit {
-                    t: best.t[lane],
-                    prim: best.prim[lane],
-                    u: best.u[lane],
-                    v: best.v[lane],
-                    normal: tri.scaled_normal().normalize_or_zero(),
-                })
-            };
-        }
+        best.answers(tree, out);
+    }
+
+    #[inline(always)]
+    unsafe fn culled<C: Counter>(
+        tree: &Tree<'_, 8>,
+        p: &Packet<F8>,
+        rays: &[Ray],
+        out: &mut [Option<Hit>],
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    ) {
+        // SAFETY: forwarded from the caller.
+        unsafe { super::cull::closest::<C>(tree, p, rays, out, counter, stats) }
     }
 }
