@@ -368,7 +368,11 @@ fn culled_packets_stay_the_single_rays() {
         // Straight at the centre: the middle tiles hold both signs of x and y.
         // 30 pixels: the tiles at 12..16 straddle the centre.
         let cam = camera(Vec3::new(0.0, 0.0, -30.0), Vec3::ZERO, 30, 30, 0.9);
-        let c = check(&wide, &tiles(&cam, 30, 30), &format!("{width:?} centred tiles"));
+        let c = check(
+            &wide,
+            &tiles(&cam, 30, 30),
+            &format!("{width:?} centred tiles"),
+        );
         if NodeWidth::eight_available() {
             assert!(c.single_rays > 0 && c.packets > 0, "{c:?}");
         }

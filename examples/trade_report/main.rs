@@ -24,6 +24,7 @@
 //! shadow rays their hits cast by any hit, as the renderer traces them).
 
 mod knobs;
+mod packets;
 mod plot;
 mod report;
 #[path = "../support/mod.rs"]

@@ -357,6 +357,7 @@ pub(super) fn scene_report(path: &Path, o: &Options) -> Result<(String, String),
 
     if !o.auto_only {
         knobs(&mut text, &scene, &sample, scale, &params);
+        super::packets::packets(&mut text, &scene, &sample, scale);
     }
 
     // Auto.

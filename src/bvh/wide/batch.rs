@@ -161,12 +161,26 @@ impl WideBvh {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: AVX2 was detected just above.
             Nodes::Four(nodes) => unsafe {
-                super::packet::trace4::<Q, C>(&self.tree(nodes), rays, out, counter, packets, single)
+                super::packet::trace4::<Q, C>(
+                    &self.tree(nodes),
+                    rays,
+                    out,
+                    counter,
+                    packets,
+                    single,
+                )
             },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above (8-wide nodes also exist only where AVX2 was detected).
             Nodes::Eight(nodes) => unsafe {
-                super::packet::trace8::<Q, C>(&self.tree(nodes), rays, out, counter, packets, single)
+                super::packet::trace8::<Q, C>(
+                    &self.tree(nodes),
+                    rays,
+                    out,
+                    counter,
+                    packets,
+                    single,
+                )
             },
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!("packets are traced on x86_64 only"),

@@ -294,9 +294,10 @@ pub(crate) unsafe fn trace8<Q: PacketQuery, C: Counter>(
     // which makes its packet there.
     // SAFETY (the closure's call): the caller's AVX2, and `trace` calls it only for
     // coherent groups with `t_min ≥ 0` through a tree that fits (`CULL`).
-    let cull = |t: &Tree<'_, 8>, r: &[Ray], o: &mut [Q::Answer], c: &mut C, s: &mut PacketCounts| unsafe {
-        culled::<Q, C>(t, r, o, c, s)
-    };
+    let cull =
+        |t: &Tree<'_, 8>, r: &[Ray], o: &mut [Q::Answer], c: &mut C, s: &mut PacketCounts| unsafe {
+            culled::<Q, C>(t, r, o, c, s)
+        };
     // SAFETY: forwarded from the caller.
     unsafe {
         if cull::fits(tree.depth) {

@@ -42,10 +42,12 @@ pub(super) fn fits(depth: usize) -> bool {
     7 * depth < STACK
 }
 
-/// Whether the inner children that pass the frustum get the per-lane test too (else only
-/// leaf children do, and an inner child inherits the packet's active lanes, keyed by the
-/// frustum's entry).
-const LANES_AT_INNER: bool = true;
+/// Whether the inner children that pass the frustum get the per-lane test too. Off: only
+/// leaf children do (as Embree's coherent path tests rays at leaves only), and an inner
+/// child inherits the packet's active lanes, keyed by the frustum's entry — a lower bound of
+/// every lane's, so the pop still drops the lanes already closer. Off traced faster in the
+/// interleaved A/B of `docs/benchmarks.md` (issue #25, session 9).
+const LANES_AT_INNER: bool = false;
 
 /// Pending children: per entry a word of code and lanes, and the least entry distance of
 /// those lanes. Uninitialised until pushed.
