@@ -38,6 +38,12 @@
 //!
 //! # Files
 //!
+//! Through an 8-wide tree that fits the fixed stack, packets with `t_min ≥ 0` take the
+//! culling loops of `cull.rs` instead: one frustum test per node for the packet
+//! (`frustum.rs`, a superset of the lanes' tests), the per-lane test for the leaf children
+//! that pass, and a fixed stack. The per-lane loops below remain for 4-wide trees, negative
+//! `t_min` and trees too deep for that stack.
+//!
 //! This file makes packets and runs a batch through them; the node and triangle tests are
 //! the single-ray traversal's own (`kernel.rs`, with one box or triangle broadcast against
 //! the rays in the lanes); `closest.rs` and `any.rs` hold the two traversal loops.
