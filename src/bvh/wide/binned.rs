@@ -114,8 +114,21 @@ pub(crate) fn build<S: LeafPrims + ?Sized>(
     let tree = subtree(&mut refs, 0, bounds, centres, params);
     Ok(Bvh {
         nodes: tree.nodes,
-        prim_indices: refs.iter().map(|r| r.index).collect(),
+        prim_indices: indices_of(&refs),
     })
+}
+
+/// The refs' primitive indices, in order (on all threads with `parallel`).
+fn indices_of(refs: &[Ref]) -> Vec<u32> {
+    #[cfg(feature = "parallel")]
+    {
+        use rayon::prelude::*;
+        let mut out = Vec::with_capacity(refs.len());
+        refs.par_iter().map(|r| r.index).collect_into_vec(&mut out);
+        out
+    }
+    #[cfg(not(feature = "parallel"))]
+    refs.iter().map(|r| r.index).collect()
 }
 
 /// Each triangle's box and index, and the boxes of all boxes and all centres: the first
@@ -228,10 +241,20 @@ fn splice(nodes: &mut Vec<Node<Aabb>>, at: usize, sub: Subtree) {
         }
         n
     };
-    let mut it = sub.nodes.into_iter();
-    nodes[at] = fix(it.next().expect("a subtree has a root"));
-    nodes.extend(it.map(fix));
+    nodes[at] = fix(sub.nodes[0].clone());
+    // The top levels' subtrees are most of the tree, and copying them was serial: a copy
+    // of the whole node array at the root, after both halves were built.
+    if sub.nodes.len() >= SPLICE_PARALLEL_MIN {
+        use rayon::prelude::*;
+        nodes.par_extend(sub.nodes.into_par_iter().skip(1).map(fix));
+    } else {
+        nodes.extend(sub.nodes.into_iter().skip(1).map(fix));
+    }
 }
+
+/// Subtrees of at least this many nodes are spliced in parallel chunks.
+#[cfg(feature = "parallel")]
+const SPLICE_PARALLEL_MIN: usize = 1 << 15;
 
 type Side = (Aabb, Aabb);
 
@@ -433,15 +456,23 @@ fn truncate3(v: Vec3A) -> [usize; 3] {
 /// Moves the refs for which `left` holds to the front; returns how many there are and each
 /// side's box and centroid box.
 ///
-/// Which side a ref falls on is data the branch predictor cannot learn, and its misses were
-/// a third of the partition, so the refs are classified a block at a time without a branch
-/// (BlockQuicksort, Edelkamp & Weiß 2016): each block notes the offsets of its misplaced
-/// refs, and the two blocks' lists are swapped pairwise. The boxes are then taken in one
-/// pass over each side, which is branch-free too.
-fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Side, Side) {
-    let k = partition_in_blocks(refs, &left);
+/// Nodes of [`PARTITION_CHUNKED_MIN`] refs or more take the chunked partition (parallel with
+/// `parallel`), the others the serial block partition (`partition.rs` has both). The choice
+/// depends on the node's size alone, so the tree is the same with any number of threads and
+/// without `parallel`. The boxes are then taken in one pass over each side, branch-free.
+fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool + Sync) -> (usize, Side, Side) {
+    let k = if refs.len() >= PARTITION_CHUNKED_MIN {
+        super::partition::chunked(refs, &left)
+    } else {
+        super::partition::in_blocks(refs, &left)
+    };
     (k, side_boxes(&refs[..k]), side_boxes(&refs[k..]))
 }
+
+/// Nodes at least this large are partitioned in chunks ([`super::partition::chunked`]):
+/// the serial partition of the root and the top levels was, by the profile, the part of
+/// the binned build that ran on one thread on a 4.8M-triangle mesh.
+const PARTITION_CHUNKED_MIN: usize = 1 << 17;
 
 /// The box and the centroid box of `refs` (in parallel chunks for the top levels' large
 /// nodes, with `parallel`: unions, so the same boxes for any number of threads).
@@ -469,116 +500,4 @@ fn side_box3(refs: &[Ref]) -> (Box3, Box3) {
         c.grow(r.centre());
     }
     (b, c)
-}
-
-/// Refs classified per block of the partition (offsets fit a `u8`).
-const BLOCK: usize = 32;
-
-/// The partition itself: the front refs `left` holds for, how many.
-fn partition_in_blocks(refs: &mut [Ref], left: &impl Fn(&Ref) -> bool) -> usize {
-    // Invariant: refs[..l] are left, refs[r..] are right. A block's list holds the offsets
-    // (from `l` upwards, from `r - 1` downwards) of its refs on the wrong side, not yet
-    // swapped, from index `start`.
-    let (mut l, mut r) = (0usize, refs.len());
-    let mut wrong_l = [0u8; BLOCK];
-    let mut wrong_r = [0u8; BLOCK];
-    let (mut start_l, mut count_l, mut start_r, mut count_r) = (0, 0, 0, 0);
-    while r - l >= 2 * BLOCK {
-        if count_l == 0 {
-            start_l = 0;
-            // Branch-free: every offset is written, and the next overwrites it unless the
-            // ref was misplaced (`count <= i`, so the slot is always in the block).
-            for i in 0..BLOCK {
-                wrong_l[count_l] = i as u8;
-                count_l += !left(&refs[l + i]) as usize;
-            }
-        }
-        if count_r == 0 {
-            start_r = 0;
-            for i in 0..BLOCK {
-                wrong_r[count_r] = i as u8;
-                count_r += left(&refs[r - 1 - i]) as usize;
-            }
-        }
-        let m = count_l.min(count_r);
-        for k in 0..m {
-            let a = l + wrong_l[start_l + k] as usize;
-            let b = r - 1 - wrong_r[start_r + k] as usize;
-            refs.swap(a, b);
-        }
-        (start_l, count_l, start_r, count_r) = (start_l + m, count_l - m, start_r + m, count_r - m);
-        // A block whose misplaced refs are all swapped is wholly on its side.
-        if count_l == 0 {
-            l += BLOCK;
-        }
-        if count_r == 0 {
-            r -= BLOCK;
-        }
-    }
-    // What is left (under two blocks, and a block with unswapped refs) is classified again
-    // the plain way: everything in it is still between l and r.
-    while l < r {
-        if left(&refs[l]) {
-            l += 1;
-        } else {
-            r -= 1;
-            refs.swap(l, r);
-        }
-    }
-    l
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The block partition against a filter, for sizes around the block boundaries and
-    /// every mix of sides.
-    #[test]
-    fn block_partition_matches_a_filter() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
-        for n in [
-            0,
-            1,
-            2,
-            3,
-            BLOCK - 1,
-            BLOCK,
-            2 * BLOCK - 1,
-            2 * BLOCK,
-            2 * BLOCK + 1,
-            1000,
-            5000,
-        ] {
-            for left_per_mille in [0u64, 10, 500, 990, 1000] {
-                let mut refs: Vec<Ref> = (0..n as u32)
-                    .map(|index| {
-                        let x = (next() % 1000) as f32;
-                        let p = Vec3A::new(x, 0.0, 0.0);
-                        Ref {
-                            min: p,
-                            max: p,
-                            index,
-                        }
-                    })
-                    .collect();
-                let is_left = |r: &Ref| r.min.x < left_per_mille as f32;
-                let want = refs.iter().filter(|r| is_left(r)).count();
-                let mut before: Vec<u32> = refs.iter().map(|r| r.index).collect();
-                let k = partition_in_blocks(&mut refs, &is_left);
-                assert_eq!(k, want, "n {n}, left {left_per_mille}");
-                assert!(refs[..k].iter().all(is_left) && !refs[k..].iter().any(is_left));
-                let mut after: Vec<u32> = refs.iter().map(|r| r.index).collect();
-                before.sort_unstable();
-                after.sort_unstable();
-                assert_eq!(before, after, "a permutation");
-            }
-        }
-    }
 }

@@ -81,6 +81,7 @@ mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+mod partition;
 #[cfg(target_arch = "x86_64")]
 mod ray8;
 mod refit;
