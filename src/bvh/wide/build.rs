@@ -47,6 +47,8 @@ pub(crate) fn compile<const W: usize, S: LeafPrims + ?Sized>(
         src: &wide,
         tris,
         out: &mut out,
+        placed: place_leaves(&wide, tris).then(Vec::new),
+        placed_blocks: 0,
     };
     let root = &wide.nodes()[0];
     c.out.nodes.push(WideNode::<W>::EMPTY);
@@ -57,10 +59,66 @@ pub(crate) fn compile<const W: usize, S: LeafPrims + ?Sized>(
     } else {
         c.inner(0);
     }
+    let placed = c.placed.take();
+    finish(&mut out, placed, &wide, tris);
+    out
+}
+
+/// Whether the compile places the leaves and fills their blocks afterwards on all threads
+/// (`fill.rs`): with more than one thread, a tree large enough to pay for the tasks, and
+/// triangles only (a leaf holding spheres or cones is laid out by `shapes.rs` as it comes).
+/// Either way the compiled tree is the same.
+#[cfg(feature = "parallel")]
+fn place_leaves<S: LeafPrims + ?Sized>(bvh: &Bvh<Aabb>, tris: &S) -> bool {
+    const MIN_PRIMS: usize = 1 << 14;
+    rayon::current_num_threads() > 1
+        && bvh.prim_indices().len() >= MIN_PRIMS
+        && tris.all_triangles()
+}
+
+#[cfg(not(feature = "parallel"))]
+fn place_leaves<S: LeafPrims + ?Sized>(_: &Bvh<Aabb>, _: &S) -> bool {
+    false
+}
+
+/// Fills the placed leaves' blocks and each node's visiting order, side by side.
+#[cfg(feature = "parallel")]
+fn finish<const W: usize, S: LeafPrims + ?Sized>(
+    out: &mut Compiled<W>,
+    placed: Option<Vec<Placed>>,
+    bvh: &Bvh<Aabb>,
+    tris: &S,
+) {
+    use rayon::prelude::*;
+    let Compiled { nodes, blocks, .. } = out;
+    rayon::join(
+        || {
+            if let Some(leaves) = placed {
+                super::fill::fill(blocks, &leaves, bvh.prim_indices(), tris);
+            }
+        },
+        || nodes.par_iter_mut().for_each(|node| node.set_order()),
+    );
+}
+
+#[cfg(not(feature = "parallel"))]
+fn finish<const W: usize, S: LeafPrims + ?Sized>(
+    out: &mut Compiled<W>,
+    _: Option<Vec<Placed>>,
+    _: &Bvh<Aabb>,
+    _: &S,
+) {
     for node in &mut out.nodes {
         node.set_order();
     }
-    out
+}
+
+/// A leaf the node pass placed and did not fill (see [`Compiler::placed`]): the range of the
+/// source tree's primitive indices it holds. Its blocks follow the previous placed leaf's.
+pub(super) struct Placed {
+    // Read by `fill.rs` only, which exists with `parallel` only.
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    pub prims: Range<usize>,
 }
 
 /// What a compiled node is to hold: a source node's children (widened), or a given list.
@@ -88,6 +146,11 @@ struct Compiler<'a, const W: usize, S: ?Sized> {
     src: &'a Bvh<Aabb>,
     tris: &'a S,
     out: &'a mut Compiled<W>,
+    /// With `Some`, a leaf of triangles is given the next blocks' numbers and listed here
+    /// instead of being copied into them: `fill.rs` then fills them all on all threads.
+    placed: Option<Vec<Placed>>,
+    /// Blocks numbered so far (with `placed`).
+    placed_blocks: usize,
 }
 
 impl<const W: usize, S: LeafPrims + ?Sized> Compiler<'_, W, S> {
@@ -183,13 +246,20 @@ impl<const W: usize, S: LeafPrims + ?Sized> Compiler<'_, W, S> {
     /// four such leaves.
     fn leaf(&mut self, prims: Range<usize>, depth: usize) -> u32 {
         let all = self.src.prim_indices();
+        let blocks = prims.len().div_ceil(WIDTH);
+        if let (Some(placed), true) = (&mut self.placed, blocks <= MAX_BLOCKS_PER_LEAF) {
+            // The blocks `triangle_leaf` would append, numbered and left to `fill.rs`.
+            let first = self.placed_blocks;
+            self.placed_blocks += blocks;
+            placed.push(Placed { prims });
+            return leaf_code(first, blocks);
+        }
         // The leaves come mostly in the order of the index array, and the triangles they
         // gather are scattered in memory: fetching the next leaf's while this one is copied
         // hid most of the misses (armadillo build 12.8 → 11.7 ms, best of 50).
         for &i in all.iter().skip(prims.end).take(MAX_BLOCKS_PER_LEAF * WIDTH) {
             self.tris.prefetch(i as usize);
         }
-        let blocks = prims.len().div_ceil(WIDTH);
         if blocks <= MAX_BLOCKS_PER_LEAF {
             let out = &mut *self.out;
             return self
@@ -242,6 +312,13 @@ pub(crate) trait LeafPrims: Sync {
     }
     /// Appends the blocks of the leaf over the primitives `indices` and returns its code.
     fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, shapes: &mut Shapes) -> u32;
+    /// Whether every primitive is a triangle, so that every leaf is laid out as
+    /// [`triangle_leaf`] lays it out, from [`LeafPrims::triangle`] (asked with `parallel`
+    /// only, before filling the leaves on all threads).
+    #[cfg_attr(not(feature = "parallel"), allow(dead_code))]
+    fn all_triangles(&self) -> bool;
+    /// Primitive `i` as a triangle block holds it (asked only when [`LeafPrims::all_triangles`]).
+    fn triangle(&self, i: usize) -> Triangle;
 }
 
 impl LeafPrims for [Triangle] {
@@ -252,6 +329,13 @@ impl LeafPrims for [Triangle] {
     }
     fn emit(&self, indices: &[u32], blocks: &mut Vec<TriBlock>, _: &mut Shapes) -> u32 {
         triangle_leaf(indices, blocks, |i| self[i])
+    }
+    fn all_triangles(&self) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn triangle(&self, i: usize) -> Triangle {
+        self[i]
     }
 }
 
@@ -268,14 +352,24 @@ impl LeafPrims for [Shape] {
             .iter()
             .all(|&i| self[i as usize].as_triangle().is_some())
         {
-            let tri = |i: usize| {
-                self[i]
-                    .as_triangle()
-                    .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
-            };
-            return triangle_leaf(indices, blocks, tri);
+            return triangle_leaf(indices, blocks, |i| self.triangle(i));
         }
         super::shapes::emit_leaf(self, indices, blocks, shapes)
+    }
+    fn all_triangles(&self) -> bool {
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            self.par_iter().all(|s| s.as_triangle().is_some())
+        }
+        #[cfg(not(feature = "parallel"))]
+        self.iter().all(|s| s.as_triangle().is_some())
+    }
+    #[inline(always)]
+    fn triangle(&self, i: usize) -> Triangle {
+        self[i]
+            .as_triangle()
+            .unwrap_or(Triangle { v: [Vec3::NAN; 3] })
     }
 }
 
@@ -289,18 +383,24 @@ fn triangle_leaf(
 ) -> u32 {
     let first = blocks.len();
     for chunk in indices.chunks(WIDTH) {
-        let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
-        for (slot, &i) in local.iter_mut().zip(chunk) {
-            *slot = tri(i as usize);
-        }
-        let lanes: [u32; WIDTH] = [0, 1, 2, 3];
-        let mut b = TriBlock::new(&local, &lanes[..chunk.len()]);
-        for (lane, p) in b.prim.iter_mut().enumerate() {
-            *p = *chunk.get(lane).unwrap_or(&chunk[0]);
-        }
-        blocks.push(b);
+        blocks.push(triangle_block(chunk, &tri));
     }
     leaf_code(first, blocks.len() - first)
+}
+
+/// The block of the triangles `chunk` (1 to 4 indices, read through `tri`).
+#[inline(always)]
+pub(super) fn triangle_block(chunk: &[u32], tri: impl Fn(usize) -> Triangle) -> TriBlock {
+    let mut local = [Triangle { v: [Vec3::ZERO; 3] }; WIDTH];
+    for (slot, &i) in local.iter_mut().zip(chunk) {
+        *slot = tri(i as usize);
+    }
+    let lanes: [u32; WIDTH] = [0, 1, 2, 3];
+    let mut b = TriBlock::new(&local, &lanes[..chunk.len()]);
+    for (lane, p) in b.prim.iter_mut().enumerate() {
+        *p = *chunk.get(lane).unwrap_or(&chunk[0]);
+    }
+    b
 }
 
 /// Asks for the cache lines of `t` ahead of their use (a no-op off x86_64).

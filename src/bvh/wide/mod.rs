@@ -75,6 +75,7 @@
 mod batch;
 mod binned;
 mod build;
+mod fill;
 mod io;
 mod kernel;
 mod node;
