@@ -1,5 +1,6 @@
-//! The wide build is the same tree on any number of threads: its large nodes are binned, and
-//! their halves built, in parallel, and nothing of that may show in the result.
+//! The wide build is the same tree on any number of threads: its large nodes are binned,
+//! partitioned and their halves built in parallel, the compile fills the leaf blocks in
+//! parallel (with more than one thread), and nothing of that may show in the result.
 //!
 //! Uses `../shared/meshes/cgal-bunny00.obj` subdivided once (300k triangles, so the top
 //! levels take the parallel paths), and skips, saying so, when the shared data is absent.
@@ -7,8 +8,8 @@
 
 use std::path::Path;
 
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
-use bvhrender::geometry::Triangle;
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::geometry::{Shape, SpherePrim, Triangle};
 
 /// Each triangle cut into four at its edge midpoints.
 fn subdivide(tris: &[Triangle]) -> Vec<Triangle> {
@@ -26,25 +27,31 @@ fn subdivide(tris: &[Triangle]) -> Vec<Triangle> {
     out
 }
 
-#[test]
-fn wide_build_is_identical_on_one_and_two_threads() {
+/// The bunny subdivided once, or `None` (saying so) without the shared data.
+fn bunny_x4() -> Option<Vec<Triangle>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/meshes/cgal-bunny00.obj");
     if !path.is_file() {
         eprintln!("skipping: {} not found", path.display());
-        return;
+        return None;
     }
     let scene = bvhrender::scene::load(&path).expect("the bunny loads");
-    let tris = subdivide(&scene.triangles());
-    let build = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("a pool")
-            .install(|| WideBvh::build(&tris, &DEFAULT_PARAMS).expect("builds"))
-    };
-    let one = build(1);
+    Some(subdivide(&scene.triangles()))
+}
+
+/// `build` run in a pool of `threads` threads.
+fn on<T: Send>(threads: usize, build: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a pool")
+        .install(build)
+}
+
+/// The trees built on 2 and 3 threads against the one built on 1 (whose compile is serial).
+fn same_on_any_threads(build: impl Fn() -> WideBvh + Sync) {
+    let one = on(1, &build);
     for threads in [2, 3] {
-        let many = build(threads);
+        let many = on(threads, &build);
         assert_eq!(one.arity(), many.arity());
         assert_eq!(one.nodes(), many.nodes(), "{threads} threads: 4-wide nodes");
         assert_eq!(
@@ -54,5 +61,35 @@ fn wide_build_is_identical_on_one_and_two_threads() {
         );
         assert_eq!(one.blocks(), many.blocks(), "{threads} threads: blocks");
         assert_eq!(one.depth(), many.depth());
+        assert!(one == many, "{threads} threads: the whole tree");
     }
+}
+
+#[test]
+fn wide_build_is_identical_on_one_and_two_threads() {
+    let Some(tris) = bunny_x4() else { return };
+    same_on_any_threads(|| WideBvh::build(&tris, &DEFAULT_PARAMS).expect("builds"));
+}
+
+/// The 4-wide compile, and the build from a scene's shapes (triangles read through `Shape`).
+#[test]
+fn four_wide_and_shapes_are_identical_on_any_threads() {
+    let Some(tris) = bunny_x4() else { return };
+    let shapes: Vec<Shape> = tris.iter().map(|&t| Shape::Triangle(t)).collect();
+    let four = |prims: &[Shape]| {
+        WideBvh::from_shapes_as(prims, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
+            .expect("builds")
+    };
+    same_on_any_threads(|| four(&shapes));
+    let from_tris = on(2, || {
+        WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
+            .expect("builds")
+    });
+    assert!(from_tris == on(2, || four(&shapes)), "shapes or triangles");
+    // A few spheres among the triangles: their leaves are laid out as they come.
+    let mut mixed = shapes;
+    for t in tris.iter().step_by(10_007) {
+        mixed.push(Shape::Sphere(SpherePrim::new(t.v[0], 1e-3)));
+    }
+    same_on_any_threads(|| four(&mixed));
 }
