@@ -241,15 +241,19 @@ fn splice(nodes: &mut Vec<Node<Aabb>>, at: usize, sub: Subtree) {
         }
         n
     };
-    nodes[at] = fix(sub.nodes[0].clone());
     // The top levels' subtrees are most of the tree, and copying them was serial: a copy
     // of the whole node array at the root, after both halves were built.
-    if sub.nodes.len() >= SPLICE_PARALLEL_MIN {
+    if sub.nodes.len() >= SPLICE_PARALLEL_MIN && rayon::current_num_threads() > 1 {
         use rayon::prelude::*;
+        nodes[at] = fix(sub.nodes[0].clone());
         nodes.par_extend(sub.nodes.into_par_iter().skip(1).map(fix));
-    } else {
-        nodes.extend(sub.nodes.into_iter().skip(1).map(fix));
+        return;
     }
+    // `next` then the rest (not `skip(1)`): the rest keeps its exact length, so `extend`
+    // copies without a capacity check per node.
+    let mut it = sub.nodes.into_iter();
+    nodes[at] = fix(it.next().expect("a subtree has a root"));
+    nodes.extend(it.map(fix));
 }
 
 /// Subtrees of at least this many nodes are spliced in parallel chunks.
