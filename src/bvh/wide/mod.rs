@@ -75,12 +75,14 @@
 mod batch;
 mod binned;
 mod build;
+mod fill;
 mod io;
 mod kernel;
 mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+mod partition;
 #[cfg(target_arch = "x86_64")]
 mod ray8;
 mod refit;
