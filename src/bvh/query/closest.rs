@@ -49,12 +49,12 @@ pub(super) fn on_triangle(tris: &[Triangle], i: u32, p: DVec3) -> (f64, ClosestP
 }
 
 /// The best so far: smallest squared distance, ties to the lower index.
-pub(super) struct Best {
+pub(super) struct ClosestPointSoFar {
     pub(super) d2: f64,
     pub(super) hit: Option<ClosestPoint>,
 }
 
-impl Best {
+impl ClosestPointSoFar {
     pub(super) fn new() -> Self {
         Self {
             d2: f64::INFINITY,
@@ -83,7 +83,7 @@ pub fn brute_closest_point(tris: &[Triangle], p: DVec3) -> Option<ClosestPoint> 
     if !p.is_finite() {
         return None;
     }
-    let mut best = Best::new();
+    let mut best = ClosestPointSoFar::new();
     for i in 0..tris.len() as u32 {
         let (d2, h) = on_triangle(tris, i, p);
         let _ = best.offer(d2, h);
@@ -144,7 +144,7 @@ impl Bvh<Aabb> {
         let p32 = p.as_vec3();
         let shift = (p32.as_dvec3() - p).length();
         let limit = |d2: f64| cut_for(d2, shift);
-        let mut best = Best::new();
+        let mut best = ClosestPointSoFar::new();
         let mut cut = f32::INFINITY;
         if let Some(h) = hint.filter(|&h| (h as usize) < tris.len()) {
             let (d2, hit) = on_triangle(tris, h, p);

@@ -14,7 +14,7 @@ use glam::{DVec3, Vec3};
 use super::super::traverse::stack::SmallStack;
 use super::super::volume::Aabb;
 use super::super::Bvh;
-use super::closest::{cut_for, on_triangle, Best, ClosestPoint};
+use super::closest::{cut_for, on_triangle, ClosestPoint, ClosestPointSoFar};
 use crate::geometry::{Hit, Primitive, Ray, Triangle};
 
 /// A child slot's tag: a leaf (`LEAF | leaf index`), an inner node (its index), or empty.
@@ -142,7 +142,7 @@ impl QueryTree {
         }
         let p32 = p.as_vec3();
         let shift = (p32.as_dvec3() - p).length();
-        let mut best = Best::new();
+        let mut best = ClosestPointSoFar::new();
         let mut cut = f32::INFINITY;
         if let Some(&slot) = hint.and_then(|h| self.slot.get(h as usize)) {
             let (d2, hit) = on_triangle(&self.tris, slot, p);

@@ -1,6 +1,6 @@
 //! Brute force: every primitive, no tree. The oracle and the lecture's baseline column.
 
-use super::{Best, Counter, Traversal};
+use super::{ClosestHitSoFar, Counter, Traversal};
 use crate::bvh::volume::BoundingVolume;
 use crate::bvh::Bvh;
 use crate::geometry::{Hit, Primitive, Ray};
@@ -19,7 +19,7 @@ impl BruteForce {
         if !ray.is_valid() {
             return None;
         }
-        let mut best = Best::new(ray);
+        let mut best = ClosestHitSoFar::new(ray);
         for i in 0..prims.len() as u32 {
             best.test(prims, i, ray, counter);
         }

@@ -61,13 +61,13 @@ named_choice! {
 
 /// The closest hit so far. Starts at the ray's `t_max` with no primitive, so a hit exactly at
 /// `t_max` still counts.
-pub(crate) struct Best {
+pub(crate) struct ClosestHitSoFar {
     pub t: f32,
     pub prim: u32,
     pub hit: Option<PrimHit>,
 }
 
-impl Best {
+impl ClosestHitSoFar {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
         Self {
@@ -118,7 +118,7 @@ impl Best {
 /// question) whether an occluder was found. Each strategy writes its walk once, generic over
 /// `ANY`, and [`search_traversal!`] makes its [`Traversal`] of it.
 pub(crate) struct Search<const ANY: bool> {
-    best: Best,
+    best: ClosestHitSoFar,
     occluded: bool,
 }
 
@@ -127,7 +127,7 @@ impl<const ANY: bool> Search<ANY> {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
         Self {
-            best: Best::new(ray),
+            best: ClosestHitSoFar::new(ray),
             occluded: false,
         }
     }

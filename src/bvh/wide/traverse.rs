@@ -24,7 +24,7 @@
 use super::kernel::{slab_test, watertight, BlockPair, LaneHits, Shear, SlabRay};
 use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
 use super::order::{Order, StackSpace};
-use super::shapes::{self, At, Best, MixedLeaf, Shapes};
+use super::shapes::{self, At, ClosestLaneSoFar, MixedLeaf, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
@@ -203,7 +203,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
     // SAFETY: forwarded from the caller.
     let r = unsafe { RayData::<L>::new::<W, NONNEG_T_MIN>(ray) };
     let mut shear: Option<Shear<L>> = None;
-    let mut best = Best {
+    let mut best = ClosestLaneSoFar {
         t: ray.t_max,
         prim: u32::MAX,
         u: 0.0,
@@ -342,7 +342,11 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
 
 /// The hit `best` holds, if any, with its barycentrics and normal.
 #[inline(always)]
-pub(crate) fn hit_of<const W: usize>(tree: &Tree<'_, W>, ray: &Ray, best: &Best) -> Option<Hit> {
+pub(crate) fn hit_of<const W: usize>(
+    tree: &Tree<'_, W>,
+    ray: &Ray,
+    best: &ClosestLaneSoFar,
+) -> Option<Hit> {
     if best.prim == u32::MAX {
         return None;
     }
@@ -365,7 +369,7 @@ pub(crate) fn take_closest<const N: usize>(
     h: &LaneHits<N>,
     (b0, b1, bi): (&TriBlock, &TriBlock, usize),
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
 ) {
     let mut hits = h.hit | h.fallback;
     while hits != 0 {
@@ -387,7 +391,7 @@ pub(crate) fn take_closest<const N: usize>(
         };
         if closer(t, prim, best.t, best.prim) {
             let at = At::Tri((bi + lane / 4) as u32, l as u32);
-            *best = Best { t, prim, u, v, at };
+            *best = ClosestLaneSoFar { t, prim, u, v, at };
         }
     }
 }
@@ -420,7 +424,7 @@ fn fast_closest<const W: usize, C: Counter>(
     tree: &Tree<'_, W>,
     blocks: std::ops::Range<usize>,
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
     counter: &mut C,
 ) {
     for bi in blocks {
@@ -432,7 +436,7 @@ fn fast_closest<const W: usize, C: Counter>(
             if let Some(p) = block.triangle(l).intersect_fast(ray) {
                 if closer(p.t, block.prim[l], best.t, best.prim) {
                     let at = At::Tri(bi as u32, l as u32);
-                    *best = Best {
+                    *best = ClosestLaneSoFar {
                         t: p.t,
                         prim: block.prim[l],
                         u: p.u,

@@ -33,7 +33,7 @@ use std::arch::x86_64::*;
 
 use super::kernel::SLACK;
 use super::node::{Node8, LEAF_BIT};
-use super::shapes::{self, At, Best};
+use super::shapes::{self, At, ClosestLaneSoFar};
 use super::traverse::{fallback_hits, hit_of, take_closest, Tree};
 use crate::bvh::traverse::Counter;
 use crate::geometry::{Hit, Ray};
@@ -155,7 +155,7 @@ unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bo
     let shift = (NX as u32 | (NY as u32) << 1 | (NZ as u32) << 2) * 3;
     let mut leaf_frame: Option<Frame> = None;
     let mut stack = Stack::new();
-    let mut best = Best {
+    let mut best = ClosestLaneSoFar {
         t: ray.t_max,
         prim: u32::MAX,
         u: 0.0,

@@ -18,7 +18,7 @@ use std::arch::x86_64::*;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{closer, Cone, Primitive, Ray, F32_SCALE_MAX, F32_SCALE_MIN};
 
-use super::{pair, pair_len, At, Best, ConeBlock, MixedLeaf, SphereBlock};
+use super::{pair, pair_len, At, ClosestLaneSoFar, ConeBlock, MixedLeaf, SphereBlock};
 
 /// Eight f32 lanes; a mask is a `V8` whose true lanes have every bit set.
 #[derive(Clone, Copy)]
@@ -359,7 +359,7 @@ pub(super) fn closest<C: Counter>(
     leaf: &MixedLeaf,
     ray: &Ray,
     inv_a: f32,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
     counter: &mut C,
 ) {
     let r = RayLanes::new(ray, inv_a);
@@ -377,7 +377,7 @@ pub(super) fn closest<C: Counter>(
             let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
             if closer(t[l], b.prim[bl], best.t, best.prim) {
                 let at = At::Sphere(leaf.spheres[0] + (k + l / 4) as u32, bl as u32);
-                *best = Best {
+                *best = ClosestLaneSoFar {
                     t: t[l],
                     prim: b.prim[bl],
                     u: 0.0,
@@ -410,7 +410,7 @@ pub(super) fn closest<C: Counter>(
             let (b, bl) = if l < 4 { (b0, l) } else { (b1, l - 4) };
             if closer(t[l], b.prim[bl], best.t, best.prim) {
                 let at = At::Cone(leaf.cones[0] + (k + l / 4) as u32, bl as u32);
-                *best = Best {
+                *best = ClosestLaneSoFar {
                     t: t[l],
                     prim: b.prim[bl],
                     u: u[l],

@@ -265,7 +265,7 @@ pub(crate) enum At {
 }
 
 /// The best hit so far, by `(t, primitive index)` as [`closer`] orders them.
-pub(crate) struct Best {
+pub(crate) struct ClosestLaneSoFar {
     pub t: f32,
     pub prim: u32,
     pub u: f32,
@@ -283,7 +283,7 @@ pub(crate) fn closest_in_leaf<C: Counter>(
     shapes: &Shapes,
     leaf: &MixedLeaf,
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
     counter: &mut C,
 ) {
     let spheres = shapes.sphere_blocks(leaf);
@@ -347,14 +347,14 @@ fn pair_len(len0: usize, len1: usize, valid: u32) -> u64 {
 
 /// `prim`'s own test against `best`, over `[t_min, best.t]`.
 #[inline(always)]
-fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut Best) {
+fn scalar_closest<P: Primitive>(p: &P, prim: u32, at: At, ray: &Ray, best: &mut ClosestLaneSoFar) {
     let clipped = Ray {
         t_max: best.t,
         ..*ray
     };
     if let Some(h) = p.intersect(&clipped) {
         if closer(h.t, prim, best.t, best.prim) {
-            *best = Best {
+            *best = ClosestLaneSoFar {
                 t: h.t,
                 prim,
                 u: if matches!(at, At::Sphere(..)) {
@@ -376,7 +376,7 @@ fn closest_scalar<C: Counter>(
     cones: &[ConeBlock],
     leaf: &MixedLeaf,
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
     counter: &mut C,
 ) {
     for (k, b) in spheres.iter().enumerate() {
@@ -423,7 +423,7 @@ pub(crate) fn finish(
     shapes: &Shapes,
     tri_blocks: &[TriBlock],
     ray: &Ray,
-    best: &Best,
+    best: &ClosestLaneSoFar,
 ) -> (f32, f32, glam::Vec3) {
     let hit = PrimHit {
         t: best.t,
