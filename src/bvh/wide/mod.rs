@@ -86,6 +86,7 @@ mod ray8;
 mod refit;
 mod shapes;
 mod simd;
+mod stack;
 mod traverse;
 
 pub use batch::{PacketCounts, MIN_PACKET, PACKET};

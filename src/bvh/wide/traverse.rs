@@ -23,11 +23,12 @@
 
 use super::kernel::{slab_test, watertight, BlockPair, LaneHits, Shear, SlabRay};
 use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
-use super::order::{Order, StackSpace};
+use super::order::Order;
 use super::shapes::{self, At, ClosestLaneSoFar, MixedLeaf, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
+use super::stack::StackSpace;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{closer, Hit, Ray};
 
