@@ -5,7 +5,7 @@
 //! Contenders:
 //! - `generic`: today's generic tree over the shapes (`Bvh<Aabb>`, binned SAH, ordered
 //!   traversal), the renderer's layout for these scenes before issue #19;
-//! - `wide`: [`WideBvh::from_shapes`], mixed leaves (the renderer's default layout now);
+//! - `wide`: [`WideBvh::new`] over the shapes, mixed leaves (the renderer's default layout now);
 //! - `embree-medium` (with `--features bench-embree`): Embree 3, triangles as a triangle mesh
 //!   and spheres as its own sphere primitive (`RTC_GEOMETRY_TYPE_SPHERE_POINT`), medium build
 //!   quality, single rays. Embree has no open cone: its linear curves are round or capped
@@ -27,7 +27,7 @@ use std::time::Instant;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{NoCount, Ordered};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::WideBvh;
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Shape};
 use bvhrender::render::camera::{resolve, CameraOverride};
@@ -218,8 +218,7 @@ fn run_scene(name: &str, scene: &Scene, rounds: usize, peer: &Peer) {
         .expect("the SPD scenes build");
     let generic_build = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let wide = WideBvh::from_shapes(shapes, &bvhrender::bvh::wide::DEFAULT_PARAMS)
-        .expect("the SPD scenes build");
+    let wide = WideBvh::new(shapes, &WideParams::fast_build()).expect("the SPD scenes build");
     let wide_build = t.elapsed().as_secs_f64();
     let (primary, shadow) = rays(scene, &generic);
     let kinds = describe(shapes);

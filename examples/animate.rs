@@ -15,7 +15,7 @@ use std::path::PathBuf;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::{sah_growth, Bvh};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use bvhrender::render::measure::{on_one_thread, Stopwatch};
@@ -107,9 +107,10 @@ fn main() {
 }
 
 fn run(rest: &[Triangle], bounds: &Aabb, rays: &[Ray], frames: usize) {
-    let wparams = DEFAULT_PARAMS;
+    let wparams = WideParams::fast_build().build_params;
     let bparams = BuildParams::new();
-    let mut wide = WideBvh::build(rest, &wparams).expect("build");
+    let mut wide =
+        WideBvh::new(rest, &WideParams::fast_build().with_build_params(wparams)).expect("build");
     let mut binary = Bvh::<Aabb>::build(rest, BuilderKind::BinnedSah, &bparams).expect("build");
     println!(
         "{:>5} | {:>9} {:>9} {:>6} {:>6} {:>9} {:>9} | {:>9} {:>9} {:>6} {:>6}",
@@ -131,7 +132,10 @@ fn run(rest: &[Triangle], bounds: &Aabb, rays: &[Ray], frames: usize) {
         let moved = deform(rest, bounds, s);
         let (r, wrefit) = best(|| wide.refit(&moved));
         r.expect("refit");
-        let (fresh, wbuild) = best(|| WideBvh::build(&moved, &wparams).expect("build"));
+        let (fresh, wbuild) = best(|| {
+            WideBvh::new(&moved, &WideParams::fast_build().with_build_params(wparams))
+                .expect("build")
+        });
         let wg = wide.sah_growth(&moved, &wparams).expect("build");
         let trace =
             |t: &WideBvh| time(|| rays.iter().filter(|r| t.closest_hit(r).is_some()).count());

@@ -4,20 +4,20 @@
 //! ```text
 //! cargo run --release --example bigmesh -- tobj FILE.obj     # tobj alone, the loader's options
 //! cargo run --release --example bigmesh -- load FILE.obj     # bvhrender::scene::load
-//! cargo run --release --example bigmesh -- kernel FILE.obj   # load, then WideBvh::build
+//! cargo run --release --example bigmesh -- kernel FILE.obj   # load, then WideBvh::new
 //! cargo run --release --example bigmesh -- scaling FILE.obj  # the build on 1 and 2 threads
 //! ```
 //!
 //! Each mode prints its wall-clock time; run it under `/usr/bin/time -v` for the peak
 //! resident set. `kernel` is the baseline of the renderer's memory: the triangles and the
-//! wide tree, nothing else. `scaling` builds the wide tree (`WideBvh::build` with
-//! `DEFAULT_PARAMS`) in rayon pools of one and two threads, best of three each
+//! wide tree, nothing else. `scaling` builds the wide tree (`WideBvh::new` with
+//! `WideParams::fast_build()`) in rayon pools of one and two threads, best of three each
 //! (`BIGMESH_ROUNDS=n` for n), and checks that both trees are identical.
 
 use std::path::Path;
 use std::time::Instant;
 
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::geometry::Triangle;
 
 fn main() {
@@ -56,10 +56,10 @@ fn main() {
             let start = Instant::now();
             let tris = triangles(path);
             let loaded = start.elapsed().as_secs_f64();
-            let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).expect("the tree builds");
+            let wide = WideBvh::new(&tris, &WideParams::fast_build()).expect("the tree builds");
             println!(
                 "kernel: {} triangles, loaded in {loaded:.3} s, built in {:.3} s, {} node bytes",
-                wide.len(),
+                wide.prim_count(),
                 start.elapsed().as_secs_f64() - loaded,
                 wide.memory_bytes()
             );
@@ -82,7 +82,7 @@ fn main() {
                 for _ in 0..rounds.max(1) {
                     let start = Instant::now();
                     let wide = pool
-                        .install(|| WideBvh::build(&tris, &DEFAULT_PARAMS))
+                        .install(|| WideBvh::new(&tris, &WideParams::fast_build()))
                         .expect("the tree builds");
                     fastest = fastest.min(start.elapsed().as_secs_f64());
                     tree = Some(wide);
@@ -92,7 +92,7 @@ fn main() {
                 trees.push(tree.expect("built"));
             }
             let same = trees[0].blocks() == trees[1].blocks()
-                && trees[0].nodes() == trees[1].nodes()
+                && trees[0].nodes4() == trees[1].nodes4()
                 && trees[0].nodes8() == trees[1].nodes8()
                 && trees[0].depth() == trees[1].depth();
             println!(

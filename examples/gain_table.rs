@@ -122,7 +122,7 @@ fn main() {
         .collect();
     println!("| gain: brute force ÷ fastest BVH | {} |", gain.join(" | "));
     println!("| lecture's gain | {} |", lecture.join(" | "));
-    println!("\nColumns are sphere counts; every scene also has a ground polygon (two triangles). The BVH rows trace the renderer's default layout, the wide one (spheres in SIMD blocks of four beside the polygon's triangles, `WideBvh::from_shapes`); the generic row is the tree every builder traced before the wide layout took spheres.");
+    println!("\nColumns are sphere counts; every scene also has a ground polygon (two triangles). The BVH rows trace the renderer's default layout, the wide one (spheres in SIMD blocks of four beside the polygon's triangles, `WideBvh::new` over the shapes); the generic row is the tree every builder traced before the wide layout took spheres.");
 }
 
 fn join(xs: &[f64]) -> String {

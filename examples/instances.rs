@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::instance::{Instance, TwoLevelBvh, WideBlas};
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Triangle};
 use glam::{Affine3A, Quat, Vec3};
 
@@ -259,7 +259,7 @@ fn main() {
                         .collect::<Vec<_>>()
                 })
                 .collect();
-            let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).expect("build");
+            let wide = WideBvh::new(&tris, &WideParams::fast_build()).expect("build");
             let build = start.elapsed().as_secs_f64();
             let bytes = wide.memory_bytes() + wide.triangle_bytes();
             let t0 = Instant::now();
@@ -277,8 +277,8 @@ fn main() {
             report(
                 "flat",
                 count,
-                wide.len(),
-                wide.len(),
+                wide.prim_count(),
+                wide.prim_count(),
                 bytes,
                 0,
                 build,
@@ -289,8 +289,8 @@ fn main() {
         }
         "instanced" => {
             let blases = vec![
-                WideBlas::build(&mesh, &DEFAULT_PARAMS).expect("build"),
-                WideBlas::build(&ground(), &DEFAULT_PARAMS).expect("build"),
+                WideBlas::build(&mesh, &WideParams::fast_build().build_params).expect("build"),
+                WideBlas::build(&ground(), &WideParams::fast_build().build_params).expect("build"),
             ];
             let tl = TwoLevelBvh::build(
                 blases,

@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, PacketCounts, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, PacketCounts, WideBvh, WideParams};
 use bvhrender::bvh::NoCount;
 use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera, CameraOverride, AUTO_FOV_DEGREES};
@@ -165,8 +165,7 @@ fn main() {
             .map(|(x, y)| camera.ray(x, y))
             .collect();
         for width in [NodeWidth::Eight, NodeWidth::Four] {
-            let wide =
-                WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+            let wide = WideBvh::new(&tris, &WideParams::fast_build().with_width(width)).unwrap();
             // Shadow rays towards a point light above and behind the eye.
             let light = b.center()
                 + (spec_from(&camera) - b.center()) * 0.5
@@ -210,10 +209,10 @@ fn main() {
                 .count();
             let mut counts = PacketCounts::default();
             let mut out = vec![None; primary.len()];
-            wide.closest_hits_with(&primary, &mut out, &mut NoCount, &mut counts);
+            wide.closest_hits_counted(&primary, &mut out, &mut NoCount, &mut counts);
             let mut shadow_counts = PacketCounts::default();
             let mut occl = vec![false; shadow.len()];
-            wide.any_hits_with(&shadow, &mut occl, &mut NoCount, &mut shadow_counts);
+            wide.any_hits_counted(&shadow, &mut occl, &mut NoCount, &mut shadow_counts);
             println!(
                 "{name} ({} triangles, {}-wide): {} primary rays, {:.0} % hit; {} shadow rays",
                 tris.len(),

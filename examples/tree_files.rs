@@ -8,7 +8,7 @@
 //! Each time is the best of several rounds. The load is from memory through
 //! `Bvh::read_for` — checksum, every range, `Bvh::validate` and the scene hash of the
 //! primitives included — so it is what `--load-bvh` pays besides reading the file. The `wide`
-//! rows are the renderer's default wide tree (`WideBvh::build`, `DEFAULT_PARAMS`, the widest
+//! rows are the renderer's default wide tree (`WideBvh::new` with `WideParams::fast_build()`: the widest
 //! nodes this CPU runs) against `WideBvh::read_sized_for` (what `--load-bvh` calls, with the
 //! file's length), with the same checks; `TREE_FILES_PARTS=1` adds the parts and the reader
 //! of an input of unknown length, `WideBvh::read_for`. A glTF scene whose
@@ -22,7 +22,7 @@ use std::time::Instant;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{Provenance, StoredVolume};
 use bvhrender::bvh::volume::{Aabb, Kdop18, Sphere};
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::Triangle;
 
@@ -62,12 +62,15 @@ fn row<V: StoredVolume>(tris: &[Triangle], builder: BuilderKind) {
 }
 
 fn wide_row(tris: &[Triangle]) {
-    let (build, wide) = best_of(3, || WideBvh::build(tris, &DEFAULT_PARAMS).unwrap());
-    let provenance = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+    let (build, wide) = best_of(3, || WideBvh::new(tris, &WideParams::fast_build()).unwrap());
+    let provenance = Provenance::new(tris).built_by(
+        BuilderKind::BinnedSah,
+        &WideParams::fast_build().build_params,
+    );
     let mut file = Vec::new();
     let (save, ()) = best_of(3, || {
         file.clear();
-        wide.write_with(&mut file, &provenance).unwrap();
+        wide.write_with_provenance(&mut file, &provenance).unwrap();
     });
     let len = file.len() as u64;
     let (load, back) = best_of(5, || WideBvh::read_sized_for(&file[..], len, tris).unwrap());
@@ -109,13 +112,16 @@ fn two_level_row(instances: &bvhrender::scene::MeshInstances) {
     let (build, tree) = best_of(3, || {
         let blases = meshes
             .iter()
-            .map(|m| WideBlas::build(m, &DEFAULT_PARAMS).unwrap())
+            .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
             .collect();
         TwoLevelBvh::build(blases, &placed, BuilderKind::BinnedSah, &params).unwrap()
     });
     let provenance = TwoLevelProvenance::new(&meshes, &placed)
         .built_by(BuilderKind::BinnedSah, &params)
-        .blases_built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+        .blases_built_by(
+            BuilderKind::BinnedSah,
+            &WideParams::fast_build().build_params,
+        );
     let mut file = Vec::new();
     let (save, ()) = best_of(3, || {
         file.clear();

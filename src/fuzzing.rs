@@ -218,7 +218,7 @@ pub fn load_wide_bytes(data: &[u8]) {
         };
         check_wide_against_brute(&wide);
         let mut again = Vec::new();
-        wide.write_with(&mut again, &provenance)
+        wide.write_with_provenance(&mut again, &provenance)
             .expect("writing to memory succeeds");
         let back = WideBvh::read_from(&again[..]).expect("a written tree loads");
         assert!(back == wide, "the round trip changed the tree");
@@ -229,7 +229,7 @@ pub fn load_wide_bytes(data: &[u8]) {
 /// (every index is in exactly one block lane of a tree that loaded).
 pub fn wide_shapes(wide: &crate::bvh::wide::WideBvh) -> Vec<Shape> {
     let mut shapes =
-        vec![Shape::Triangle(Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)); wide.len()];
+        vec![Shape::Triangle(Triangle::new(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO)); wide.prim_count()];
     for b in wide.blocks() {
         for (lane, &p) in b.prim.iter().enumerate() {
             shapes[p as usize] = Shape::Triangle(b.triangle(lane));

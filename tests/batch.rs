@@ -8,7 +8,7 @@ mod common;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, PacketCounts, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, PacketCounts, WideBvh, WideParams};
 use bvhrender::bvh::{Bvh, NoCount};
 use bvhrender::geometry::{Hit, Ray, Triangle};
 use common::Rng;
@@ -35,7 +35,7 @@ fn check(wide: &WideBvh, rays: &[Ray], what: &str) -> PacketCounts {
     let mut closest = vec![None; rays.len()];
     let mut any = vec![false; rays.len()];
     let mut counts = PacketCounts::default();
-    wide.closest_hits_with(rays, &mut closest, &mut NoCount, &mut counts);
+    wide.closest_hits_counted(rays, &mut closest, &mut NoCount, &mut counts);
     wide.any_hits(rays, &mut any);
     for (i, r) in rays.iter().enumerate() {
         assert_eq!(
@@ -121,7 +121,7 @@ fn builds(tris: &[Triangle]) -> Vec<(NodeWidth, WideBvh)> {
     WIDTHS
         .iter()
         .map(|&w| {
-            let b = WideBvh::build_as(tris, &DEFAULT_PARAMS, WideBuilder::Binned, w).unwrap();
+            let b = WideBvh::new(tris, &WideParams::fast_build().with_width(w)).unwrap();
             (w, b)
         })
         .collect()
@@ -291,7 +291,7 @@ fn batch_sizes_around_a_packet() {
         }
     }
     // An empty tree answers every ray with a miss.
-    let empty = WideBvh::build(&[], &DEFAULT_PARAMS).unwrap();
+    let empty = WideBvh::new::<Triangle>(&[], &WideParams::fast_build()).unwrap();
     check(&empty, &rays[..17], "empty tree");
 }
 

@@ -9,7 +9,7 @@ use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::instance::{Blas, Instance, InstanceError, MeshBlas, TwoLevelBvh, WideBlas};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::{Aabb, Obb};
-use bvhrender::bvh::wide::DEFAULT_PARAMS;
+use bvhrender::bvh::wide::WideParams;
 use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Triangle};
 use common::{bumpy_grid, Rng};
 use glam::{Affine3A, DVec3, Quat, Vec3};
@@ -259,7 +259,7 @@ fn agrees_with_brute_force_over_flattened_triangles() {
         ] {
             let blases: Vec<WideBlas> = meshes
                 .iter()
-                .map(|m| WideBlas::build(m, &DEFAULT_PARAMS).unwrap())
+                .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
                 .collect();
             let tl = TwoLevelBvh::build(blases, &instances, builder, &BuildParams::new()).unwrap();
             assert_eq!(tl.flat_len(), flat.len());
@@ -312,7 +312,7 @@ fn batch_queries_equal_single_ones_and_ids_round_trip() {
     let flat = flatten(&meshes, &instances);
     let blases: Vec<WideBlas> = meshes
         .iter()
-        .map(|m| WideBlas::build(m, &DEFAULT_PARAMS).unwrap())
+        .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
         .collect();
     let tl = TwoLevelBvh::build(
         blases,
@@ -356,7 +356,8 @@ fn nothing_leaks_through_shared_edges_of_an_instance() {
     for scale in [1e-4f32, 1.0, 1e4] {
         for inst in placements(&mut rng, 6, scale, Vec3::splat(3.0 * scale)) {
             let inst = Instance { blas: 0, ..inst };
-            let blases = vec![WideBlas::build(&mesh, &DEFAULT_PARAMS).unwrap()];
+            let blases =
+                vec![WideBlas::build(&mesh, &WideParams::fast_build().build_params).unwrap()];
             let tl =
                 TwoLevelBvh::build(blases, &[inst], BuilderKind::BinnedSah, &BuildParams::new())
                     .unwrap();
@@ -397,7 +398,8 @@ fn no_shadow_self_intersection_at_any_scale() {
         let mut total = 0;
         for inst in placements(&mut rng, 4, scale, Vec3::splat(offset)) {
             let inst = Instance { blas: 0, ..inst };
-            let blases = vec![WideBlas::build(&mesh, &DEFAULT_PARAMS).unwrap()];
+            let blases =
+                vec![WideBlas::build(&mesh, &WideParams::fast_build().build_params).unwrap()];
             let tl =
                 TwoLevelBvh::build(blases, &[inst], BuilderKind::Sah, &BuildParams::new()).unwrap();
             let centre = inst.transform.transform_point3(Vec3::ZERO);
@@ -434,7 +436,7 @@ fn no_shadow_self_intersection_at_any_scale() {
 
 #[test]
 fn bad_instances_are_named_errors() {
-    let blases = vec![WideBlas::build(&grid(2), &DEFAULT_PARAMS).unwrap()];
+    let blases = vec![WideBlas::build(&grid(2), &WideParams::fast_build().build_params).unwrap()];
     let ok = Instance {
         blas: 0,
         transform: Affine3A::IDENTITY,

@@ -7,7 +7,7 @@ mod common;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind};
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::{sah_growth, Bvh, RefitError};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use common::{bumpy_grid, key, rays_at, Rng};
@@ -118,15 +118,19 @@ fn refit_equals_fresh_build_for_every_kind() {
 
 #[test]
 fn wide_refit_equals_fresh_build() {
-    let params = bvhrender::bvh::wide::DEFAULT_PARAMS;
+    let params = WideParams::fast_build().build_params;
     let tris = grid(40);
     for width in [NodeWidth::Four, NodeWidth::Eight] {
         for builder in WideBuilder::ALL {
-            let mut wide = WideBvh::build_as(&tris, &params, builder, width).expect("build");
+            let wide_params = WideParams::fast_build()
+                .with_build_params(params)
+                .with_builder(builder)
+                .with_width(width);
+            let mut wide = WideBvh::new(&tris, &wide_params).expect("build");
             for (frame, s) in [0.5f32, 1.3, 0.0].into_iter().enumerate() {
                 let moved = deform(&tris, s);
                 wide.refit(&moved).expect("refit");
-                let fresh = WideBvh::build_as(&moved, &params, builder, width).expect("fresh");
+                let fresh = WideBvh::new(&moved, &wide_params).expect("fresh");
                 let rays = rays_at(&moved, 800, &mut Rng(100 + frame as u64));
                 let (expected, occluded) = oracle(&moved, &rays);
                 for (i, r) in rays.iter().enumerate() {
@@ -142,7 +146,7 @@ fn wide_refit_equals_fresh_build() {
                 }
             }
             // Back at rest, the refitted tree is the built one, box for box.
-            let rebuilt = WideBvh::build_as(&tris, &params, builder, width).expect("build");
+            let rebuilt = WideBvh::new(&tris, &wide_params).expect("build");
             assert_eq!(wide, rebuilt, "{builder} {width:?}: refit at rest");
         }
     }
@@ -177,8 +181,9 @@ fn sah_growth_is_reported() {
         "a twisted, torn grid costs more refitted: {g:?}"
     );
 
-    let wparams = bvhrender::bvh::wide::DEFAULT_PARAMS;
-    let mut wide = WideBvh::build(&tris, &wparams).unwrap();
+    let wparams = WideParams::fast_build().build_params;
+    let mut wide =
+        WideBvh::new(&tris, &WideParams::fast_build().with_build_params(wparams)).unwrap();
     wide.refit(&moved).unwrap();
     let wg = wide.sah_growth(&moved, &wparams).unwrap();
     assert!(wg.ratio() > 1.0, "{wg:?}");
@@ -211,7 +216,11 @@ fn bad_input_is_a_typed_error_and_changes_nothing() {
         "{msg}"
     );
 
-    let mut wide = WideBvh::build(&tris, &BuildParams::new()).unwrap();
+    let mut wide = WideBvh::new(
+        &tris,
+        &WideParams::fast_build().with_build_params(BuildParams::new()),
+    )
+    .unwrap();
     let before = wide.clone();
     assert!(matches!(
         wide.refit(&[]),
@@ -236,7 +245,11 @@ fn wide_refit_refuses_a_tree_of_spheres() {
         Vec3::new(0.0, 0.0, 3.0),
         0.5,
     )));
-    let mut wide = WideBvh::from_shapes(&shapes, &BuildParams::new()).unwrap();
+    let mut wide = WideBvh::new(
+        &shapes,
+        &WideParams::fast_build().with_build_params(BuildParams::new()),
+    )
+    .unwrap();
     assert!(!wide.triangles_only());
     let err = wide.refit(&tris).unwrap_err();
     assert!(
@@ -245,7 +258,11 @@ fn wide_refit_refuses_a_tree_of_spheres() {
     );
     // All triangles given as shapes: a triangle tree, which refits.
     shapes.pop();
-    let mut wide = WideBvh::from_shapes(&shapes, &BuildParams::new()).unwrap();
+    let mut wide = WideBvh::new(
+        &shapes,
+        &WideParams::fast_build().with_build_params(BuildParams::new()),
+    )
+    .unwrap();
     assert!(wide.triangles_only());
     wide.refit(&deform(&tris, 0.5)).unwrap();
 }

@@ -7,7 +7,7 @@ mod common;
 use bvhrender::bvh::build::{reinsert, BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::traverse::{BruteForce, Dfs, NoCount, Ordered, PriorityQueue, Traversal};
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, Kdop14, Obb, Sphere};
-use bvhrender::bvh::wide::{WideBuilder, WideBvh};
+use bvhrender::bvh::wide::{WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
 use common::{key, rays_at, shared_dir, triangle_soup, Rng};
@@ -166,7 +166,13 @@ fn slivers_get_strictly_better_and_the_wide_quality_build_agrees() {
     let quality = params.with_reinsertion_rounds(DEFAULT_REINSERTION_ROUNDS);
     let better = Bvh::<Aabb>::build(&tris, BuilderKind::Sah, &quality).unwrap();
     assert!(sah(&better, &params) < 0.98 * sah(&plain, &params));
-    let wide = WideBvh::build_with(&tris, &params, WideBuilder::Quality).unwrap();
+    let wide = WideBvh::new(
+        &tris,
+        &WideParams::fast_build()
+            .with_build_params(params)
+            .with_builder(WideBuilder::Quality),
+    )
+    .unwrap();
     for ray in rays_at(&tris, 200, &mut rng) {
         assert_eq!(
             wide.closest_hit(&ray),

@@ -75,13 +75,14 @@ fn far_ray_origins_lose_no_hit() {
 
 /// The wide layouts (8- and 4-wide) over the scene's triangles equal brute force over them.
 fn assert_wide_agrees(prims: &[Shape], rays: &[Ray], what: &str) {
-    use bvhrender::bvh::wide::{NodeWidth, WideBvh};
+    use bvhrender::bvh::wide::{NodeWidth, WideBvh, WideParams};
     let tris: Vec<Triangle> = prims.iter().filter_map(Shape::as_triangle).collect();
     for layout in [NodeWidth::Widest, NodeWidth::Four] {
         let bvh: Bvh<Aabb> = BuilderKind::BinnedSah
             .build(&tris, &BuildParams::new())
             .unwrap();
-        let wide = WideBvh::from_bvh_as(bvh, &tris, layout);
+        let wide =
+            WideBvh::compile(bvh, &tris, &WideParams::fast_build().with_width(layout)).unwrap();
         for (i, ray) in rays.iter().enumerate() {
             let expect = key(BruteForce::closest(&tris, ray, &mut NoCount));
             assert_eq!(

@@ -14,7 +14,7 @@ use bvhrender::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBl
 use bvhrender::bvh::io::{checksum_for_fuzzing, LoadError, Provenance, VERSION};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_two_level_against_brute, load_two_level_bytes};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
@@ -72,7 +72,7 @@ fn placements(n: usize, meshes: u32, rng: &mut Rng) -> Vec<Instance> {
 fn build(meshes: &[Vec<Triangle>], instances: &[Instance], builder: BuilderKind) -> Tree {
     let blases = meshes
         .iter()
-        .map(|m| WideBlas::build(m, &DEFAULT_PARAMS).unwrap())
+        .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
         .collect();
     TwoLevelBvh::build(blases, instances, builder, &BuildParams::new()).unwrap()
 }
@@ -80,7 +80,10 @@ fn build(meshes: &[Vec<Triangle>], instances: &[Instance], builder: BuilderKind)
 fn provenance(meshes: &[Vec<Triangle>], instances: &[Instance]) -> TwoLevelProvenance {
     TwoLevelProvenance::new(meshes, instances)
         .built_by(BuilderKind::BinnedSah, &BuildParams::new())
-        .blases_built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS)
+        .blases_built_by(
+            BuilderKind::BinnedSah,
+            &WideParams::fast_build().build_params,
+        )
 }
 
 fn save(tree: &Tree, meshes: &[Vec<Triangle>], instances: &[Instance]) -> Vec<u8> {
@@ -294,9 +297,9 @@ fn other_layouts_and_versions_are_refused() {
     let instances = placements(5, 2, &mut Rng(2));
     let tree = build(&meshes, &instances, BuilderKind::BinnedSah);
     let file = save(&tree, &meshes, &instances);
-    let wide = WideBvh::build(&meshes[0], &DEFAULT_PARAMS).unwrap();
+    let wide = WideBvh::new(&meshes[0], &WideParams::fast_build()).unwrap();
     let mut flat = Vec::new();
-    wide.write_with(&mut flat, &Provenance::new(&meshes[0]))
+    wide.write_with_provenance(&mut flat, &Provenance::new(&meshes[0]))
         .unwrap();
     assert_eq!(
         Tree::read_from(&flat[..]),

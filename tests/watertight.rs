@@ -9,7 +9,7 @@ use std::collections::BTreeSet;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{NoCount, Ordered, Traversal};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{LeafTest, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{LeafTest, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Fast, Primitive, Ray, Triangle};
 use common::Rng;
@@ -255,7 +255,7 @@ fn no_ray_escapes_closed_meshes() {
         let (rays, watertight_leaks) = leaks(&tris, &bvh, mesh);
         let (_, fast_leaks) = leaks(Fast::slice(&tris), &bvh, mesh);
         // The wide layout with each leaf test, on the same rays.
-        let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+        let wide = WideBvh::new(&tris, &WideParams::fast_build()).unwrap();
         let wide_watertight = wide_leaks(&wide, mesh);
         let wide_fast = wide_leaks(&wide.clone().with_leaf_test(LeafTest::Fast), mesh);
         eprintln!(

@@ -18,10 +18,10 @@ fn layouts() -> Vec<NodeWidth> {
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Primitive, Ray, Triangle};
-use common::Rng;
+use common::{triangle_soup, Rng};
 use glam::Vec3;
 
 fn soup(n: usize, size: f32, rng: &mut Rng) -> Vec<Triangle> {
@@ -120,9 +120,12 @@ fn random_soups_agree_with_brute_force() {
         let rays = rays(&tris, 600, &mut rng);
         for builder in WideBuilder::ALL {
             for layout in layouts() {
-                let params = BuildParams::new().with_max_leaf_size(leaf);
-                let wide = WideBvh::build_as(&tris, &params, builder, layout).unwrap();
-                assert_eq!(wide.len(), n);
+                let params = WideParams::fast_build()
+                    .with_build_params(BuildParams::new().with_max_leaf_size(leaf))
+                    .with_builder(builder)
+                    .with_width(layout);
+                let wide = WideBvh::new(&tris, &params).unwrap();
+                assert_eq!(wide.prim_count(), n);
                 assert_eq!(wide.arity(), layout.width());
                 let what = format!("{n} tris, {builder}, {layout:?}");
                 check_against_brute(&tris, &wide, &rays, &what);
@@ -157,8 +160,7 @@ fn rays_from_surfaces_reject_as_the_scalar_test_does() {
             })
             .collect();
         for layout in layouts() {
-            let wide =
-                WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, layout).unwrap();
+            let wide = WideBvh::new(&tris, &WideParams::fast_build().with_width(layout)).unwrap();
             check_against_brute(
                 &tris,
                 &wide,
@@ -179,7 +181,12 @@ fn every_builder_compiles_and_agrees() {
             let params = BuildParams::new().with_arity(arity);
             let bvh: Bvh<Aabb> = kind.build(&tris, &params).unwrap();
             for layout in layouts() {
-                let wide = WideBvh::from_bvh_as(bvh.clone(), &tris, layout);
+                let wide = WideBvh::compile(
+                    bvh.clone(),
+                    &tris,
+                    &WideParams::fast_build().with_width(layout),
+                )
+                .unwrap();
                 let what = format!("{kind} arity {arity} {layout:?}");
                 check_against_brute(&tris, &wide, &rays, &what);
             }
@@ -202,8 +209,13 @@ fn shared_edges_and_vertices_never_leak() {
         }
     }
     for layout in layouts() {
-        let wide =
-            WideBvh::build_as(&tris, &BuildParams::new(), WideBuilder::Binned, layout).unwrap();
+        let wide = WideBvh::new(
+            &tris,
+            &WideParams::fast_build()
+                .with_build_params(BuildParams::new())
+                .with_width(layout),
+        )
+        .unwrap();
         grid_rays_never_leak(&tris, &wide, n);
     }
 }
@@ -253,7 +265,13 @@ fn ties_go_to_the_lowest_index() {
     for layout in layouts() {
         for leaf in [1, 4, 8] {
             let params = BuildParams::new().with_max_leaf_size(leaf);
-            let wide = WideBvh::build_as(&tris, &params, WideBuilder::Binned, layout).unwrap();
+            let wide = WideBvh::new(
+                &tris,
+                &WideParams::fast_build()
+                    .with_build_params(params)
+                    .with_width(layout),
+            )
+            .unwrap();
             let hit = wide.closest_hit(&Ray::new(Vec3::ZERO, Vec3::Z)).unwrap();
             assert_eq!((hit.prim, hit.t), (3, 2.0), "{layout:?} leaf {leaf}");
         }
@@ -263,13 +281,22 @@ fn ties_go_to_the_lowest_index() {
 #[test]
 fn degenerate_inputs() {
     // Empty.
-    let wide = WideBvh::build(&[], &BuildParams::new()).unwrap();
+    let none: &[Triangle] = &[];
+    let wide = WideBvh::new(
+        none,
+        &WideParams::fast_build().with_build_params(BuildParams::new()),
+    )
+    .unwrap();
     assert!(wide.is_empty());
     assert_eq!(wide.closest_hit(&Ray::new(Vec3::ZERO, Vec3::Z)), None);
     assert!(!wide.any_hit(&Ray::new(Vec3::ZERO, Vec3::Z)));
     // A non-finite vertex is refused, naming it.
     let bad = [Triangle::new(Vec3::ZERO, Vec3::X, Vec3::splat(f32::NAN))];
-    assert!(WideBvh::build(&bad, &BuildParams::new()).is_err());
+    assert!(WideBvh::new(
+        &bad,
+        &WideParams::fast_build().with_build_params(BuildParams::new())
+    )
+    .is_err());
     // Many identical triangles; zero-area ones; a line of them along x.
     let mut rng = Rng(9);
     let same = vec![Triangle::new(Vec3::ZERO, Vec3::X, Vec3::Y); 300];
@@ -288,8 +315,13 @@ fn degenerate_inputs() {
     for (name, tris) in [("same", &same), ("flat", &flat), ("line", &line)] {
         let rays = rays(tris, 400, &mut rng);
         for layout in layouts() {
-            let wide =
-                WideBvh::build_as(tris, &BuildParams::new(), WideBuilder::Binned, layout).unwrap();
+            let wide = WideBvh::new(
+                tris,
+                &WideParams::fast_build()
+                    .with_build_params(BuildParams::new())
+                    .with_width(layout),
+            )
+            .unwrap();
             check_against_brute(tris, &wide, &rays, &format!("{name} {layout:?}"));
         }
     }
@@ -304,7 +336,12 @@ fn degenerate_inputs() {
     assert_eq!(one_leaf.nodes().len(), 1);
     let rays = rays(&tris, 300, &mut rng);
     for layout in layouts() {
-        let wide = WideBvh::from_bvh_as(one_leaf.clone(), &tris, layout);
+        let wide = WideBvh::compile(
+            one_leaf.clone(),
+            &tris,
+            &WideParams::fast_build().with_width(layout),
+        )
+        .unwrap();
         check_against_brute(&tris, &wide, &rays, &format!("one big leaf {layout:?}"));
     }
 }
@@ -340,7 +377,12 @@ fn deep_trees_use_a_heap_stack() {
     let bvh = Bvh::from_parts(nodes, (0..n as u32).collect(), n).unwrap();
     let rays = rays(&tris, 500, &mut rng);
     for layout in layouts() {
-        let wide = WideBvh::from_bvh_as(bvh.clone(), &tris, layout);
+        let wide = WideBvh::compile(
+            bvh.clone(),
+            &tris,
+            &WideParams::fast_build().with_width(layout),
+        )
+        .unwrap();
         check_against_brute(&tris, &wide, &rays, &format!("deep {layout:?}"));
         assert!(
             wide.depth() > 32,
@@ -371,8 +413,14 @@ fn real_meshes_agree_with_the_generic_traversal() {
         for layout in layouts() {
             // Leaves of one block, and the fast path's own parameters (leaves of up to four
             // blocks: pairs and a lone block in the 8-wide test).
-            for p in [params, DEFAULT_PARAMS] {
-                let wide = WideBvh::build_as(&tris, &p, WideBuilder::Binned, layout).unwrap();
+            for p in [params, WideParams::fast_build().build_params] {
+                let wide = WideBvh::new(
+                    &tris,
+                    &WideParams::fast_build()
+                        .with_build_params(p)
+                        .with_width(layout),
+                )
+                .unwrap();
                 mesh_agrees(name, &tris, &generic, &wide);
             }
         }
@@ -428,18 +476,22 @@ fn counters_count_what_the_wide_traversal_tests() {
     let mut rng = Rng(41);
     let tris = soup(3000, 0.4, &mut rng);
     for layout in layouts() {
-        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, layout).unwrap();
+        let wide = WideBvh::new(&tris, &WideParams::fast_build().with_width(layout)).unwrap();
         let mut misses = 0;
         for (i, ray) in rays(&tris, 1500, &mut rng).iter().enumerate() {
             let mut c = Counts::default();
-            let hit = wide.closest_hit_with(ray, &mut c);
+            let hit = wide.closest_hit_counted(ray, &mut c);
             assert_eq!(
                 hit,
                 wide.closest_hit(ray),
                 "ray {i}: counting changed the hit"
             );
             let mut a = Counts::default();
-            assert_eq!(wide.any_hit_with(ray, &mut a), wide.any_hit(ray), "ray {i}");
+            assert_eq!(
+                wide.any_hit_counted(ray, &mut a),
+                wide.any_hit(ray),
+                "ray {i}"
+            );
             assert!(
                 c.bv_hits <= c.bv_tests && a.bv_hits <= a.bv_tests,
                 "ray {i}"
@@ -477,7 +529,7 @@ fn scalar_walk(wide: &WideBvh, ray: &Ray, grow: f32) -> bvhrender::bvh::traverse
         let f = |n: &bvhrender::bvh::wide::Node4| {
             (0..4).map(|k| (n.child_box(k), n.child[k])).collect()
         };
-        wide.nodes().iter().map(f).collect()
+        wide.nodes4().iter().map(f).collect()
     } else {
         let f = |n: &bvhrender::bvh::wide::Node8| {
             (0..8).map(|k| (n.child_box(k), n.child[k])).collect()
@@ -512,7 +564,7 @@ fn scalar_walk(wide: &WideBvh, ray: &Ray, grow: f32) -> bvhrender::bvh::traverse
     c
 }
 
-/// The fast leaf test ([`WideBvh::build_fast`]) answers as brute force over
+/// The fast leaf test ([`LeafTest::Fast`]) answers as brute force over
 /// [`Fast`] triangles, bit for bit, on every builder and width and the same awkward rays
 /// (the 8-wide kernel runs `Triangle::intersect_fast`'s operations in its order; the general
 /// path, for `t_min < 0` and 4 wide, calls it lane by lane). Its batches go ray by ray.
@@ -533,8 +585,11 @@ fn the_fast_leaf_test_agrees_with_brute_force_over_fast_triangles() {
         let fast = Fast::slice(&tris);
         for builder in WideBuilder::ALL {
             for layout in layouts() {
-                let params = BuildParams::new().with_max_leaf_size(leaf);
-                let wide = WideBvh::build_as(&tris, &params, builder, layout)
+                let params = WideParams::fast_build()
+                    .with_build_params(BuildParams::new().with_max_leaf_size(leaf))
+                    .with_builder(builder)
+                    .with_width(layout);
+                let wide = WideBvh::new(&tris, &params)
                     .unwrap()
                     .with_leaf_test(LeafTest::Fast);
                 assert_eq!(wide.leaf_test(), LeafTest::Fast);
@@ -553,7 +608,11 @@ fn the_fast_leaf_test_agrees_with_brute_force_over_fast_triangles() {
         }
     }
     let tris = soup(300, 1.0, &mut rng);
-    let built = WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap();
+    let built = WideBvh::new(
+        &tris,
+        &WideParams::fast_build().with_leaf_test(LeafTest::Fast),
+    )
+    .unwrap();
     assert_eq!(built.leaf_test(), LeafTest::Fast);
 }
 
@@ -567,11 +626,15 @@ fn the_leaf_test_survives_a_round_trip() {
     let rays = rays(&tris, 300, &mut rng);
     for (tree, leaf) in [
         (
-            WideBvh::build_fast(&tris, &DEFAULT_PARAMS).unwrap(),
+            WideBvh::new(
+                &tris,
+                &WideParams::fast_build().with_leaf_test(LeafTest::Fast),
+            )
+            .unwrap(),
             LeafTest::Fast,
         ),
         (
-            WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap(),
+            WideBvh::new(&tris, &WideParams::fast_build()).unwrap(),
             LeafTest::Watertight,
         ),
     ] {
@@ -584,4 +647,20 @@ fn the_leaf_test_survives_a_round_trip() {
             assert_eq!(loaded.closest_hit(ray), tree.closest_hit(ray));
         }
     }
+}
+
+#[test]
+fn compile_refuses_a_tree_over_other_primitives() {
+    let mut rng = Rng(11);
+    let tris = triangle_soup(50, &mut rng);
+    let bvh: Bvh<Aabb> = BuilderKind::Sah.build(&tris, &BuildParams::new()).unwrap();
+    // A tree over fifty triangles, given ten: an error, not an out-of-bounds read or a panic.
+    let err = WideBvh::compile(bvh, &tris[..10], &WideParams::default()).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            bvhrender::bvh::build::BuildError::HierarchyPrimOutOfRange { prims: 10, .. }
+        ),
+        "{err:?}"
+    );
 }

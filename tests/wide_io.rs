@@ -9,13 +9,16 @@ mod common;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{LoadError, Provenance, VERSION};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_wide_against_brute, load_wide_bytes};
 use bvhrender::geometry::{Ray, Shape, Triangle};
 use common::tree_file::{assert_fuzz_seed, reseal};
 use common::{key, rays_at, scaled_scene, triangle_soup, Rng};
 use glam::Vec3;
+
+/// The default parameters the trees here are built with.
+const FAST: WideParams = WideParams::fast_build();
 
 /// Counts the bytes each thread has allocated and not freed, and their peak, so that a test
 /// can bound what one call allocates (other tests' threads do not disturb it).
@@ -61,8 +64,8 @@ fn soup(n: usize) -> Vec<Triangle> {
 
 fn save(wide: &WideBvh, tris: &[Triangle]) -> Vec<u8> {
     let mut out = Vec::new();
-    let p = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
-    wide.write_with(&mut out, &p).unwrap();
+    let p = Provenance::new(tris).built_by(BuilderKind::BinnedSah, &FAST.build_params);
+    wide.write_with_provenance(&mut out, &p).unwrap();
     out
 }
 
@@ -94,14 +97,14 @@ fn round_trip_every_builder_and_width() {
     for width in widths() {
         let mut trees: Vec<(String, WideBvh)> = Vec::new();
         for b in WideBuilder::ALL {
-            let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, b, width).unwrap();
+            let wide = WideBvh::new(&tris, &FAST.with_builder(b).with_width(width)).unwrap();
             trees.push((b.name().into(), wide));
         }
         for b in BuilderKind::ALL {
             let bvh = Bvh::<Aabb>::build(&tris, b, &BuildParams::new()).unwrap();
             trees.push((
                 format!("{b} compiled"),
-                WideBvh::from_bvh_as(bvh, &tris, width),
+                WideBvh::compile(bvh, &tris, &FAST.with_width(width)).unwrap(),
             ));
         }
         // Leaves too large for one code: split under an extra node.
@@ -110,24 +113,27 @@ fn round_trip_every_builder_and_width() {
             ..BuildParams::new().with_max_leaf_size(300)
         };
         let bvh = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &big).unwrap();
-        trees.push(("big leaves".into(), WideBvh::from_bvh_as(bvh, &tris, width)));
+        trees.push((
+            "big leaves".into(),
+            WideBvh::compile(bvh, &tris, &FAST.with_width(width)).unwrap(),
+        ));
         for n in [0, 1, 3, 17] {
             let few = &tris[..n];
-            let wide = WideBvh::build_as(few, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+            let wide = WideBvh::new(few, &FAST.with_width(width)).unwrap();
             trees.push((format!("{n} triangles"), wide));
         }
         for (name, wide) in &trees {
-            let file = save(wide, &tris[..wide.len()]);
-            let back = WideBvh::read_for(&file[..], &tris[..wide.len()])
+            let file = save(wide, &tris[..wide.prim_count()]);
+            let back = WideBvh::read_for(&file[..], &tris[..wide.prim_count()])
                 .unwrap_or_else(|e| panic!("{name} {width:?}: {e}"));
             assert_eq!(&back, wide, "{name} {width:?}");
             assert_same_answers(wide, &back, &rays);
             check_wide_against_brute(&back);
             let mut again = Vec::new();
-            back.write_with(
+            back.write_with_provenance(
                 &mut again,
-                &Provenance::new(&tris[..wide.len()])
-                    .built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS),
+                &Provenance::new(&tris[..wide.prim_count()])
+                    .built_by(BuilderKind::BinnedSah, &FAST.build_params),
             )
             .unwrap();
             assert!(again == file, "{name}: a second save differs");
@@ -138,11 +144,11 @@ fn round_trip_every_builder_and_width() {
 #[test]
 fn the_provenance_and_the_scene_are_checked() {
     let tris = soup(40);
-    let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+    let wide = WideBvh::new(&tris, &FAST).unwrap();
     let file = save(&wide, &tris);
     let (_, p) = WideBvh::read_with_provenance(&file[..]).unwrap();
     assert_eq!(p.builder, Some(BuilderKind::BinnedSah));
-    assert_eq!(p.params, Some(DEFAULT_PARAMS));
+    assert_eq!(p.params, Some(FAST.build_params));
     assert_eq!(p.prim_count, 40);
     let moved: Vec<Triangle> = tris
         .iter()
@@ -170,8 +176,7 @@ fn the_provenance_and_the_scene_are_checked() {
 #[test]
 fn other_layouts_versions_and_widths_are_refused() {
     let tris = soup(40);
-    let wide =
-        WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four).unwrap();
+    let wide = WideBvh::new(&tris, &FAST.with_width(NodeWidth::Four)).unwrap();
     let file = save(&wide, &tris);
     let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap();
     let mut generic_file = Vec::new();
@@ -263,7 +268,7 @@ fn get(f: &[u8], at: usize) -> u32 {
 fn damaged_files_are_refused_with_their_own_error() {
     let tris = soup(60);
     for width in widths() {
-        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+        let wide = WideBvh::new(&tris, &FAST.with_width(width)).unwrap();
         assert!(
             wide.node_count() >= 2,
             "the test needs inner nodes below the root"
@@ -414,7 +419,11 @@ fn damaged_files_are_refused_with_their_own_error() {
 fn truncated_and_bit_flipped_files_never_panic() {
     let tris = soup(20);
     for width in widths() {
-        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Sweep, width).unwrap();
+        let wide = WideBvh::new(
+            &tris,
+            &FAST.with_builder(WideBuilder::Sweep).with_width(width),
+        )
+        .unwrap();
         let file = save(&wide, &tris);
         for len in 0..file.len() {
             assert!(WideBvh::read_from(&file[..len]).is_err(), "length {len}");
@@ -464,28 +473,15 @@ fn fuzz_seeds_are_current() {
     let mut seeds: Vec<(String, WideBvh)> = vec![
         (
             "seed-w4-binned".into(),
-            WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
-                .unwrap(),
+            WideBvh::new(&tris, &FAST.with_width(NodeWidth::Four)).unwrap(),
         ),
         (
             "seed-w4-one".into(),
-            WideBvh::build_as(
-                &tris[..1],
-                &DEFAULT_PARAMS,
-                WideBuilder::Binned,
-                NodeWidth::Four,
-            )
-            .unwrap(),
+            WideBvh::new(&tris[..1], &FAST.with_width(NodeWidth::Four)).unwrap(),
         ),
         (
             "seed-w4-empty".into(),
-            WideBvh::build_as(
-                &tris[..0],
-                &DEFAULT_PARAMS,
-                WideBuilder::Binned,
-                NodeWidth::Four,
-            )
-            .unwrap(),
+            WideBvh::new(&tris[..0], &FAST.with_width(NodeWidth::Four)).unwrap(),
         ),
     ];
     let big = BuildParams {
@@ -495,26 +491,25 @@ fn fuzz_seeds_are_current() {
     let bvh = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &big).unwrap();
     seeds.push((
         "seed-w4-split-leaf".into(),
-        WideBvh::from_bvh_as(bvh, &tris, NodeWidth::Four),
+        WideBvh::compile(bvh, &tris, &FAST.with_width(NodeWidth::Four)).unwrap(),
     ));
     if NodeWidth::eight_available() {
         seeds.push((
             "seed-w8-sweep".into(),
-            WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Sweep, NodeWidth::Eight)
-                .unwrap(),
+            WideBvh::new(
+                &tris,
+                &FAST
+                    .with_builder(WideBuilder::Sweep)
+                    .with_width(NodeWidth::Eight),
+            )
+            .unwrap(),
         ));
     }
     let shapes = mixed_scene(30);
-    let mixed = WideBvh::from_shapes_as(
-        &shapes,
-        &DEFAULT_PARAMS,
-        WideBuilder::Binned,
-        NodeWidth::Four,
-    )
-    .unwrap();
+    let mixed = WideBvh::new(&shapes, &FAST.with_width(NodeWidth::Four)).unwrap();
     let mut files: Vec<(String, Vec<u8>)> = seeds
         .iter()
-        .map(|(name, wide)| (name.clone(), save(wide, &tris[..wide.len()])))
+        .map(|(name, wide)| (name.clone(), save(wide, &tris[..wide.prim_count()])))
         .collect();
     files.push(("seed-w4-mixed".into(), save_shapes(&mixed, &shapes)));
     for (name, file) in &files {
@@ -530,7 +525,7 @@ fn the_bunny_round_trips() {
     };
     let scene = bvhrender::scene::load(&dir.join("meshes/cgal-bunny00.obj")).unwrap();
     let tris = scene.triangles();
-    let wide = WideBvh::build(&tris, &DEFAULT_PARAMS).unwrap();
+    let wide = WideBvh::new(&tris, &FAST).unwrap();
     let file = save(&wide, &tris);
     let back = WideBvh::read_for(&file[..], &tris).unwrap();
     assert_eq!(back, wide);
@@ -543,8 +538,8 @@ fn mixed_scene(n: usize) -> Vec<Shape> {
 
 fn save_shapes(wide: &WideBvh, shapes: &[Shape]) -> Vec<u8> {
     let mut out = Vec::new();
-    let p = Provenance::new(shapes).built_by(BuilderKind::BinnedSah, &DEFAULT_PARAMS);
-    wide.write_with(&mut out, &p).unwrap();
+    let p = Provenance::new(shapes).built_by(BuilderKind::BinnedSah, &FAST.build_params);
+    wide.write_with_provenance(&mut out, &p).unwrap();
     out
 }
 
@@ -557,7 +552,7 @@ fn mixed_trees_round_trip() {
         let rays = rays_at(&shapes, 200, &mut Rng(3));
         for width in widths() {
             for b in WideBuilder::ALL {
-                let wide = WideBvh::from_shapes_as(&shapes, &DEFAULT_PARAMS, b, width).unwrap();
+                let wide = WideBvh::new(&shapes, &FAST.with_builder(b).with_width(width)).unwrap();
                 assert_eq!(wide.sphere_blocks().is_empty(), n < 2, "{n}");
                 assert_eq!(wide.cone_blocks().is_empty(), n < 3, "{n}");
                 let file = save_shapes(&wide, &shapes);
@@ -575,7 +570,7 @@ fn mixed_trees_round_trip() {
 #[test]
 fn damaged_mixed_leaves_are_refused() {
     let shapes = mixed_scene(60);
-    let wide = WideBvh::from_shapes(&shapes, &DEFAULT_PARAMS).unwrap();
+    let wide = WideBvh::new(&shapes, &FAST).unwrap();
     let file = save_shapes(&wide, &shapes);
     let (s, c, m) = (
         wide.sphere_blocks().len(),
@@ -635,7 +630,7 @@ fn mixed_leaf_count(_wide: &WideBvh, file: &[u8]) -> usize {
 fn a_child_stored_before_its_parent_is_refused() {
     let tris = soup(3000);
     for width in widths() {
-        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width).unwrap();
+        let wide = WideBvh::new(&tris, &FAST.with_width(width)).unwrap();
         let file = save(&wide, &tris);
         let at = Offsets::of(&wide, &file);
         let inner = |f: &[u8], n: usize| -> Vec<usize> {

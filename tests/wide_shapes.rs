@@ -1,4 +1,4 @@
-//! The wide layout over mixed scenes (`WideBvh::from_shapes`): triangles, spheres and cones
+//! The wide layout over mixed scenes (`WideBvh::new` over `Shape`s): triangles, spheres and cones
 //! in one tree give exactly the hits of brute force and of the generic tree's ordered
 //! traversal over the same shapes — `t`, primitive (ties to the lower index), `u`, `v` and
 //! normal, bit for bit — and the same shadow-ray answers, in both node widths. On every SPD
@@ -13,7 +13,7 @@ use std::path::Path;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::traverse::{BruteForce, Counts, NoCount};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Cone, Hit, Primitive, Ray, Shape, SpherePrim, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera};
@@ -70,12 +70,19 @@ fn assert_same(shapes: &[Shape], rays: &[Ray], what: &str) {
     );
     for width in widths() {
         for (params, builder) in [
-            (DEFAULT_PARAMS, WideBuilder::Binned),
+            (WideParams::fast_build().build_params, WideBuilder::Binned),
             (BuildParams::new(), WideBuilder::Binned),
-            (DEFAULT_PARAMS, WideBuilder::Sweep),
+            (WideParams::fast_build().build_params, WideBuilder::Sweep),
         ] {
-            let wide = WideBvh::from_shapes_as(shapes, &params, builder, width).unwrap();
-            assert_eq!(wide.len(), shapes.len());
+            let wide = WideBvh::new(
+                shapes,
+                &WideParams::fast_build()
+                    .with_build_params(params)
+                    .with_builder(builder)
+                    .with_width(width),
+            )
+            .unwrap();
+            assert_eq!(wide.prim_count(), shapes.len());
             for (i, r) in rays.iter().enumerate() {
                 let got = bits(wide.closest_hit(r));
                 assert_eq!(
@@ -83,7 +90,7 @@ fn assert_same(shapes: &[Shape], rays: &[Ray], what: &str) {
                     "{what}: {width:?} {builder} ray {i} {r:?}: closest hit differs"
                 );
                 let mut counts = Counts::default();
-                assert_eq!(bits(wide.closest_hit_with(r, &mut counts)), got);
+                assert_eq!(bits(wide.closest_hit_counted(r, &mut counts)), got);
                 if got.is_some() {
                     assert!(
                         counts.prim_tests > 0,
@@ -323,13 +330,13 @@ fn far_from_the_origin_agrees_with_brute_force() {
 
 #[test]
 fn triangle_only_shapes_compile_as_triangles() {
-    // A scene of `Shape::Triangle`s gives the same tree as `WideBvh::build` over its triangles.
+    // A scene of `Shape::Triangle`s gives the same tree as `WideBvh::new` over its triangles.
     let mut rng = Rng(3);
     let shapes = soup(&mut rng, 500, [1, 0, 0], 0.2, 1.0, Vec3::ZERO);
     let tris: Vec<Triangle> = shapes.iter().filter_map(Shape::as_triangle).collect();
     for width in widths() {
-        let a = WideBvh::from_shapes_as(&shapes, &DEFAULT_PARAMS, WideBuilder::Binned, width);
-        let b = WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, width);
+        let a = WideBvh::new(&shapes, &WideParams::fast_build().with_width(width));
+        let b = WideBvh::new(&tris, &WideParams::fast_build().with_width(width));
         assert_eq!(a.unwrap(), b.unwrap());
     }
 }
@@ -340,6 +347,10 @@ fn non_finite_shapes_are_refused() {
         Shape::Sphere(SpherePrim::new(Vec3::ZERO, 1.0)),
         Shape::Sphere(SpherePrim::new(Vec3::new(f32::NAN, 0.0, 0.0), 1.0)),
     ];
-    let err = WideBvh::from_shapes(&shapes, &BuildParams::new()).unwrap_err();
+    let err = WideBvh::new(
+        &shapes,
+        &WideParams::fast_build().with_build_params(BuildParams::new()),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains('1'), "{err}");
 }

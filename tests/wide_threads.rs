@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use bvhrender::bvh::wide::{WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::geometry::Triangle;
 
 /// Each triangle cut into four at its edge midpoints.
@@ -40,13 +40,17 @@ fn wide_build_is_identical_on_one_and_two_threads() {
             .num_threads(threads)
             .build()
             .expect("a pool")
-            .install(|| WideBvh::build(&tris, &DEFAULT_PARAMS).expect("builds"))
+            .install(|| WideBvh::new(&tris, &WideParams::fast_build()).expect("builds"))
     };
     let one = build(1);
     for threads in [2, 3] {
         let many = build(threads);
         assert_eq!(one.arity(), many.arity());
-        assert_eq!(one.nodes(), many.nodes(), "{threads} threads: 4-wide nodes");
+        assert_eq!(
+            one.nodes4(),
+            many.nodes4(),
+            "{threads} threads: 4-wide nodes"
+        );
         assert_eq!(
             one.nodes8(),
             many.nodes8(),

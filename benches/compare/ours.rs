@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::volume::Aabb;
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Ray, Triangle};
 
@@ -81,12 +81,18 @@ enum Wide {
 impl Wide {
     fn build(self, tris: &[Triangle]) -> WideBvh {
         match self {
-            Wide::Binned => WideBvh::build(tris, &DEFAULT_PARAMS),
+            Wide::Binned => WideBvh::new(tris, &WideParams::fast_build()),
             Wide::Binned4 => {
-                WideBvh::build_as(tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
+                WideBvh::new(tris, &WideParams::fast_build().with_width(NodeWidth::Four))
             }
-            Wide::Sweep => WideBvh::build_with(tris, &DEFAULT_PARAMS, WideBuilder::Sweep),
-            Wide::Quality => WideBvh::build_with(tris, &DEFAULT_PARAMS, WideBuilder::Quality),
+            Wide::Sweep => WideBvh::new(
+                tris,
+                &WideParams::fast_build().with_builder(WideBuilder::Sweep),
+            ),
+            Wide::Quality => WideBvh::new(
+                tris,
+                &WideParams::fast_build().with_builder(WideBuilder::Quality),
+            ),
         }
         .unwrap()
     }
@@ -124,7 +130,11 @@ impl Trees {
             wide.push((name, w));
         }
         let sweep = build_generic(tris, BuilderKind::Sah, &params);
-        let binned_wide = build_generic(tris, BuilderKind::BinnedSah, &DEFAULT_PARAMS);
+        let binned_wide = build_generic(
+            tris,
+            BuilderKind::BinnedSah,
+            &WideParams::fast_build().build_params,
+        );
         eprintln!(
             "  {:<28} binary SAH: binned {:.3}, sweep {:.3}, binned with wide params {:.3}; \
              wide leaf blocks {:.1} B/tri",
@@ -137,10 +147,10 @@ impl Trees {
         // Its regrouped leaves are priced by the layout's own costs: the unit costs above
         // overcharge them.
         eprintln!(
-            "  {:<28} wide SAH with the wide DEFAULT_PARAMS' costs: sweep {:.3}, quality {:.3}",
+            "  {:<28} wide SAH with the wide WideParams::fast_build().build_params' costs: sweep {:.3}, quality {:.3}",
             "",
-            wide[2].1.sah_cost(&DEFAULT_PARAMS),
-            wide[3].1.sah_cost(&DEFAULT_PARAMS)
+            wide[2].1.sah_cost(&WideParams::fast_build().build_params),
+            wide[3].1.sah_cost(&WideParams::fast_build().build_params)
         );
         // With reinsertion: the binary SAH, and the pass's time (the build with it less the
         // build without).
@@ -229,13 +239,13 @@ pub fn build_views<'a>(tris: &'a [Triangle], one: &'a OneThread) -> Vec<BuildVie
     for (name, kind) in [("wide", Wide::Binned), ("wide-sweep", Wide::Sweep)] {
         views.push(BuildView {
             name: name.into(),
-            build: Box::new(move || one(&mut || kind.build(tris).len())),
+            build: Box::new(move || one(&mut || kind.build(tris).prim_count())),
         });
         #[cfg(feature = "parallel")]
         if kind == Wide::Binned {
             views.push(BuildView {
                 name: "wide-2threads".into(),
-                build: Box::new(move || kind.build(tris).len()),
+                build: Box::new(move || kind.build(tris).prim_count()),
             });
         }
     }

@@ -181,7 +181,7 @@ fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
     let mut tree = None;
     for _ in 0..3 {
         let clock = Stopwatch::start();
-        let built = WideBvh::build(&tris, &wide::DEFAULT_PARAMS).ok()?;
+        let built = WideBvh::new(&tris, &WideParams::fast_build()).ok()?;
         best_build = best_build.min(clock.seconds());
         tree = Some(built);
     }
@@ -199,10 +199,10 @@ fn wide_layout(scene: &Scene, sample: &RaySample) -> Option<WideFigures> {
     }
     let mut counts = bvhrender::bvh::traverse::Counts::default();
     for r in &sample.primary {
-        tree.closest_hit_with(r, &mut counts);
+        tree.closest_hit_counted(r, &mut counts);
     }
     for r in &sample.shadow {
-        tree.any_hit_with(r, &mut counts);
+        tree.any_hit_counted(r, &mut counts);
     }
     let rays = (sample.primary.len() + sample.shadow.len()).max(1) as f64;
     Some(WideFigures {

@@ -38,7 +38,7 @@ use std::time::Instant;
 use bvhrender::bvh::build::{BuildParams, BuilderKind, DEFAULT_REINSERTION_ROUNDS};
 use bvhrender::bvh::traverse::Ordered;
 use bvhrender::bvh::volume::{Aabb, BvKind};
-use bvhrender::bvh::wide::{self, WideBvh};
+use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::TraversalKind;
 use bvhrender::geometry::{Fast, Shape};
 use bvhrender::render::auto::{choose, AutoAxes, AutoChoice, PROBE_PRIMS};

@@ -210,12 +210,12 @@ impl MeshCore {
         let any_prim = |hit: bool| if hit { 0 } else { NO_HIT };
         let prim = |hit: Option<Hit>| hit.map_or(NO_HIT, |h| h.prim);
         match (&self.tree, any) {
-            (Tree::Wide(w), false) => {
-                run(parallel, rays, out, |r, c| prim(w.closest_hit_with(r, c)))
-            }
-            (Tree::Wide(w), true) => {
-                run(parallel, rays, out, |r, c| any_prim(w.any_hit_with(r, c)))
-            }
+            (Tree::Wide(w), false) => run(parallel, rays, out, |r, c| {
+                prim(w.closest_hit_counted(r, c))
+            }),
+            (Tree::Wide(w), true) => run(parallel, rays, out, |r, c| {
+                any_prim(w.any_hit_counted(r, c))
+            }),
             (Tree::Dyn(d), false) => run(parallel, rays, out, |r, c| {
                 prim(d.closest_counted(&self.tris, r, c))
             }),
@@ -645,7 +645,7 @@ impl MeshCore {
                 Tree::Wide(w) => {
                     let mut out = Vec::new();
                     // Writing to a Vec cannot fail.
-                    let _ = w.write_with(&mut out, &provenance);
+                    let _ = w.write_with_provenance(&mut out, &provenance);
                     out
                 }
                 Tree::Dyn(d) => d.save(&provenance),

@@ -53,7 +53,7 @@ impl SceneCore {
         py.detach(|| {
             let blases = tris
                 .iter()
-                .map(|t| WideBlas::build(t, &wide::DEFAULT_PARAMS))
+                .map(|t| WideBlas::build(t, &wide::WideParams::fast_build().build_params))
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(|e| e.to_string())?;
             let placed: Vec<Instance> = instances

@@ -7,7 +7,7 @@ use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{Provenance, StoredVolume};
 use bvhrender::bvh::traverse::{BruteForce, Counts, Dfs, NoCount, Ordered, PriorityQueue};
 use bvhrender::bvh::volume::{Aabb, BvKind};
-use bvhrender::bvh::wide::{self, WideBuilder, WideBvh};
+use bvhrender::bvh::wide::{self, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::{Bvh, Traversal, TraversalKind};
 use bvhrender::geometry::{Hit, Ray, Triangle};
 
@@ -268,7 +268,7 @@ fn build_or_load(
         _ => false,
     };
     let base = if wide {
-        wide::DEFAULT_PARAMS
+        WideParams::fast_build().build_params
     } else {
         BuildParams::new()
     };
@@ -295,12 +295,15 @@ fn build_or_load(
             resolved.layout = "wide";
             return Ok((Tree::Wide(tree), resolved));
         }
+        let wide = WideParams::fast_build()
+            .with_build_params(params)
+            .with_width(layout);
         let tree = match builder {
-            BuilderKind::BinnedSah => WideBvh::build_as(tris, &params, WideBuilder::Binned, layout),
-            BuilderKind::Sah => WideBvh::build_as(tris, &params, WideBuilder::Sweep, layout),
+            BuilderKind::BinnedSah => WideBvh::new(tris, &wide.with_builder(WideBuilder::Binned)),
+            BuilderKind::Sah => WideBvh::new(tris, &wide.with_builder(WideBuilder::Sweep)),
             other => other
                 .build::<Aabb, _>(tris, &params.with_arity(2))
-                .map(|bvh| WideBvh::from_bvh_as(bvh, tris, layout)),
+                .and_then(|bvh| WideBvh::compile(bvh, tris, &wide)),
         }
         .map_err(|e| e.to_string())?;
         resolved.layout = "wide";
@@ -315,7 +318,7 @@ fn build_or_load(
 /// The wide tree's statistics, named as the generic tree's are where they mean the same.
 pub fn wide_stats(tree: &WideBvh, params: &BuildParams) -> Vec<(&'static str, f64)> {
     vec![
-        ("nodes", (tree.nodes().len() + tree.nodes8().len()) as f64),
+        ("nodes", tree.node_count() as f64),
         ("blocks", tree.blocks().len() as f64),
         ("max_depth", tree.depth().saturating_sub(1) as f64),
         ("arity", tree.arity() as f64),

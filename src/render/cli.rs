@@ -411,7 +411,7 @@ fn settings_of(args: &Args, count: bool) -> RenderSettings {
         traverse: args.traverse,
         bv: args.bv.given_or(RenderSettings::DEFAULT_BV),
         params: with_flags(BuildParams::new(), args).with_arity(args.arity as usize),
-        wide_params: with_flags(wide::DEFAULT_PARAMS, args),
+        wide_params: with_flags(wide::WideParams::fast_build().build_params, args),
         intersect: args.intersect,
         layout: args.layout,
         threads: args.threads.map(|n| n as usize),

@@ -23,7 +23,7 @@ use crate::bvh::build::{
 use crate::bvh::io::StoredVolume;
 use crate::bvh::traverse::{BruteForce, Dfs, Ordered, PriorityQueue, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
-use crate::bvh::wide::{LeafTest, NodeWidth, WideBuilder, WideBvh};
+use crate::bvh::wide::{LeafTest, WideBuilder, WideBvh, WideParams};
 use crate::bvh::{Bvh, TraversalKind, TreeStats};
 use crate::geometry::{Fast, Shape};
 use crate::scene::Scene;
@@ -170,7 +170,7 @@ fn with_wide(
 }
 
 /// Builds the wide layout over the scene's shapes, any mix of kinds
-/// ([`WideBvh::from_shapes_as`], mixed leaves). The binned and
+/// ([`WideBvh::new`] over [`Shape`](crate::geometry::Shape)s, mixed leaves). The binned and
 /// full-sweep SAH builders are the wide layout's own ([`WideBuilder`]; with reinsertion
 /// rounds the full sweep is [`WideBuilder::Quality`], and the binned SAH goes the generic
 /// way, whose builder reinserts); any other builder's binary box tree is compiled into it.
@@ -187,12 +187,12 @@ fn build_wide(
     // meshes"). The binary tree of a compiled builder is consumed by the compile: it is not
     // kept through the trace.
     let shapes = &job.scene.shapes;
-    let width = NodeWidth::Widest;
+    let wide = WideParams::fast_build().with_build_params(params);
     let wide = match WideBuilder::from_kind(builder, reinserting) {
-        Some(wb) => WideBvh::from_shapes_as(shapes, &params, wb, width)?,
+        Some(wb) => WideBvh::new(shapes, &wide.with_builder(wb))?,
         None => {
             let bvh = build_tree(job.scene, shapes, builder, &params)?;
-            WideBvh::from_shape_bvh_as(bvh, shapes, width)?
+            WideBvh::compile(bvh, shapes, &wide)?
         }
     };
     Ok(wide)

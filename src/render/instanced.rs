@@ -26,7 +26,7 @@ use crate::bvh::build::{BuildError, BuilderKind};
 use crate::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBlas};
 use crate::bvh::traverse::Counter;
 use crate::bvh::volume::BvKind;
-use crate::bvh::wide::{PacketCounts, WideBuilder, WideBvh};
+use crate::bvh::wide::{PacketCounts, WideBuilder, WideBvh, WideParams};
 use crate::bvh::TraversalKind;
 use crate::geometry::{Hit, Ray};
 use crate::scene::{Material, MeshInstances, Scene};
@@ -79,9 +79,10 @@ fn build_blas(
     settings: &RenderSettings,
 ) -> Result<WideBlas, BuildError> {
     let params = settings.wide_params.with_arity(2);
+    let wide = WideParams::fast_build().with_build_params(params);
     let wide = match WideBuilder::from_kind(builder, params.reinsertion_rounds > 0) {
-        Some(wb) => WideBvh::build_with(tris, &params, wb)?,
-        None => WideBvh::from_bvh(builder.build(tris, &params)?, tris),
+        Some(wb) => WideBvh::new(tris, &wide.with_builder(wb))?,
+        None => WideBvh::compile(builder.build(tris, &params)?, tris, &wide)?,
     };
     Ok(WideBlas::from_wide(wide).expect("a tree built over triangles holds only triangles"))
 }

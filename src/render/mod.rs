@@ -177,8 +177,8 @@ pub struct RenderSettings {
     /// Leaf size, bins, arity and SAH constants of the generic layout.
     pub params: BuildParams,
     /// The same for the wide layout, whose leaf blocks and SIMD node test want other SAH
-    /// constants and larger leaves ([`wide::DEFAULT_PARAMS`](crate::bvh::wide::DEFAULT_PARAMS)
-    /// by default; `--leaf-size`, `--bins`, `--seed`, `--ploc-radius`,
+    /// constants and larger leaves (those of
+    /// [`WideParams::fast_build`](crate::bvh::wide::WideParams::fast_build) by default; `--leaf-size`, `--bins`, `--seed`, `--ploc-radius`,
     /// `--sah-leaf-termination` and `--reinsertion` set both).
     pub wide_params: BuildParams,
     /// The ray–primitive test.
@@ -231,7 +231,7 @@ impl Default for RenderSettings {
             traverse: Self::DEFAULT_TRAVERSAL,
             bv: Self::DEFAULT_BV,
             params: BuildParams::new(),
-            wide_params: crate::bvh::wide::DEFAULT_PARAMS,
+            wide_params: crate::bvh::wide::WideParams::fast_build().build_params,
             intersect: IntersectKind::Watertight,
             layout: Layout::Auto,
             threads: None,

@@ -175,11 +175,11 @@ impl<V: BoundingVolume, T: Traversal, P: Primitive + Sync> Queries for TreeQueri
 impl Queries for WideBvh {
     #[inline]
     fn closest_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
-        WideBvh::closest_hit_with(self, ray, counter)
+        WideBvh::closest_hit_counted(self, ray, counter)
     }
     #[inline]
     fn any_hit<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
-        WideBvh::any_hit_with(self, ray, counter)
+        WideBvh::any_hit_counted(self, ray, counter)
     }
     const BATCHED: bool = true;
     #[inline]
@@ -190,7 +190,7 @@ impl Queries for WideBvh {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        WideBvh::closest_hits_with(self, rays, out, counter, packets)
+        WideBvh::closest_hits_counted(self, rays, out, counter, packets)
     }
     #[inline]
     fn any_hits<C: Counter>(
@@ -200,7 +200,7 @@ impl Queries for WideBvh {
         counter: &mut C,
         packets: &mut PacketCounts,
     ) {
-        WideBvh::any_hits_with(self, rays, out, counter, packets)
+        WideBvh::any_hits_counted(self, rays, out, counter, packets)
     }
 }
 

@@ -162,7 +162,7 @@ pub(crate) fn save_wide(
     params: &BuildParams,
 ) -> Result<(), RenderError> {
     let p = provenance(shapes, builder, params);
-    save(path, |w| wide.write_with(w, &p))
+    save(path, |w| wide.write_with_provenance(w, &p))
 }
 
 /// Saves a two-level tree with its provenance (the meshes', the placements', the builders').

@@ -3,7 +3,7 @@
 use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
 use crate::bvh::traverse::{Counter, Ordered, Traversal};
 use crate::bvh::volume::{Aabb, BoundingVolume};
-use crate::bvh::wide::WideBvh;
+use crate::bvh::wide::{WideBvh, WideParams};
 use crate::bvh::Bvh;
 use crate::geometry::{Hit, PrimHit, Primitive, Ray, Triangle};
 
@@ -63,9 +63,10 @@ pub struct WideBlas {
 }
 
 impl WideBlas {
-    /// Builds the wide tree over `tris` with [`WideBvh::build`].
+    /// Builds the wide tree over `tris` with [`WideBvh::new`] and
+    /// [`WideParams::fast_build`] over `params`.
     pub fn build(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        let tree = WideBvh::build(tris, params)?;
+        let tree = WideBvh::new(tris, &WideParams::fast_build().with_build_params(*params))?;
         Ok(Self::from_wide(tree).expect("a tree built over triangles holds only triangles"))
     }
 
@@ -75,7 +76,7 @@ impl WideBlas {
         if !tree.triangles_only() {
             return None;
         }
-        let mut slot = vec![0u32; tree.len()];
+        let mut slot = vec![0u32; tree.prim_count()];
         let mut bounds = Aabb::EMPTY;
         for (b, block) in tree.blocks().iter().enumerate() {
             for (lane, &p) in block.prim.iter().enumerate() {
@@ -109,14 +110,14 @@ impl Blas for WideBlas {
     }
     #[inline]
     fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
-        self.tree.closest_hit_with(ray, counter)
+        self.tree.closest_hit_counted(ray, counter)
     }
     #[inline]
     fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
-        self.tree.any_hit_with(ray, counter)
+        self.tree.any_hit_counted(ray, counter)
     }
     fn len(&self) -> usize {
-        self.tree.len()
+        self.tree.prim_count()
     }
     fn bounds(&self) -> Aabb {
         self.bounds

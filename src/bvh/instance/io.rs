@@ -19,7 +19,7 @@
 //! ```
 //! use bvhrender::bvh::build::{BuildParams, BuilderKind};
 //! use bvhrender::bvh::instance::{Instance, TwoLevelBvh, TwoLevelProvenance, WideBlas};
-//! use bvhrender::bvh::wide::DEFAULT_PARAMS;
+//! use bvhrender::bvh::wide::WideParams;
 //! use bvhrender::geometry::Triangle;
 //! use glam::{Affine3A, Vec3};
 //!
@@ -27,7 +27,7 @@
 //! let instances: Vec<Instance> = (0..3)
 //!     .map(|i| Instance { blas: 0, transform: Affine3A::from_translation(Vec3::Z * i as f32) })
 //!     .collect();
-//! let blases = vec![WideBlas::build(&mesh, &DEFAULT_PARAMS).unwrap()];
+//! let blases = vec![WideBlas::build(&mesh, &WideParams::fast_build().build_params).unwrap()];
 //! let params = BuildParams::new();
 //! let tree = TwoLevelBvh::build(blases, &instances, BuilderKind::Sah, &params).unwrap();
 //! let provenance = TwoLevelProvenance::new(&[&mesh[..]], &instances);
@@ -168,7 +168,11 @@ impl TwoLevelBvh<WideBlas> {
         };
         let p = TwoLevelProvenance {
             top: counts(self.flat_len()),
-            blases: self.blases.iter().map(|b| counts(b.tree().len())).collect(),
+            blases: self
+                .blases
+                .iter()
+                .map(|b| counts(b.tree().prim_count()))
+                .collect(),
         };
         self.write_with(w, &p)
     }
@@ -201,15 +205,15 @@ impl TwoLevelBvh<WideBlas> {
         self.tlas.write_to(&mut part)?;
         put_part(&mut out, &part);
         for (j, (b, p)) in self.blases.iter().zip(&provenance.blases).enumerate() {
-            if p.prim_count != b.tree().len() as u64 {
+            if p.prim_count != b.tree().prim_count() as u64 {
                 return Err(invalid(format!(
                     "the provenance counts {} primitives in BLAS {j}, the tree {}",
                     p.prim_count,
-                    b.tree().len()
+                    b.tree().prim_count()
                 )));
             }
             part.clear();
-            b.tree().write_with(&mut part, p)?;
+            b.tree().write_with_provenance(&mut part, p)?;
             put_part(&mut out, &part);
         }
         finish(out, &mut w)

@@ -79,9 +79,9 @@ impl std::ops::AddAssign for PacketCounts {
 impl WideBvh {
     /// Whether batches over this tree go in packets: on a CPU with AVX2, over a tree whose
     /// leaves hold triangles only. A tree with spheres or cones (mixed leaves,
-    /// [`WideBvh::from_shapes`]) traces its batches ray by ray: the packet leaf test knows
+    /// [`WideBvh::new`] over shapes) traces its batches ray by ray: the packet leaf test knows
     /// triangle blocks only, and a tree built for the fast leaf test
-    /// ([`WideBvh::build_fast`]) too: the packets run the watertight test.
+    /// ([`LeafTest::Fast`](super::LeafTest::Fast)) too: the packets run the watertight test.
     pub fn traces_packets(&self) -> bool {
         super::NodeWidth::eight_available()
             && self.shapes.leaves.is_empty()
@@ -95,7 +95,7 @@ impl WideBvh {
     ///
     /// Panics if `out` and `rays` differ in length.
     pub fn closest_hits(&self, rays: &[Ray], out: &mut [Option<Hit>]) {
-        self.closest_hits_with(rays, out, &mut NoCount, &mut PacketCounts::default());
+        self.closest_hits_counted(rays, out, &mut NoCount, &mut PacketCounts::default());
     }
 
     /// Whether each ray hits anything within its range, into `out`: exactly what
@@ -103,7 +103,7 @@ impl WideBvh {
     ///
     /// Panics if `out` and `rays` differ in length.
     pub fn any_hits(&self, rays: &[Ray], out: &mut [bool]) {
-        self.any_hits_with(rays, out, &mut NoCount, &mut PacketCounts::default());
+        self.any_hits_counted(rays, out, &mut NoCount, &mut PacketCounts::default());
     }
 
     /// [`WideBvh::closest_hits`], counting into `counter` (a packet's node test counts one
@@ -111,7 +111,7 @@ impl WideBvh {
     /// lane) and adding what was traced how to `packets`.
     ///
     /// Panics if `out` and `rays` differ in length.
-    pub fn closest_hits_with<C: Counter>(
+    pub fn closest_hits_counted<C: Counter>(
         &self,
         rays: &[Ray],
         out: &mut [Option<Hit>],
@@ -119,13 +119,13 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "closest_hits: one output per ray");
-        self.batch::<Closest, C>(rays, out, counter, packets, Self::closest_hit_with);
+        self.batch::<Closest, C>(rays, out, counter, packets, Self::closest_hit_counted);
     }
 
-    /// [`WideBvh::any_hits`], counting as [`WideBvh::closest_hits_with`] does.
+    /// [`WideBvh::any_hits`], counting as [`WideBvh::closest_hits_counted`] does.
     ///
     /// Panics if `out` and `rays` differ in length.
-    pub fn any_hits_with<C: Counter>(
+    pub fn any_hits_counted<C: Counter>(
         &self,
         rays: &[Ray],
         out: &mut [bool],
@@ -133,7 +133,7 @@ impl WideBvh {
         packets: &mut PacketCounts,
     ) {
         assert_eq!(rays.len(), out.len(), "any_hits: one output per ray");
-        self.batch::<Any, C>(rays, out, counter, packets, Self::any_hit_with);
+        self.batch::<Any, C>(rays, out, counter, packets, Self::any_hit_counted);
     }
 
     /// `Q` for every ray of a batch (as long as `out`): as packets where the tree and the CPU

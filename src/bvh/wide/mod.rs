@@ -16,7 +16,7 @@
 //!   children visited nearest entry first, pending ones pruned by the closest hit so far, a
 //!   fixed stack in place (heap only for degenerate deep trees), and a
 //!   [`Counter`] as a compile-time parameter
-//!   ([`WideBvh::closest_hit_with`]) that [`NoCount`] compiles away. Its counts are the
+//!   ([`WideBvh::closest_hit_counted`]) that [`NoCount`] compiles away. Its counts are the
 //!   lecture's quantities for wide nodes: `n` = child boxes tested (occupied slots of each
 //!   node tested), `m` = child boxes hit, primitive tests = triangle lanes tested.
 //!   Measured in `docs/benchmarks.md`: the 8-wide layout traces 1.10–1.22× the 4-wide
@@ -47,14 +47,15 @@
 //!
 //! # Limits
 //!
-//! Triangles, and with [`WideBvh::from_shapes`] any mix of triangles, spheres and cones
+//! Triangles, or (with [`WideBvh::new`] over [`Shape`]s) any mix of triangles, spheres and cones
 //! (leaves holding spheres or cones are *mixed* leaves: see [`SphereBlock`], [`ConeBlock`]).
 //! A leaf holds at most [`MAX_BLOCKS_PER_LEAF`] triangle blocks (larger leaves of a given
 //! tree are split under an extra node) and there are at most 2²⁶ triangle blocks (2.7 × 10⁸
 //! triangles). The triangles are copied into the blocks, so queries need no slice.
 //!
 //! ```
-//! use bvhrender::bvh::{build::BuildParams, wide::WideBvh, volume::Aabb, Bvh, BuilderKind};
+//! use bvhrender::bvh::{build::BuildParams, volume::Aabb, Bvh, BuilderKind};
+//! use bvhrender::bvh::wide::{WideBvh, WideParams};
 //! use bvhrender::geometry::{Ray, Triangle};
 //! use glam::Vec3;
 //!
@@ -64,7 +65,7 @@
 //!         Triangle::new(Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(0.0, 1.0, z))
 //!     })
 //!     .collect();
-//! let wide = WideBvh::build(&tris, &BuildParams::new()).unwrap();
+//! let wide = WideBvh::new(&tris, &WideParams::fast_build()).unwrap();
 //! let ray = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
 //! let generic = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap();
 //! assert_eq!(wide.closest_hit(&ray), generic.closest_hit(&tris, &ray));
@@ -75,12 +76,14 @@
 mod batch;
 mod binned;
 mod build;
+mod deprecated;
 mod io;
 mod kernel;
 mod node;
 mod order;
 #[cfg(target_arch = "x86_64")]
 mod packet;
+mod params;
 #[cfg(target_arch = "x86_64")]
 mod ray8;
 mod refit;
@@ -90,7 +93,10 @@ mod stack;
 mod traverse;
 
 pub use batch::{PacketCounts, MIN_PACKET, PACKET};
+#[allow(deprecated)]
+pub use deprecated::{Layout, DEFAULT_PARAMS};
 pub use node::{Node4, Node8, TriBlock, WideNode, MAX_BLOCKS_PER_LEAF, WIDTH, WIDTH8};
+pub use params::WideParams;
 pub use shapes::{ConeBlock, SphereBlock};
 
 use std::fmt;
@@ -103,21 +109,7 @@ use super::Bvh;
 use crate::geometry::{Hit, Ray, Shape, Triangle};
 use traverse::Tree;
 
-/// The parameters the fast path is meant to be built with: leaves of up to 16 triangles (four
-/// blocks) and an SAH intersection cost of 0.2 node tests per triangle. A block tests four
-/// triangles in about the time of one node's boxes (and the 8-wide layout tests two blocks
-/// at once), so the unit costs of [`BuildParams::new`] — made for one primitive per test —
-/// split leaves far too finely for this layout. Measured on the shared meshes
-/// (`benches/compare.rs`, `docs/benchmarks.md`): against the earlier 0.3 and leaves of 8,
-/// these give the same rays per second (±4 %, both layouts), 30–35 % less memory (8–11
-/// bytes of nodes per triangle) and a 6–30 % faster build; against the unit costs with
-/// leaves of 4, 1.1–1.5× the rays per second.
-pub const DEFAULT_PARAMS: BuildParams = BuildParams {
-    intersection_cost: 0.2,
-    ..BuildParams::new().with_max_leaf_size(16)
-};
-
-/// Which binary tree [`WideBvh::build_with`] compiles.
+/// Which binary tree [`WideBvh::new`] compiles ([`WideParams::builder`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum WideBuilder {
     /// Binned SAH ([`BuildParams::bins`] bins, at most 32) by this module's own builder —
@@ -133,9 +125,7 @@ pub enum WideBuilder {
     /// [`reinsert`](crate::bvh::build::reinsert)ion for [`BuildParams::reinsertion_rounds`]
     /// rounds ([`DEFAULT_REINSERTION_ROUNDS`] when those are 0), leaves regrouped as
     /// [`BuilderKind::build`] does: the lowest SAH cost of the three and the slowest build.
-    /// Measured with [`DEFAULT_PARAMS`] (`benches/compare.rs`): SAH 22 % below the sweep's on
-    /// the samurai scene, 4–5 % on the bunny and armadillo, a third fewer node bytes, 3–4×
-    /// the sweep's build time.
+    /// The figures are in `docs/benchmarks.md`.
     Quality,
 }
 
@@ -203,11 +193,6 @@ pub enum NodeWidth {
     Eight,
 }
 
-/// The name this type had before it was renamed (it is not the renderer's
-/// [`render::Layout`](crate::render)): a node width.
-#[deprecated(note = "renamed to `NodeWidth` (and `Layout::Auto` to `NodeWidth::Widest`)")]
-pub type Layout = NodeWidth;
-
 impl NodeWidth {
     /// Whether this CPU can trace the 8-wide layout.
     pub fn eight_available() -> bool {
@@ -233,8 +218,8 @@ impl NodeWidth {
     }
 }
 
-/// Which triangle test a [`WideBvh`]'s leaves run, chosen when the tree is built: the
-/// watertight one ([`WideBvh::build`]) or Möller–Trumbore ([`WideBvh::build_fast`]). Both
+/// Which triangle test a [`WideBvh`]'s leaves run, chosen when the tree is built
+/// ([`WideParams::leaf_test`]): the watertight one (the default) or Möller–Trumbore. Both
 /// read the same blocks of exact vertex copies, so refit, saving and loading serve both;
 /// spheres and cones of mixed leaves run their own tests either way.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -268,9 +253,11 @@ enum Nodes {
     Eight(Vec<Node8>),
 }
 
-/// A 4- or 8-wide BVH over triangles, compiled for fast SIMD traversal (see the [module
-/// documentation](self)). Which width is chosen at build time ([`NodeWidth`]; by default the
-/// widest this CPU runs), and every query dispatches on it once.
+/// A 4- or 8-wide BVH over triangles (and spheres and cones), compiled for fast SIMD
+/// traversal (see the [module documentation](self)). Built by [`WideBvh::new`] or compiled
+/// from a box tree by [`WideBvh::compile`], both from one [`WideParams`]. Which width is
+/// chosen at build time ([`NodeWidth`]; by default the widest this CPU runs), and every query
+/// dispatches on it once.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WideBvh {
     nodes: Nodes,
@@ -308,25 +295,107 @@ where
     }
 }
 
+/// The primitives a [`WideBvh`] is built over: [`Triangle`]s, or [`Shape`]s (any mix of
+/// triangles, spheres and cones). Sealed: the wide layout has leaf blocks for these alone.
+pub trait WidePrimitive: sealed::Sealed {}
+
+mod sealed {
+    use super::{Aabb, BuildError, Bvh, Shape, Triangle, WideBvh, WideParams};
+
+    /// What [`WideBvh::new`] and [`WideBvh::compile`] need of a primitive type, kept out of
+    /// the public API.
+    pub trait Sealed: Sized {
+        fn build(prims: &[Self], params: &WideParams) -> Result<WideBvh, BuildError>;
+        fn compile(
+            bvh: Bvh<Aabb>,
+            prims: &[Self],
+            params: &WideParams,
+        ) -> Result<WideBvh, BuildError>;
+    }
+
+    /// The primitive types whose slices the compile reads leaves from (`build::LeafPrims`).
+    macro_rules! sealed {
+        ($($p:ty),*) => {$(
+            impl Sealed for $p {
+                fn build(prims: &[Self], params: &WideParams) -> Result<WideBvh, BuildError> {
+                    let bvh = super::binary_tree(prims, &params.build_params, params.builder)?;
+                    WideBvh::compile_as(bvh, prims, params)
+                }
+                fn compile(
+                    bvh: Bvh<Aabb>,
+                    prims: &[Self],
+                    params: &WideParams,
+                ) -> Result<WideBvh, BuildError> {
+                    WideBvh::compile_checked(bvh, prims, params)
+                }
+            }
+        )*};
+    }
+    sealed!(Triangle, Shape);
+}
+
+impl WidePrimitive for Triangle {}
+impl WidePrimitive for Shape {}
+
 impl WideBvh {
-    /// Builds with the fast default builder ([`WideBuilder::Binned`]) into the widest layout
-    /// this CPU runs ([`NodeWidth::Widest`]). `params.arity` is ignored (the layout decides);
-    /// `params.max_leaf_size` and the SAH constants shape the binary tree that is compiled —
-    /// [`DEFAULT_PARAMS`] are the ones tuned for it. Fails as [`Bvh::build`] fails (a
-    /// non-finite vertex, too many triangles); an empty slice gives a tree every ray misses.
-    pub fn build(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        Self::build_with(tris, params, WideBuilder::Binned)
+    /// Builds a tree over `prims` — [`Triangle`]s, or [`Shape`]s mixing triangles, spheres
+    /// and cones — as `params` say: their builder makes a binary box tree with their
+    /// [`BuildParams`], which is compiled to their node width with their leaf test
+    /// ([`WideParams::fast_build`], the default, suits most scenes).
+    ///
+    /// Queries return what [`Bvh::closest_hit`] and [`Bvh::any_hit`] return over `prims`,
+    /// bit for bit (over [`Fast`](crate::geometry::Fast) triangles with [`LeafTest::Fast`]);
+    /// a hit's prim index is the position in `prims`. A leaf holding spheres or cones holds
+    /// blocks of four of each kind it contains (see `shapes.rs`). Fails as [`Bvh::build`]
+    /// fails (a non-finite primitive, too many of them) or when the tree needs more blocks
+    /// than a leaf code can name ([`BuildError::WideLayoutFull`]); an empty slice gives a
+    /// tree every ray misses.
+    pub fn new<P: WidePrimitive>(prims: &[P], params: &WideParams) -> Result<Self, BuildError> {
+        P::build(prims, params)
     }
 
-    /// [`WideBvh::build`] with the fast leaf test ([`LeafTest::Fast`]): Möller–Trumbore,
-    /// not watertight. `closest_hit`, `any_hit`, `closest_hits` and `any_hits` answer on it
-    /// as [`Bvh::closest_hit`] and [`Bvh::any_hit`] answer over
-    /// [`Fast`](crate::geometry::Fast) triangles, bit for bit.
-    pub fn build_fast(tris: &[Triangle], params: &BuildParams) -> Result<Self, BuildError> {
-        Ok(Self::build(tris, params)?.with_leaf_test(LeafTest::Fast))
+    /// Compiles an existing box tree over `prims` (of any arity: nodes wider than the layout
+    /// are split, narrower ones collapsed) to `params`' node width and leaf test; their
+    /// builder and [`BuildParams`] play no part. Fails with
+    /// [`BuildError::HierarchyPrimOutOfRange`] if the tree names a primitive outside
+    /// `prims`, and with [`BuildError::WideLayoutFull`] if it needs more blocks or mixed
+    /// leaves than a leaf code can name.
+    pub fn compile<P: WidePrimitive>(
+        bvh: Bvh<Aabb>,
+        prims: &[P],
+        params: &WideParams,
+    ) -> Result<Self, BuildError> {
+        P::compile(bvh, prims, params)
     }
 
-    /// The same tree with another leaf test (the blocks serve both).
+    /// [`WideBvh::compile_as`] after checking that every primitive the tree names is in
+    /// `prims` (the compile indexes them unchecked by the tree's word).
+    fn compile_checked<P>(
+        bvh: Bvh<Aabb>,
+        prims: &[P],
+        params: &WideParams,
+    ) -> Result<Self, BuildError>
+    where
+        [P]: build::LeafPrims,
+    {
+        for (node, n) in bvh.nodes().iter().enumerate() {
+            if let Some(&prim) = bvh
+                .leaf_prims(n)
+                .iter()
+                .find(|&&i| i as usize >= prims.len())
+            {
+                return Err(BuildError::HierarchyPrimOutOfRange {
+                    node,
+                    prim,
+                    prims: prims.len(),
+                });
+            }
+        }
+        Self::compile_as(bvh, prims, params)
+    }
+
+    /// The same tree with another leaf test (the blocks serve both): for a tree already
+    /// built or loaded; a new one takes it from [`WideParams::leaf_test`].
     pub fn with_leaf_test(mut self, leaf: LeafTest) -> Self {
         self.leaf = leaf;
         self
@@ -337,67 +406,14 @@ impl WideBvh {
         self.leaf
     }
 
-    /// Builds with a chosen builder.
-    pub fn build_with(
-        tris: &[Triangle],
-        params: &BuildParams,
-        builder: WideBuilder,
-    ) -> Result<Self, BuildError> {
-        Self::build_as(tris, params, builder, NodeWidth::Widest)
-    }
-
-    /// Builds with a chosen builder into a chosen node width.
-    pub fn build_as(
-        tris: &[Triangle],
-        params: &BuildParams,
-        builder: WideBuilder,
-        width: NodeWidth,
-    ) -> Result<Self, BuildError> {
-        let bvh = binary_tree(tris, params, builder)?;
-        Self::compile_as(bvh, tris, width)
-    }
-
-    /// Builds over a mix of triangles, spheres and cones ([`Shape`]s) with the fast default
-    /// builder into the widest layout this CPU runs: the same tree shape a
-    /// [`WideBvh::build`] over their boxes gives, each leaf holding blocks of four of each
-    /// kind it contains (see `shapes.rs`). Queries return what [`Bvh::closest_hit`] and
-    /// [`Bvh::any_hit`] return over `shapes`, bit for bit; the prim index is the position
-    /// in `shapes`. Fails as [`Bvh::build`] fails (a non-finite shape, too many of them).
-    pub fn from_shapes(shapes: &[Shape], params: &BuildParams) -> Result<WideBvh, BuildError> {
-        Self::from_shapes_as(shapes, params, WideBuilder::Binned, NodeWidth::Widest)
-    }
-
-    /// [`WideBvh::from_shapes`] with a chosen builder and node width.
-    pub fn from_shapes_as(
-        shapes: &[Shape],
-        params: &BuildParams,
-        builder: WideBuilder,
-        width: NodeWidth,
-    ) -> Result<WideBvh, BuildError> {
-        let bvh = binary_tree(shapes, params, builder)?;
-        Self::compile_as(bvh, shapes, width)
-    }
-
-    /// Compiles an existing box tree over `shapes` (of any arity) into a chosen node width.
-    /// Fails with [`BuildError::WideLayoutFull`] if the tree needs more blocks or mixed
-    /// leaves than a leaf code can name. Panics if the tree names a primitive outside
-    /// `shapes`.
-    pub fn from_shape_bvh_as(
-        bvh: Bvh<Aabb>,
-        shapes: &[Shape],
-        width: NodeWidth,
-    ) -> Result<Self, BuildError> {
-        Self::compile_as(bvh, shapes, width)
-    }
-
     /// Compiles `bvh` over `prims`; fails if a leaf code cannot name what the tree needs.
     fn compile_as<P: build::LeafPrims + ?Sized>(
         bvh: Bvh<Aabb>,
         prims: &P,
-        width: NodeWidth,
+        params: &WideParams,
     ) -> Result<Self, BuildError> {
         let prims_len = bvh.prim_indices().len();
-        let (nodes, blocks, shapes, depth) = if width.width() == WIDTH8 {
+        let (nodes, blocks, shapes, depth) = if params.width.width() == WIDTH8 {
             let c = build::compile::<WIDTH8, P>(bvh, prims);
             (Nodes::Eight(c.nodes), c.blocks, c.shapes, c.depth)
         } else {
@@ -426,24 +442,8 @@ impl WideBvh {
             shapes,
             depth,
             prims: prims_len,
-            leaf: LeafTest::Watertight,
+            leaf: params.leaf_test,
         })
-    }
-
-    /// Compiles an existing box tree over `tris` (of any arity: nodes wider than the layout
-    /// are split, narrower ones collapsed) into the widest layout this CPU runs. Panics if
-    /// the tree names a primitive outside `tris`.
-    pub fn from_bvh(bvh: Bvh<Aabb>, tris: &[Triangle]) -> Self {
-        Self::from_bvh_as(bvh, tris, NodeWidth::Widest)
-    }
-
-    /// Compiles an existing box tree into a chosen node width (see [`NodeWidth`]).
-    ///
-    /// Panics if the tree needs more blocks than a leaf code can name
-    /// ([`BuildError::WideLayoutFull`]: over 2²⁶ blocks of four, some 2.7 × 10⁸ triangles);
-    /// [`WideBvh::build_as`] returns that as an error instead.
-    pub fn from_bvh_as(bvh: Bvh<Aabb>, tris: &[Triangle], width: NodeWidth) -> Self {
-        Self::compile_as(bvh, tris, width).unwrap_or_else(|e| panic!("WideBvh::from_bvh_as: {e}"))
     }
 
     /// Children per node of this tree's layout: 4 or 8.
@@ -458,20 +458,20 @@ impl WideBvh {
     /// triangles (smallest `t` in the ray's range, ties to the lower index).
     #[inline]
     pub fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
-        self.closest_hit_with(ray, &mut NoCount)
+        self.closest_hit_counted(ray, &mut NoCount)
     }
 
     /// Whether any triangle is hit within the ray's range (a shadow ray's question).
     #[inline]
     pub fn any_hit(&self, ray: &Ray) -> bool {
-        self.any_hit_with(ray, &mut NoCount)
+        self.any_hit_counted(ray, &mut NoCount)
     }
 
     /// [`WideBvh::closest_hit`], counting the lecture's quantities for wide nodes into
     /// `counter` (see the [module documentation](self)): child boxes tested and hit,
     /// triangle lanes tested, nodes visited. With [`NoCount`] it is `closest_hit`.
     #[inline]
-    pub fn closest_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
+    pub fn closest_hit_counted<C: Counter>(&self, ray: &Ray, counter: &mut C) -> Option<Hit> {
         if self.prims == 0 || !ray.is_valid() {
             return None;
         }
@@ -492,16 +492,16 @@ impl WideBvh {
         }
     }
 
-    /// [`WideBvh::any_hit`], counting into `counter` as [`WideBvh::closest_hit_with`] does.
+    /// [`WideBvh::any_hit`], counting into `counter` as [`WideBvh::closest_hit_counted`] does.
     #[inline]
-    pub fn any_hit_with<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
+    pub fn any_hit_counted<C: Counter>(&self, ray: &Ray, counter: &mut C) -> bool {
         if self.prims == 0 || !ray.is_valid() {
             return false;
         }
         match &self.nodes {
             Nodes::Four(nodes) => traverse::any_hit4(&self.tree(nodes), ray, counter),
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as in `closest_hit_with`.
+            // SAFETY: as in `closest_hit_counted`.
             Nodes::Eight(nodes) => unsafe {
                 let tree = self.tree(nodes);
                 if ray.t_min >= 0.0 && ray8::fits(tree.depth) {
@@ -527,16 +527,17 @@ impl WideBvh {
         }
     }
 
-    /// The inner nodes of a 4-wide tree; node 0 is the root. Empty for an 8-wide tree (see
-    /// [`WideBvh::nodes8`]).
-    pub fn nodes(&self) -> &[Node4] {
+    /// The inner nodes of a 4-wide tree ([`WideBvh::arity`] 4); node 0 is the root. Empty for
+    /// an 8-wide tree, whose nodes are [`WideBvh::nodes8`].
+    pub fn nodes4(&self) -> &[Node4] {
         match &self.nodes {
             Nodes::Four(n) => n,
             Nodes::Eight(_) => &[],
         }
     }
 
-    /// The inner nodes of an 8-wide tree; node 0 is the root. Empty for a 4-wide tree.
+    /// The inner nodes of an 8-wide tree ([`WideBvh::arity`] 8); node 0 is the root. Empty for
+    /// a 4-wide tree, whose nodes are [`WideBvh::nodes4`].
     pub fn nodes8(&self) -> &[Node8] {
         match &self.nodes {
             Nodes::Eight(n) => n,
@@ -546,7 +547,7 @@ impl WideBvh {
 
     /// Inner nodes, whatever the width.
     pub fn node_count(&self) -> usize {
-        self.nodes().len() + self.nodes8().len()
+        self.nodes4().len() + self.nodes8().len()
     }
 
     /// The triangle blocks.
@@ -564,12 +565,13 @@ impl WideBvh {
         &self.shapes.cones
     }
 
-    /// Triangles in the tree.
-    pub fn len(&self) -> usize {
+    /// Primitives in the tree: triangles, spheres and cones together (the length of the
+    /// slice it was built over).
+    pub fn prim_count(&self) -> usize {
         self.prims
     }
 
-    /// True for the tree over no triangles.
+    /// True for the tree over no primitives.
     pub fn is_empty(&self) -> bool {
         self.prims == 0
     }
@@ -583,7 +585,7 @@ impl WideBvh {
     /// so there is no index permutation). The comparable figure to another BVH's nodes plus
     /// primitive indices.
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of_val(self.nodes()) + std::mem::size_of_val(self.nodes8())
+        std::mem::size_of_val(self.nodes4()) + std::mem::size_of_val(self.nodes8())
     }
 
     /// Bytes of the leaf blocks: the copied triangles (and spheres, cones and the mixed

@@ -1,7 +1,7 @@
 //! [`WideBvh::refit`]: new vertices and boxes for a compiled tree whose triangles moved.
 
 use super::node::{leaf_blocks, TriBlock, WideNode, EMPTY_CHILD, LEAF_BIT, WIDTH};
-use super::{Nodes, WideBvh};
+use super::{Nodes, WideBvh, WideParams};
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::refit::{check_finite, RefitError, SahGrowth};
 use crate::geometry::Triangle;
@@ -15,17 +15,19 @@ impl WideBvh {
     /// refit are those of a fresh build over the moved triangles, bit for bit (the traversal's
     /// answers do not depend on the topology, only on every box enclosing what is below it).
     ///
-    /// For trees of triangles only: a tree holding spheres or cones ([`WideBvh::from_shapes`]
-    /// with other shapes than triangles) is refused with [`RefitError::UnsupportedPrimitive`].
+    /// For trees of triangles only: a tree holding spheres or cones ([`WideBvh::new`] over
+    /// shapes other than triangles) is refused with [`RefitError::UnsupportedPrimitive`].
     /// Fails, leaving the tree untouched, on a count mismatch or a non-finite vertex.
     ///
     /// ```
-    /// use bvhrender::bvh::{build::BuildParams, wide::WideBvh};
+    /// use bvhrender::bvh::build::BuildParams;
+    /// use bvhrender::bvh::wide::{WideBvh, WideParams};
     /// use bvhrender::geometry::{Ray, Triangle};
     /// use glam::Vec3;
     /// let tri = |z: f32| Triangle::new(Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(0.0, 1.0, z));
     /// let mut tris: Vec<Triangle> = (0..50).map(|i| tri(i as f32)).collect();
-    /// let mut wide = WideBvh::build(&tris, &BuildParams::new()).unwrap();
+    /// let params = WideParams::fast_build().with_build_params(BuildParams::new());
+    /// let mut wide = WideBvh::new(&tris, &params).unwrap();
     /// tris[0] = tri(100.0);
     /// wide.refit(&tris).unwrap();
     /// assert_eq!(wide.closest_hit(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z)).unwrap().prim, 1);
@@ -52,13 +54,17 @@ impl WideBvh {
     }
 
     /// The SAH growth of this (refitted) tree: its [`WideBvh::sah_cost`] against that of a
-    /// tree built afresh over `tris` by [`WideBvh::build`] with `params`.
+    /// tree built afresh over `tris` by [`WideBvh::new`] with `params` (the default builder, this
+    /// tree's width).
     pub fn sah_growth(
         &self,
         tris: &[Triangle],
         params: &BuildParams,
     ) -> Result<SahGrowth, BuildError> {
-        let fresh = WideBvh::build_as(tris, params, Default::default(), self.width())?;
+        let fresh = WideParams::fast_build()
+            .with_build_params(*params)
+            .with_width(self.width());
+        let fresh = WideBvh::new(tris, &fresh)?;
         Ok(SahGrowth {
             refitted: self.sah_cost(params),
             fresh: fresh.sah_cost(params),

@@ -12,7 +12,7 @@ use super::{Candidate, Estimate};
 use crate::bvh::build::{BuildError, BuildParams, BuilderKind};
 use crate::bvh::traverse::Counts;
 use crate::bvh::volume::{Aabb, BvKind};
-use crate::bvh::wide::{NodeWidth, WideBuilder, WideBvh};
+use crate::bvh::wide::{WideBuilder, WideBvh, WideParams};
 use crate::bvh::Bvh;
 use crate::scene::Scene;
 
@@ -31,12 +31,12 @@ pub(super) fn candidate(
 ) -> Result<Candidate, BuildError> {
     let params = params.with_arity(2);
     let build = || -> Result<WideBvh, BuildError> {
-        let width = NodeWidth::Widest;
+        let wide = WideParams::fast_build().with_build_params(params);
         match WideBuilder::from_kind(builder, params.reinsertion_rounds > 0) {
-            Some(wb) => WideBvh::from_shapes_as(&scene.shapes, &params, wb, width),
+            Some(wb) => WideBvh::new(&scene.shapes, &wide.with_builder(wb)),
             None => {
                 let bvh: Bvh<Aabb> = builder.build(&scene.shapes, &params)?;
-                WideBvh::from_shape_bvh_as(bvh, &scene.shapes, width)
+                WideBvh::compile(bvh, &scene.shapes, &wide)
             }
         }
     };
@@ -65,10 +65,10 @@ pub(super) fn candidate(
     }
     let mut counts = Counts::default();
     for r in &sample.primary {
-        wide.closest_hit_with(r, &mut counts);
+        wide.closest_hit_counted(r, &mut counts);
     }
     for r in &sample.shadow {
-        wide.any_hit_with(r, &mut counts);
+        wide.any_hit_counted(r, &mut counts);
     }
     let rays = (sample.primary.len() + sample.shadow.len()).max(1) as f64;
     let ray_scale = pixels / sample.primary.len().max(1) as f64;

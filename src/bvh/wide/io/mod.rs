@@ -63,7 +63,7 @@ const FAST_LEAF_SHIFT: u32 = 16;
 impl WideBvh {
     /// Writes the tree in the format of `docs/bvh-format.md` (layout 2), recording its
     /// primitive count but neither builder nor scene hash: a later [`WideBvh::read_for`] can
-    /// then check only the count. Prefer [`WideBvh::write_with`].
+    /// then check only the count. Prefer [`WideBvh::write_with_provenance`].
     pub fn write_to(&self, w: impl Write) -> io::Result<()> {
         let p = Provenance {
             builder: None,
@@ -71,12 +71,12 @@ impl WideBvh {
             prim_count: self.prims as u64,
             scene_hash: None,
         };
-        self.write_with(w, &p)
+        self.write_with_provenance(w, &p)
     }
 
     /// Writes the tree with its provenance: builder, parameters and the hash of the
     /// primitives it was built over ([`Provenance::new`]).
-    pub fn write_with(&self, w: impl Write, provenance: &Provenance) -> io::Result<()> {
+    pub fn write_with_provenance(&self, w: impl Write, provenance: &Provenance) -> io::Result<()> {
         let mut out =
             Vec::with_capacity(256 + self.memory_bytes() + self.blocks.len() * BLOCK_BYTES);
         write_header(&mut out, LAYOUT_WIDE, Aabb::NAME, provenance);
@@ -114,7 +114,7 @@ impl WideBvh {
         finish(out, w)
     }
 
-    /// Reads a tree written by [`WideBvh::write_to`] or [`WideBvh::write_with`], checking
+    /// Reads a tree written by [`WideBvh::write_to`] or [`WideBvh::write_with_provenance`], checking
     /// everything the module lists except the scene: use [`WideBvh::read_for`] to also
     /// reject a tree saved over other primitives. An 8-wide tree on a CPU without AVX2 is
     /// [`LoadError::UnsupportedWidth`].
