@@ -17,7 +17,7 @@
 
 use glam::Vec3A;
 
-use super::build::LeafPrims;
+use super::compile::LeafPrims;
 use crate::bvh::build::{BuildError, BuildParams};
 use crate::bvh::volume::Aabb;
 use crate::bvh::{Bvh, Node};

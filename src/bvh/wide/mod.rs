@@ -75,7 +75,7 @@
 
 mod batch;
 mod binned;
-mod build;
+mod compile;
 mod deprecated;
 mod io;
 mod kernel;
@@ -279,7 +279,7 @@ fn binary_tree<P>(
 ) -> Result<Bvh<Aabb>, BuildError>
 where
     P: crate::geometry::Primitive + Sync,
-    [P]: build::LeafPrims,
+    [P]: compile::LeafPrims,
 {
     match builder {
         WideBuilder::Binned => binned::build(prims, params),
@@ -313,7 +313,7 @@ mod sealed {
         ) -> Result<WideBvh, BuildError>;
     }
 
-    /// The primitive types whose slices the compile reads leaves from (`build::LeafPrims`).
+    /// The primitive types whose slices the compile reads leaves from (`compile::LeafPrims`).
     macro_rules! sealed {
         ($($p:ty),*) => {$(
             impl Sealed for $p {
@@ -376,7 +376,7 @@ impl WideBvh {
         params: &WideParams,
     ) -> Result<Self, BuildError>
     where
-        [P]: build::LeafPrims,
+        [P]: compile::LeafPrims,
     {
         for (node, n) in bvh.nodes().iter().enumerate() {
             if let Some(&prim) = bvh
@@ -407,17 +407,17 @@ impl WideBvh {
     }
 
     /// Compiles `bvh` over `prims`; fails if a leaf code cannot name what the tree needs.
-    fn compile_as<P: build::LeafPrims + ?Sized>(
+    fn compile_as<P: compile::LeafPrims + ?Sized>(
         bvh: Bvh<Aabb>,
         prims: &P,
         params: &WideParams,
     ) -> Result<Self, BuildError> {
         let prims_len = bvh.prim_indices().len();
         let (nodes, blocks, shapes, depth) = if params.width.width() == WIDTH8 {
-            let c = build::compile::<WIDTH8, P>(bvh, prims);
+            let c = compile::compile::<WIDTH8, P>(bvh, prims);
             (Nodes::Eight(c.nodes), c.blocks, c.shapes, c.depth)
         } else {
-            let c = build::compile::<WIDTH, P>(bvh, prims);
+            let c = compile::compile::<WIDTH, P>(bvh, prims);
             (Nodes::Four(c.nodes), c.blocks, c.shapes, c.depth)
         };
         // Every block index a leaf code holds is below the block count, every mixed-leaf

@@ -88,7 +88,7 @@ impl WideBvh {
 /// Every block's triangles anew from `tris`, in array order (the blocks stream through the
 /// cache once, and the triangles `AHEAD` blocks on are prefetched, the gather being the refit's
 /// cache misses), each block's box taken as it is written; then every slot's box, children
-/// first: the compile places every node after its parent (`build.rs`), so the reverse of the
+/// first: the compile places every node after its parent (`compile.rs`), so the reverse of the
 /// array order has each child before its parent. A leaf slot's box is the union of its
 /// blocks' boxes, a node slot's the union of the child's slots. Then the node's visiting
 /// orders ([`set_order`]).

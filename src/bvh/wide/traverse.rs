@@ -34,7 +34,7 @@ use crate::geometry::{closer, Hit, Ray};
 
 /// The tree as the traversal reads it: `W`-wide nodes (node 0 the root) and the leaf blocks
 /// their leaf codes name. Every code in `nodes` is valid for these arrays: the compiler
-/// (`build.rs`) writes only valid ones, and nothing else makes a `Tree`.
+/// (`compile.rs`) writes only valid ones, and nothing else makes a `Tree`.
 #[derive(Clone, Copy)]
 pub(crate) struct Tree<'a, const W: usize> {
     pub nodes: &'a [WideNode<W>],

@@ -5,7 +5,7 @@
 //! sphere and cone blocks and the mixed leaves naming them (issue #19), and the checksum.
 //!
 //! The traversal reads nodes and blocks without bounds checks and sizes its stack from the
-//! depth, so loading proves, before the tree exists, everything the compiler (`build.rs`)
+//! depth, so loading proves, before the tree exists, everything the compiler (`compile.rs`)
 //! guarantees (`check.rs`): every child code names a node, blocks or a mixed leaf in range, and
 //! a mixed leaf's ranges are ordered and in range; the nodes form one tree rooted at node 0
 //! (each reached exactly once, so no cycle) whose deepest level is the stored depth; every
