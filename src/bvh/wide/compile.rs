@@ -1,5 +1,5 @@
-//! From a tree of boxes to the compiled 4-wide layout: collapse, then lay out nodes
-//! depth-first and leaves as 4-triangle blocks.
+//! From a tree of boxes to the compiled wide layout, 4- or 8-wide: collapse, then lay out
+//! nodes depth-first and leaves as blocks of four triangles (and of four spheres or cones).
 
 use std::ops::Range;
 
