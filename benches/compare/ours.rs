@@ -147,7 +147,7 @@ impl Trees {
         // Its regrouped leaves are priced by the layout's own costs: the unit costs above
         // overcharge them.
         eprintln!(
-            "  {:<28} wide SAH with the wide WideParams::fast_build().build_params' costs: sweep {:.3}, quality {:.3}",
+            "  {:<28} wide SAH with WideParams::fast_build()'s costs: sweep {:.3}, quality {:.3}",
             "",
             wide[2].1.sah_cost(&WideParams::fast_build().build_params),
             wide[3].1.sah_cost(&WideParams::fast_build().build_params)

@@ -125,7 +125,7 @@ pub enum WideBuilder {
     /// [`reinsert`](crate::bvh::build::reinsert)ion for [`BuildParams::reinsertion_rounds`]
     /// rounds ([`DEFAULT_REINSERTION_ROUNDS`] when those are 0), leaves regrouped as
     /// [`BuilderKind::build`] does: the lowest SAH cost of the three and the slowest build.
-    /// The figures are in `docs/benchmarks.md`.
+    /// Figures: `docs/benchmarks.md`, "Where the defaults come from".
     Quality,
 }
 

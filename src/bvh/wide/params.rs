@@ -49,7 +49,7 @@ pub struct WideParams {
 /// triangles in about the time one node tests its boxes (and the 8-wide layout tests two
 /// blocks at once), so the unit costs of [`BuildParams::new`], made for one primitive per
 /// test, would split the leaves far too finely for this layout. The measurements behind the
-/// values are in `docs/benchmarks.md`.
+/// values: `docs/benchmarks.md`, "Where the defaults come from".
 const TUNED: BuildParams = BuildParams {
     intersection_cost: 0.2,
     ..BuildParams::new().with_max_leaf_size(16)
