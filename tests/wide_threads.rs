@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, DEFAULT_PARAMS};
+use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::geometry::{Shape, SpherePrim, Triangle};
 
 /// Each triangle cut into four at its edge midpoints.
@@ -53,7 +53,11 @@ fn same_on_any_threads(build: impl Fn() -> WideBvh + Sync) {
     for threads in [2, 3] {
         let many = on(threads, &build);
         assert_eq!(one.arity(), many.arity());
-        assert_eq!(one.nodes(), many.nodes(), "{threads} threads: 4-wide nodes");
+        assert_eq!(
+            one.nodes4(),
+            many.nodes4(),
+            "{threads} threads: 4-wide nodes"
+        );
         assert_eq!(
             one.nodes8(),
             many.nodes8(),
@@ -68,7 +72,7 @@ fn same_on_any_threads(build: impl Fn() -> WideBvh + Sync) {
 #[test]
 fn wide_build_is_identical_on_one_and_two_threads() {
     let Some(tris) = bunny_x4() else { return };
-    same_on_any_threads(|| WideBvh::build(&tris, &DEFAULT_PARAMS).expect("builds"));
+    same_on_any_threads(|| WideBvh::new(&tris, &WideParams::fast_build()).expect("builds"));
 }
 
 /// The 4-wide compile, and the build from a scene's shapes (triangles read through `Shape`).
@@ -76,15 +80,12 @@ fn wide_build_is_identical_on_one_and_two_threads() {
 fn four_wide_and_shapes_are_identical_on_any_threads() {
     let Some(tris) = bunny_x4() else { return };
     let shapes: Vec<Shape> = tris.iter().map(|&t| Shape::Triangle(t)).collect();
-    let four = |prims: &[Shape]| {
-        WideBvh::from_shapes_as(prims, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
-            .expect("builds")
-    };
+    let params = WideParams::fast_build()
+        .with_builder(WideBuilder::Binned)
+        .with_width(NodeWidth::Four);
+    let four = |prims: &[Shape]| WideBvh::new(prims, &params).expect("builds");
     same_on_any_threads(|| four(&shapes));
-    let from_tris = on(2, || {
-        WideBvh::build_as(&tris, &DEFAULT_PARAMS, WideBuilder::Binned, NodeWidth::Four)
-            .expect("builds")
-    });
+    let from_tris = on(2, || WideBvh::new(&tris, &params).expect("builds"));
     assert!(from_tris == on(2, || four(&shapes)), "shapes or triangles");
     // A few spheres among the triangles: their leaves are laid out as they come.
     let mut mixed = shapes;

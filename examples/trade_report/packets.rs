@@ -35,7 +35,7 @@ pub(super) fn packets(text: &mut String, scene: &Scene, sample: &RaySample, scal
     let Some(tris) = scene.all_triangles() else {
         return;
     };
-    let Ok(tree) = WideBvh::build(&tris, &wide::DEFAULT_PARAMS) else {
+    let Ok(tree) = WideBvh::new(&tris, &bvhrender::bvh::wide::WideParams::fast_build()) else {
         return;
     };
     let primary = tiled(&sample.primary);

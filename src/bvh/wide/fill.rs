@@ -12,7 +12,7 @@ use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
 
-use super::build::{triangle_block, LeafPrims, Placed};
+use super::compile::{triangle_block, LeafPrims, Placed};
 use super::node::{TriBlock, WIDTH};
 
 /// Leaves filled per task: enough to pay for a task, few enough to share the work out.

@@ -23,17 +23,18 @@
 
 use super::kernel::{slab_test, watertight, BlockPair, LaneHits, Shear, SlabRay};
 use super::node::{leaf_blocks, TriBlock, WideNode, LEAF_BIT, MIXED_BIT};
-use super::order::{Order, StackSpace};
-use super::shapes::{self, At, Best, MixedLeaf, Shapes};
+use super::order::Order;
+use super::shapes::{self, At, ClosestLaneSoFar, MixedLeaf, Shapes};
 #[cfg(target_arch = "x86_64")]
 use super::simd::F8;
 use super::simd::{Lanes, F4};
+use super::stack::StackSpace;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{closer, Hit, Ray};
 
 /// The tree as the traversal reads it: `W`-wide nodes (node 0 the root) and the leaf blocks
 /// their leaf codes name. Every code in `nodes` is valid for these arrays: the compiler
-/// (`build.rs`) writes only valid ones, and nothing else makes a `Tree`.
+/// (`compile.rs`) writes only valid ones, and nothing else makes a `Tree`.
 #[derive(Clone, Copy)]
 pub(crate) struct Tree<'a, const W: usize> {
     pub nodes: &'a [WideNode<W>],
@@ -203,7 +204,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
     // SAFETY: forwarded from the caller.
     let r = unsafe { RayData::<L>::new::<W, NONNEG_T_MIN>(ray) };
     let mut shear: Option<Shear<L>> = None;
-    let mut best = Best {
+    let mut best = ClosestLaneSoFar {
         t: ray.t_max,
         prim: u32::MAX,
         u: 0.0,
@@ -342,7 +343,11 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
 
 /// The hit `best` holds, if any, with its barycentrics and normal.
 #[inline(always)]
-pub(crate) fn hit_of<const W: usize>(tree: &Tree<'_, W>, ray: &Ray, best: &Best) -> Option<Hit> {
+pub(crate) fn hit_of<const W: usize>(
+    tree: &Tree<'_, W>,
+    ray: &Ray,
+    best: &ClosestLaneSoFar,
+) -> Option<Hit> {
     if best.prim == u32::MAX {
         return None;
     }
@@ -365,7 +370,7 @@ pub(crate) fn take_closest<const N: usize>(
     h: &LaneHits<N>,
     (b0, b1, bi): (&TriBlock, &TriBlock, usize),
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
 ) {
     let mut hits = h.hit | h.fallback;
     while hits != 0 {
@@ -387,7 +392,7 @@ pub(crate) fn take_closest<const N: usize>(
         };
         if closer(t, prim, best.t, best.prim) {
             let at = At::Tri((bi + lane / 4) as u32, l as u32);
-            *best = Best { t, prim, u, v, at };
+            *best = ClosestLaneSoFar { t, prim, u, v, at };
         }
     }
 }
@@ -420,7 +425,7 @@ fn fast_closest<const W: usize, C: Counter>(
     tree: &Tree<'_, W>,
     blocks: std::ops::Range<usize>,
     ray: &Ray,
-    best: &mut Best,
+    best: &mut ClosestLaneSoFar,
     counter: &mut C,
 ) {
     for bi in blocks {
@@ -432,7 +437,7 @@ fn fast_closest<const W: usize, C: Counter>(
             if let Some(p) = block.triangle(l).intersect_fast(ray) {
                 if closer(p.t, block.prim[l], best.t, best.prim) {
                     let at = At::Tri(bi as u32, l as u32);
-                    *best = Best {
+                    *best = ClosestLaneSoFar {
                         t: p.t,
                         prim: block.prim[l],
                         u: p.u,

@@ -220,7 +220,7 @@ impl Arena8 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bvh::wide::{NodeWidth, WideBvh, DEFAULT_PARAMS};
+    use crate::bvh::wide::{NodeWidth, WideBvh, WideParams};
     use crate::geometry::Primitive;
     use glam::Vec3;
 
@@ -245,8 +245,8 @@ mod tests {
                 Triangle::new(p, p + Vec3::X, p + Vec3::Y)
             })
             .collect();
-        let wide = WideBvh::build_as(&tris, &DEFAULT_PARAMS, Default::default(), NodeWidth::Eight)
-            .unwrap();
+        let params = WideParams::fast_build().with_width(NodeWidth::Eight);
+        let wide = WideBvh::new(&tris, &params).unwrap();
         let arena = Arena8::new(wide.nodes8(), wide.blocks(), false).unwrap();
         let mut seen = 0;
         let mut work = vec![0u32];

@@ -41,7 +41,7 @@ use std::arch::x86_64::*;
 
 use super::kernel::SLACK;
 use super::node::{Node8, LEAF_BIT};
-use super::shapes::{At, Best};
+use super::shapes::{At, ClosestLaneSoFar};
 use super::traverse::Tree;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{Hit, Ray};
@@ -171,7 +171,7 @@ unsafe fn closest<
     let shift = (NX as u32 | (NY as u32) << 1 | (NZ as u32) << 2) * 3;
     let mut leaf_frame: Option<Frame> = None;
     let mut stack = Stack::new();
-    let mut best = Best {
+    let mut best = ClosestLaneSoFar {
         t: ray.t_max,
         prim: u32::MAX,
         u: 0.0,

@@ -6,7 +6,7 @@
 
 use super::super::kernel::LaneHits;
 use super::super::node::{Node8, TriBlock};
-use super::super::shapes::{self, At, Best};
+use super::super::shapes::{self, At, ClosestLaneSoFar as Best};
 use super::super::traverse::{fallback_hits, hit_of, take_closest, Tree};
 use super::arena::{Arena8, Tri8};
 use super::leaf::{block_pairs, lanes_tested, leaf_parts, leaf_test, Edges, Frame};
