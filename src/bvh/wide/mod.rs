@@ -271,16 +271,14 @@ pub struct WideBvh {
     prims: usize,
     /// The triangle test of the leaves.
     leaf: LeafTest,
-    /// An 8-wide tree of triangles' copy for the single rays (`ray8/arena.rs`): nodes and
-    /// leaf blocks in one array, each node's leaves after it. Made with the tree, remade
-    /// by a refit; `None` for 4-wide trees and trees with spheres or cones.
+    /// The single rays' copy of an 8-wide tree of triangles (`ray8/arena.rs`), remade by a
+    /// refit; `None` for 4-wide trees and trees with spheres or cones.
     #[cfg(target_arch = "x86_64")]
     arena: Option<ray8::Arena8>,
 }
 
-/// Trees are equal when their nodes, blocks, shapes and leaf test are: the arena is made from
-/// those (and compared, it would tell a refitted `−0` from a built `+0` in a box, bit for
-/// bit, where the nodes' `f32`s do not).
+/// Equal nodes, blocks, shapes and leaf test: the arena is made from those (and, compared
+/// bit for bit, would tell a refitted `−0` in a box from a built `+0`).
 impl PartialEq for WideBvh {
     fn eq(&self, other: &Self) -> bool {
         self.nodes == other.nodes
