@@ -209,15 +209,19 @@ impl TriBlock {
     /// The triangle in lane `lane`.
     #[inline]
     pub fn triangle(&self, lane: usize) -> Triangle {
-        let p = |vertex: usize| {
-            glam::Vec3::new(
-                self.v[vertex][0][lane],
-                self.v[vertex][1][lane],
-                self.v[vertex][2][lane],
-            )
-        };
+        let p = |vertex| lane_point(&self.v, vertex, lane);
         Triangle::new(p(0), p(1), p(2))
     }
+}
+
+/// Row `vertex` of a block's `v[vertex][axis][lane]` coordinates at `lane`, as a point.
+#[inline]
+pub(crate) fn lane_point<const N: usize>(
+    v: &[[[f32; N]; 3]; 3],
+    vertex: usize,
+    lane: usize,
+) -> glam::Vec3 {
+    glam::Vec3::new(v[vertex][0][lane], v[vertex][1][lane], v[vertex][2][lane])
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@
 //! reads the lines the node's own read has most likely brought in, and a leaf's triangles
 //! are eight lanes of whole 32-byte rows.
 
-use super::super::node::{leaf_blocks, Node8, TriBlock, LEAF_BIT, MIXED_BIT};
+use super::super::node::{lane_point, leaf_blocks, Node8, TriBlock, LEAF_BIT, MIXED_BIT};
 use crate::geometry::Triangle;
 
 /// One cache line of the arena.
@@ -83,13 +83,7 @@ impl Tri8 {
     /// `Triangle::scaled_normal` of the triangle in `lane` (`edges`: the block holds edges).
     #[inline]
     pub(crate) fn scaled_normal(&self, lane: usize, edges: bool) -> glam::Vec3 {
-        let p = |vertex: usize| {
-            glam::Vec3::new(
-                self.v[vertex][0][lane],
-                self.v[vertex][1][lane],
-                self.v[vertex][2][lane],
-            )
-        };
+        let p = |vertex| lane_point(&self.v, vertex, lane);
         if edges {
             p(1).cross(p(2))
         } else {
@@ -101,13 +95,7 @@ impl Tri8 {
     /// it.
     #[inline]
     pub(crate) fn triangle(&self, lane: usize) -> Triangle {
-        let p = |vertex: usize| {
-            glam::Vec3::new(
-                self.v[vertex][0][lane],
-                self.v[vertex][1][lane],
-                self.v[vertex][2][lane],
-            )
-        };
+        let p = |vertex| lane_point(&self.v, vertex, lane);
         Triangle::new(p(0), p(1), p(2))
     }
 }
