@@ -11,7 +11,7 @@
 //! rays.
 
 #[cfg(target_arch = "x86_64")]
-use super::packet::PacketQuery;
+use super::packet::{trace4, trace8, PacketQuery};
 #[cfg(not(target_arch = "x86_64"))]
 use super::traverse::Query as PacketQuery;
 use super::traverse::{Any, Closest};
@@ -157,30 +157,15 @@ impl WideBvh {
         // A ray alone takes the public single-ray query (the 8-wide kernel of `ray8/` where it
         // applies), so an incoherent group costs what its rays cost alone.
         let single = |r: &Ray, c: &mut C| alone(self, r, c);
+        let (c, stats) = (counter, packets);
         match &self.nodes {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: AVX2 was detected just above.
-            Nodes::Four(nodes) => unsafe {
-                super::packet::trace4::<Q, C>(
-                    &self.tree(nodes),
-                    rays,
-                    out,
-                    counter,
-                    packets,
-                    single,
-                )
-            },
+            Nodes::Four(n) => unsafe { trace4::<Q, C>(&self.tree(n), rays, out, c, stats, single) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above (8-wide nodes also exist only where AVX2 was detected).
-            Nodes::Eight(nodes) => unsafe {
-                super::packet::trace8::<Q, C>(
-                    &self.tree(nodes),
-                    rays,
-                    out,
-                    counter,
-                    packets,
-                    single,
-                )
+            Nodes::Eight(n) => unsafe {
+                trace8::<Q, C>(&self.tree(n), rays, out, c, stats, single)
             },
             #[cfg(not(target_arch = "x86_64"))]
             _ => unreachable!("packets are traced on x86_64 only"),

@@ -204,13 +204,7 @@ unsafe fn closest_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MI
     // SAFETY: forwarded from the caller.
     let r = unsafe { RayData::<L>::new::<W, NONNEG_T_MIN>(ray) };
     let mut shear: Option<Shear<L>> = None;
-    let mut best = ClosestLaneSoFar {
-        t: ray.t_max,
-        prim: u32::MAX,
-        u: 0.0,
-        v: 0.0,
-        at: At::Tri(0, 0),
-    };
+    let mut best = ClosestLaneSoFar::none(ray.t_max);
     let mut cur = 0u32;
     'outer: loop {
         counter.node_visit();
@@ -323,12 +317,12 @@ unsafe fn any_hit<const W: usize, L: Order<W>, C: Counter, const NONNEG_T_MIN: b
             } else {
                 // SAFETY: forwarded from the caller.
                 let s = unsafe { shear_of::<W, L>(&mut shear, ray) };
-                for (b0, b1, lanes, _) in block_tests::<W, L>(tree, tri_blocks) {
+                for (b0, b1, lanes, bi) in block_tests::<W, L>(tree, tri_blocks) {
                     let Some(h) = intersect_blocks((b0, b1, lanes), &r, s, ray.t_max, counter)
                     else {
                         continue;
                     };
-                    if h.hit != 0 || fallback_hits(h.fallback, (b0, b1), ray) {
+                    if any_lane_hit(&h, (b0, b1, bi), ray) {
                         return true;
                     }
                 }
@@ -361,14 +355,45 @@ pub(crate) fn hit_of<const W: usize>(
     })
 }
 
-/// Takes the lanes a leaf test of blocks `b0` (lanes 0–3) and `b1` (4–7), the first at index
-/// `bi`, found into `best`: the hit lanes as they are, the fallback lanes through the scalar
-/// watertight test itself (clipped to the best hit so far), each kept if [`closer`]. Shared by
-/// every single-ray loop (`ray8.rs` too).
+/// The triangles behind the lanes of one leaf test: a pair of 4-triangle blocks (lanes 0–3
+/// and 4–7, the first at block index `bi`) or one 8-triangle block of the arena. What the
+/// single-ray loops need of a lane once the test has run.
+pub(crate) trait LaneTriangles {
+    /// The primitive index of `lane` and where its hit's normal comes from.
+    fn prim_at(&self, lane: usize) -> (u32, At);
+    /// The triangle of `lane`, for the scalar watertight test of a fallback lane.
+    fn triangle(&self, lane: usize) -> crate::geometry::Triangle;
+}
+
+impl LaneTriangles for (&TriBlock, &TriBlock, usize) {
+    #[inline(always)]
+    fn prim_at(&self, lane: usize) -> (u32, At) {
+        let (block, l) = if lane < 4 {
+            (self.0, lane)
+        } else {
+            (self.1, lane - 4)
+        };
+        (block.prim[l], At::Tri((self.2 + lane / 4) as u32, l as u32))
+    }
+
+    #[inline(always)]
+    fn triangle(&self, lane: usize) -> crate::geometry::Triangle {
+        let (block, l) = if lane < 4 {
+            (self.0, lane)
+        } else {
+            (self.1, lane - 4)
+        };
+        block.triangle(l)
+    }
+}
+
+/// Takes the lanes a leaf test found into `best`: the hit lanes as they are, the fallback
+/// lanes through the scalar watertight test itself (clipped to the best hit so far), each
+/// kept if [`closer`]. Shared by every single-ray loop (`ray8/` too).
 #[inline(always)]
 pub(crate) fn take_closest<const N: usize>(
     h: &LaneHits<N>,
-    (b0, b1, bi): (&TriBlock, &TriBlock, usize),
+    lanes: impl LaneTriangles,
     ray: &Ray,
     best: &mut ClosestLaneSoFar,
 ) {
@@ -376,14 +401,13 @@ pub(crate) fn take_closest<const N: usize>(
     while hits != 0 {
         let lane = hits.trailing_zeros() as usize;
         hits &= hits - 1;
-        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-        let prim = block.prim[l];
+        let (prim, at) = lanes.prim_at(lane);
         let (t, u, v) = if h.fallback & (1 << lane) != 0 {
             let clipped = Ray {
                 t_max: best.t,
                 ..*ray
             };
-            match block.triangle(l).intersect_watertight(&clipped) {
+            match lanes.triangle(lane).intersect_watertight(&clipped) {
                 Some(p) => (p.t, p.u, p.v),
                 None => continue,
             }
@@ -391,25 +415,27 @@ pub(crate) fn take_closest<const N: usize>(
             (h.t[lane], h.u[lane], h.v[lane])
         };
         if closer(t, prim, best.t, best.prim) {
-            let at = At::Tri((bi + lane / 4) as u32, l as u32);
             *best = ClosestLaneSoFar { t, prim, u, v, at };
         }
     }
 }
 
-/// Whether any of a leaf test's `fallback` lanes (of blocks `b0`, lanes 0–3, and `b1`, 4–7)
-/// is hit by the scalar watertight test itself.
+/// Whether a leaf test hit anything: a hit lane, or one of its `fallback` lanes hit by the
+/// scalar watertight test itself.
 #[inline(always)]
-pub(crate) fn fallback_hits(
-    mut fallback: u32,
-    (b0, b1): (&TriBlock, &TriBlock),
+pub(crate) fn any_lane_hit<const N: usize>(
+    h: &LaneHits<N>,
+    lanes: impl LaneTriangles,
     ray: &Ray,
 ) -> bool {
+    if h.hit != 0 {
+        return true;
+    }
+    let mut fallback = h.fallback;
     while fallback != 0 {
         let lane = fallback.trailing_zeros() as usize;
         fallback &= fallback - 1;
-        let (block, l) = if lane < 4 { (b0, lane) } else { (b1, lane - 4) };
-        if block.triangle(l).intersect_watertight(ray).is_some() {
+        if lanes.triangle(lane).intersect_watertight(ray).is_some() {
             return true;
         }
     }

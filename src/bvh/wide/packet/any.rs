@@ -1,6 +1,7 @@
 //! The occlusion loop of a packet: children in slot order, a lane retired as soon as it is
 //! found occluded, the packet done when every lane is.
 
+use super::cull::{walk, Goal, Occlusion};
 use super::{load, Packet, PacketQuery};
 use crate::bvh::traverse::Counter;
 use crate::bvh::wide::batch::{PacketCounts, PACKET};
@@ -71,10 +72,7 @@ impl PacketQuery for Any {
         counter: &mut C,
         stats: &mut PacketCounts,
     ) {
-        let mut t_max = [f32::NEG_INFINITY; PACKET];
-        for (lane, r) in rays.iter().enumerate() {
-            t_max[lane] = r.t_max;
-        }
+        let mut t_max = ranges_of(rays);
         let mut alive = p.lanes();
         let mut occluded = 0u32;
         stack.clear();
@@ -117,11 +115,7 @@ impl PacketQuery for Any {
                         if alive == 0 {
                             break;
                         }
-                        for (lane, t) in t_max.iter_mut().enumerate() {
-                            if hit & (1 << lane) != 0 {
-                                *t = f32::NEG_INFINITY;
-                            }
-                        }
+                        retire(&mut t_max, hit);
                         t_max_v = unsafe { load::<L>(&t_max) };
                     }
                 }
@@ -131,9 +125,7 @@ impl PacketQuery for Any {
                 None => break,
             }
         }
-        for (lane, o) in out.iter_mut().enumerate() {
-            *o = occluded & (1 << lane) != 0;
-        }
+        write_occluded(occluded, out);
     }
 
     #[inline(always)]
@@ -145,7 +137,37 @@ impl PacketQuery for Any {
         counter: &mut C,
         stats: &mut PacketCounts,
     ) {
+        let mut goal = Occlusion::start(rays, p);
         // SAFETY: forwarded from the caller.
-        unsafe { super::cull::any::<C>(tree, p, rays, out, counter, stats) }
+        unsafe { walk(tree, p, rays, &mut goal, counter, stats) };
+        goal.answer(tree, out);
+    }
+}
+
+/// The lanes' ranges' ends, `−∞` past the packet's rays (a lane no box test accepts).
+#[inline(always)]
+pub(super) fn ranges_of(rays: &[Ray]) -> [f32; PACKET] {
+    let mut t_max = [f32::NEG_INFINITY; PACKET];
+    for (lane, r) in rays.iter().enumerate() {
+        t_max[lane] = r.t_max;
+    }
+    t_max
+}
+
+/// Ends the ranges of the lanes in `hit`: an occluded ray needs no further test.
+#[inline(always)]
+pub(super) fn retire(t_max: &mut [f32; PACKET], hit: u32) {
+    for (lane, t) in t_max.iter_mut().enumerate() {
+        if hit & (1 << lane) != 0 {
+            *t = f32::NEG_INFINITY;
+        }
+    }
+}
+
+/// The answers of the packet's rays from the mask of its occluded lanes.
+#[inline(always)]
+pub(super) fn write_occluded(occluded: u32, out: &mut [bool]) {
+    for (lane, o) in out.iter_mut().enumerate() {
+        *o = occluded & (1 << lane) != 0;
     }
 }

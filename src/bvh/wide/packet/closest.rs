@@ -1,6 +1,7 @@
 //! The closest-hit loop of a packet: children visited nearest entry first (the least entry
 //! over the lanes that hit), each lane's closest hit so far clipping its own range.
 
+use super::cull::{walk, Goal};
 use super::{load, Packet, PacketQuery};
 use crate::bvh::traverse::Counter;
 use crate::bvh::wide::batch::{PacketCounts, PACKET};
@@ -207,7 +208,9 @@ impl PacketQuery for Closest {
         counter: &mut C,
         stats: &mut PacketCounts,
     ) {
+        let mut goal = Best::start(rays);
         // SAFETY: forwarded from the caller.
-        unsafe { super::cull::closest::<C>(tree, p, rays, out, counter, stats) }
+        unsafe { walk(tree, p, rays, &mut goal, counter, stats) };
+        goal.answer(tree, out);
     }
 }

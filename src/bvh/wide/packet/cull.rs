@@ -20,7 +20,7 @@
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
-use super::any::leaf_any;
+use super::any::{leaf_any, ranges_of, retire, write_occluded};
 use super::closest::{leaf_closest, Best};
 use super::frustum::{hmax, hmin, Frustum};
 use super::Packet;
@@ -58,6 +58,33 @@ struct Stack {
 }
 
 impl Stack {
+    /// The node step of both loops: the children of `node` the packet's `active` lanes hit,
+    /// nearest key first; all but the nearest pushed, the nearest (its code and lanes)
+    /// returned. `None` when no lane hits a child.
+    ///
+    /// # Safety
+    /// AVX2.
+    #[inline(always)]
+    unsafe fn descend<C: Counter>(
+        &mut self,
+        f: &Frustum,
+        p: &Packet<F8>,
+        node: &Node8,
+        bounds: (F8, f32),
+        active: u32,
+        counter: &mut C,
+    ) -> Option<(u32, u32)> {
+        // SAFETY: AVX2 forwarded.
+        let (order, n) = unsafe { children(f, p, node, bounds, active, counter) };
+        if n == 0 {
+            return None;
+        }
+        for &(key, code, lanes) in order[1..n].iter().rev() {
+            self.push(code, lanes, key);
+        }
+        Some((order[0].1, order[0].2))
+    }
+
     #[inline(always)]
     fn new() -> Self {
         // SAFETY: arrays of `MaybeUninit` are valid uninitialised; only slots below `len`,
@@ -171,135 +198,181 @@ unsafe fn children<C: Counter>(
     (order, n)
 }
 
-/// The closest hits of a packet (rays sharing their direction signs, `t_min ≥ 0`) through
-/// an 8-wide tree that [`fits`], into `out`.
+/// What a culled packet walk looks for, and what it keeps per lane: the closest hits
+/// ([`Best`]) or the occluded lanes ([`Occlusion`]). The walk itself ([`walk`]) is the same.
+pub(super) trait Goal {
+    /// The answers' slice.
+    type Out: ?Sized;
+
+    /// The lanes' current range ends (`−∞` for a lane that needs nothing more).
+    fn ends(&self) -> &[f32; PACKET];
+
+    /// Tests the leaf `code` for the `active` lanes; whether the range ends changed.
+    fn leaf<C: Counter>(
+        &mut self,
+        q: (&Tree<'_, 8>, u32, &Packet<F8>, &[Ray]),
+        active: u32,
+        t_max: F8,
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    ) -> bool;
+
+    /// Of a popped entry's `lanes`, the ones still to visit it (`key`: their least entry).
+    ///
+    /// # Safety
+    /// AVX2.
+    unsafe fn keep(&self, lanes: u32, key: f32, t_max: F8, reach: f32) -> u32;
+
+    /// Writes the answers.
+    fn answer(&self, tree: &Tree<'_, 8>, out: &mut Self::Out);
+}
+
+impl Goal for Best {
+    type Out = [Option<Hit>];
+
+    #[inline(always)]
+    fn ends(&self) -> &[f32; PACKET] {
+        &self.t
+    }
+
+    #[inline(always)]
+    fn leaf<C: Counter>(
+        &mut self,
+        (tree, code, p, rays): (&Tree<'_, 8>, u32, &Packet<F8>, &[Ray]),
+        active: u32,
+        _: F8,
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    ) -> bool {
+        leaf_closest(tree, code, p, rays, active, self, counter, stats);
+        true
+    }
+
+    /// Drops the lanes whose closest hit lies before the entry's key.
+    #[inline(always)]
+    unsafe fn keep(&self, lanes: u32, key: f32, t_max: F8, reach: f32) -> u32 {
+        if key > reach {
+            return 0;
+        }
+        // SAFETY: AVX2 forwarded.
+        lanes & unsafe { F8::splat(key) }.le_mask(t_max)
+    }
+
+    #[inline(always)]
+    fn answer(&self, tree: &Tree<'_, 8>, out: &mut [Option<Hit>]) {
+        self.answers(tree, out);
+    }
+}
+
+/// The any-hit walk's lanes: the ones still looking, the occluded ones, and their ranges.
+pub(super) struct Occlusion {
+    ranges: [f32; PACKET],
+    alive: u32,
+    occluded: u32,
+}
+
+impl Occlusion {
+    /// Nothing occluded yet: every lane of the packet looking over its ray's range.
+    pub(super) fn start(rays: &[Ray], p: &Packet<F8>) -> Self {
+        Occlusion {
+            ranges: ranges_of(rays),
+            alive: p.lanes(),
+            occluded: 0,
+        }
+    }
+}
+
+impl Goal for Occlusion {
+    type Out = [bool];
+
+    #[inline(always)]
+    fn ends(&self) -> &[f32; PACKET] {
+        &self.ranges
+    }
+
+    #[inline(always)]
+    fn leaf<C: Counter>(
+        &mut self,
+        (tree, code, p, rays): (&Tree<'_, 8>, u32, &Packet<F8>, &[Ray]),
+        active: u32,
+        t_max: F8,
+        counter: &mut C,
+        stats: &mut PacketCounts,
+    ) -> bool {
+        let hit = leaf_any(tree, code, p, rays, active, t_max, counter, stats);
+        self.occluded |= hit;
+        self.alive &= !hit;
+        retire(&mut self.ranges, hit);
+        hit != 0
+    }
+
+    /// Drops the lanes already occluded.
+    #[inline(always)]
+    unsafe fn keep(&self, lanes: u32, _: f32, _: F8, _: f32) -> u32 {
+        lanes & self.alive
+    }
+
+    #[inline(always)]
+    fn answer(&self, _: &Tree<'_, 8>, out: &mut [bool]) {
+        write_occluded(self.occluded, out);
+    }
+}
+
+/// The culled walk of a packet (rays sharing their direction signs, `t_min ≥ 0`) through an
+/// 8-wide tree that [`fits`], toward `goal` (the closest hits of `closest.rs`'s [`Best`], or
+/// [`Occlusion`]; the caller writes its answers), in labelled phases: node test (the frustum,
+/// then the lanes at leaf children), order (nearest key first), leaf, pop.
+///
+/// Any hit goes nearest first too, as the closest walk does: any hit will do, and a near one
+/// is likelier to occlude (kept by the A/B in `docs/benchmarks.md`).
 ///
 /// # Safety
-/// The CPU must have AVX2.
+/// AVX2.
 #[inline(always)]
-pub(super) unsafe fn closest<C: Counter>(
+pub(super) unsafe fn walk<G: Goal, C: Counter>(
     tree: &Tree<'_, 8>,
     p: &Packet<F8>,
     rays: &[Ray],
-    out: &mut [Option<Hit>],
+    goal: &mut G,
     counter: &mut C,
     stats: &mut PacketCounts,
 ) {
     // SAFETY (here and below): AVX2 forwarded from the caller.
     let f = unsafe { Frustum::new(p) };
-    let mut best = Best::start(rays);
-    let mut t_max = unsafe { F8::load(&best.t) };
+    let mut t_max = unsafe { F8::load(goal.ends()) };
     let mut reach = unsafe { hmax(t_max.raw()) };
-    let mut stack = Stack::new();
     let mut cur = 0u32;
     let mut active = p.lanes();
+    let mut stack = Stack::new();
     'traverse: loop {
         counter.node_visit();
         if cur & LEAF_BIT == 0 {
+            // ---- node test and order ----
             let node = tree.node(cur);
-            let (order, n) = unsafe { children(&f, p, node, (t_max, reach), active, counter) };
-            if n > 0 {
-                for &(key, code, lanes) in order[1..n].iter().rev() {
-                    stack.push(code, lanes, key);
-                }
-                (cur, active) = (order[0].1, order[0].2);
+            if let Some(next) =
+                unsafe { stack.descend(&f, p, node, (t_max, reach), active, counter) }
+            {
+                (cur, active) = next;
                 continue;
             }
-        } else {
-            let before = reach;
-            leaf_closest(tree, cur, p, rays, active, &mut best, counter, stats);
-            t_max = unsafe { F8::load(&best.t) };
+        } else if goal.leaf((tree, cur, p, rays), active, t_max, counter, stats) {
+            // ---- leaf: the ranges shrank ----
+            t_max = unsafe { F8::load(goal.ends()) };
             reach = unsafe { hmax(t_max.raw()) };
-            debug_assert!(reach <= before);
+            if reach == f32::NEG_INFINITY {
+                break;
+            }
         }
-        // ---- pop: drop the lanes whose closest hit lies before the entry's key ----
+        // ---- pop ----
         loop {
             let Some((code, lanes, key)) = stack.pop() else {
                 break 'traverse;
             };
-            if key > reach {
-                continue;
-            }
-            let a = lanes & unsafe { F8::splat(key) }.le_mask(t_max);
+            let a = unsafe { goal.keep(lanes, key, t_max, reach) };
             if a != 0 {
                 (cur, active) = (code, a);
                 break;
             }
         }
-    }
-    best.answers(tree, out);
-}
-
-/// Whether each ray of a packet (rays sharing their direction signs, `t_min ≥ 0`) hits
-/// anything in its range, through an 8-wide tree that [`fits`], into `out`.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[inline(always)]
-pub(super) unsafe fn any<C: Counter>(
-    tree: &Tree<'_, 8>,
-    p: &Packet<F8>,
-    rays: &[Ray],
-    out: &mut [bool],
-    counter: &mut C,
-    stats: &mut PacketCounts,
-) {
-    // SAFETY (here and below): AVX2 forwarded from the caller.
-    let f = unsafe { Frustum::new(p) };
-    let mut ranges = [f32::NEG_INFINITY; PACKET];
-    for (lane, r) in rays.iter().enumerate() {
-        ranges[lane] = r.t_max;
-    }
-    let mut t_max = unsafe { F8::load(&ranges) };
-    let mut reach = unsafe { hmax(t_max.raw()) };
-    let mut alive = p.lanes();
-    let mut occluded = 0u32;
-    let mut stack = Stack::new();
-    let mut cur = 0u32;
-    let mut active = alive;
-    'traverse: loop {
-        counter.node_visit();
-        if cur & LEAF_BIT == 0 {
-            let node = tree.node(cur);
-            // Nearest first, as the closest loop goes: any hit will do, and a near one is
-            // likelier to occlude. The keys are not read.
-            let (order, n) = unsafe { children(&f, p, node, (t_max, reach), active, counter) };
-            if n > 0 {
-                for &(key, code, lanes) in order[1..n].iter().rev() {
-                    stack.push(code, lanes, key);
-                }
-                (cur, active) = (order[0].1, order[0].2);
-                continue;
-            }
-        } else {
-            let hit = leaf_any(tree, cur, p, rays, active, t_max, counter, stats);
-            if hit != 0 {
-                occluded |= hit;
-                alive &= !hit;
-                if alive == 0 {
-                    break;
-                }
-                for (lane, t) in ranges.iter_mut().enumerate() {
-                    if hit & (1 << lane) != 0 {
-                        *t = f32::NEG_INFINITY;
-                    }
-                }
-                t_max = unsafe { F8::load(&ranges) };
-                reach = unsafe { hmax(t_max.raw()) };
-            }
-        }
-        loop {
-            let Some((code, lanes, _)) = stack.pop() else {
-                break 'traverse;
-            };
-            let a = lanes & alive;
-            if a != 0 {
-                (cur, active) = (code, a);
-                break;
-            }
-        }
-    }
-    for (lane, o) in out.iter_mut().enumerate() {
-        *o = occluded & (1 << lane) != 0;
     }
 }

@@ -41,14 +41,14 @@ use std::arch::x86_64::*;
 
 use super::kernel::SLACK;
 use super::node::{Node8, LEAF_BIT};
-use super::shapes::{At, ClosestLaneSoFar};
+use super::shapes::ClosestLaneSoFar;
 use super::traverse::Tree;
 use crate::bvh::traverse::Counter;
 use crate::geometry::{Hit, Ray};
 use leaf::{frame, Frame};
 pub(crate) use stack::fits;
 use stack::{compact, push_ordered, push_sorted, push_unordered, Stack};
-use store::Store;
+use store::{LeafQuery, Store};
 
 /// The ray's slab-test values in every lane: origin, and `1/d` prescaled by `1 ∓ 2γ(3)` for
 /// the entry and exit planes (see `kernel::slab_test`).
@@ -122,6 +122,39 @@ unsafe fn node_test<const NX: bool, const NY: bool, const NZ: bool>(
     }
 }
 
+/// The node test of the inner node `code` with the counting around it: the node, the lanes
+/// hit and their entry distances.
+#[inline(always)]
+unsafe fn visit<'t, const NX: bool, const NY: bool, const NZ: bool, S: Store, C: Counter>(
+    tree: &'t S,
+    code: u32,
+    (r, t_max): (&SlabRay, __m256),
+    counter: &mut C,
+) -> (&'t Node8, u32, __m256) {
+    counter.node_visit();
+    let node = tree.node(code);
+    // SAFETY: AVX2 forwarded.
+    let (mask, near) = unsafe { node_test::<NX, NY, NZ>(node, r, t_max) };
+    if C::ENABLED {
+        counter.add_bv_tests(u64::from(node.children()));
+        counter.add_bv_hits(u64::from(mask.count_ones()));
+    }
+    (node, mask, near)
+}
+
+/// The ray's leaf-test frame, made at the first leaf it reaches (many rays reach none).
+#[inline(always)]
+unsafe fn leaf_frame<'f, const FAST: bool>(slot: &'f mut Option<Frame>, ray: &Ray) -> &'f Frame {
+    if slot.is_none() {
+        // SAFETY: AVX2 forwarded.
+        *slot = Some(unsafe { frame::<FAST>(ray) });
+    }
+    let Some(f) = slot else {
+        unreachable!("made just above")
+    };
+    f
+}
+
 /// Lanes where `x` is finite.
 #[inline(always)]
 unsafe fn finite(x: __m256) -> u32 {
@@ -154,44 +187,30 @@ fn octant(ray: &Ray) -> (bool, bool, bool) {
 
 /// The closest hit of a valid ray with `t_min ≥ 0` through an 8-wide tree that [`fits`].
 #[inline(always)]
-unsafe fn closest<
-    const NX: bool,
-    const NY: bool,
-    const NZ: bool,
-    const FAST: bool,
-    S: Store,
-    C: Counter,
->(
+unsafe fn closest<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, S, C>(
     tree: &S,
     ray: &Ray,
     counter: &mut C,
-) -> Option<Hit> {
+) -> Option<Hit>
+where
+    S: Store,
+    C: Counter,
+{
     // SAFETY: AVX2 forwarded from the entry point.
     let r = unsafe { slab_ray(ray) };
     let shift = (NX as u32 | (NY as u32) << 1 | (NZ as u32) << 2) * 3;
-    let mut leaf_frame: Option<Frame> = None;
+    let mut frame_slot: Option<Frame> = None;
     let mut stack = Stack::new();
-    let mut best = ClosestLaneSoFar {
-        t: ray.t_max,
-        prim: u32::MAX,
-        u: 0.0,
-        v: 0.0,
-        at: At::Tri(0, 0),
-    };
+    let mut best = ClosestLaneSoFar::none(ray.t_max);
     // SAFETY: AVX2 forwarded.
     let mut t_max = unsafe { splat(best.t) };
     let mut cur = 0u32;
     'traverse: loop {
         while cur & LEAF_BIT == 0 {
             // ---- node test ----
-            counter.node_visit();
-            let node = tree.node(cur);
             // SAFETY: AVX2 forwarded.
-            let (mask, near) = unsafe { node_test::<NX, NY, NZ>(node, &r, t_max) };
-            if C::ENABLED {
-                counter.add_bv_tests(u64::from(node.children()));
-                counter.add_bv_hits(u64::from(mask.count_ones()));
-            }
+            let (node, mask, near) =
+                unsafe { visit::<NX, NY, NZ, S, C>(tree, cur, (&r, t_max), counter) };
             // ---- order ----
             let rest = mask & mask.wrapping_sub(1);
             cur = if mask == 0 {
@@ -225,15 +244,20 @@ unsafe fn closest<
         // ---- leaf ----
         counter.node_visit();
         let before = best.t;
-        if leaf_frame.is_none() {
-            // SAFETY: AVX2 forwarded.
-            leaf_frame = Some(unsafe { frame::<FAST>(ray) });
-        }
-        let Some(f) = &leaf_frame else {
-            unreachable!("made just above")
-        };
         // SAFETY: AVX2 forwarded.
-        unsafe { tree.closest_in_leaf::<FAST, C>(cur, (ray, &r, f), &mut best, counter) };
+        let f = unsafe { leaf_frame::<FAST>(&mut frame_slot, ray) };
+        // SAFETY: AVX2 forwarded.
+        unsafe {
+            let q = LeafQuery {
+                code: cur,
+                ray,
+                slab: &r,
+                frame: f,
+                best: &mut best,
+                counter: &mut *counter,
+            };
+            tree.leaf::<FAST, false, C>(q);
+        }
         if best.t < before {
             // SAFETY: AVX2 forwarded.
             unsafe {
@@ -253,34 +277,28 @@ unsafe fn closest<
 /// Whether a valid ray with `t_min ≥ 0` hits anything in its range, through an 8-wide tree
 /// that [`fits`].
 #[inline(always)]
-unsafe fn any<
-    const NX: bool,
-    const NY: bool,
-    const NZ: bool,
-    const FAST: bool,
-    S: Store,
-    C: Counter,
->(
+unsafe fn any<const NX: bool, const NY: bool, const NZ: bool, const FAST: bool, S, C>(
     tree: &S,
     ray: &Ray,
     counter: &mut C,
-) -> bool {
+) -> bool
+where
+    S: Store,
+    C: Counter,
+{
     // SAFETY: AVX2 forwarded from the entry point.
     let (r, t_max) = unsafe { (slab_ray(ray), splat(ray.t_max)) };
-    let mut leaf_frame: Option<Frame> = None;
+    // Never set: an any-hit leaf test keeps the whole range.
+    let mut none = ClosestLaneSoFar::none(ray.t_max);
+    let mut frame_slot: Option<Frame> = None;
     let mut stack = Stack::new();
     let mut cur = 0u32;
     loop {
         while cur & LEAF_BIT == 0 {
             // ---- node test ----
-            counter.node_visit();
-            let node = tree.node(cur);
             // SAFETY: AVX2 forwarded.
-            let (mask, _) = unsafe { node_test::<NX, NY, NZ>(node, &r, t_max) };
-            if C::ENABLED {
-                counter.add_bv_tests(u64::from(node.children()));
-                counter.add_bv_hits(u64::from(mask.count_ones()));
-            }
+            let (node, mask, _) =
+                unsafe { visit::<NX, NY, NZ, S, C>(tree, cur, (&r, t_max), counter) };
             // ---- order: any hit will do, children in slot order ----
             cur = if mask == 0 {
                 // ---- pop (nothing hit here) ----
@@ -297,15 +315,18 @@ unsafe fn any<
         }
         // ---- leaf ----
         counter.node_visit();
-        if leaf_frame.is_none() {
-            // SAFETY: AVX2 forwarded.
-            leaf_frame = Some(unsafe { frame::<FAST>(ray) });
-        }
-        let Some(f) = &leaf_frame else {
-            unreachable!("made just above")
+        // SAFETY: AVX2 forwarded.
+        let f = unsafe { leaf_frame::<FAST>(&mut frame_slot, ray) };
+        let q = LeafQuery {
+            code: cur,
+            ray,
+            slab: &r,
+            frame: f,
+            best: &mut none,
+            counter: &mut *counter,
         };
         // SAFETY: AVX2 forwarded.
-        if unsafe { tree.any_in_leaf::<FAST, C>(cur, (ray, &r, f), counter) } {
+        if unsafe { tree.leaf::<FAST, true, C>(q) } {
             return true;
         }
         // ---- pop ----
@@ -316,50 +337,33 @@ unsafe fn any<
     }
 }
 
-/// Picks the instantiation of `$query` for the ray's octant and the tree's leaf test.
-macro_rules! by_octant {
-    ($query:ident, $fast:expr, $tree:expr, $ray:expr, $c:expr) => {
-        match ($fast, octant($ray)) {
-            (false, (false, false, false)) => {
-                $query::<false, false, false, false, _, C>($tree, $ray, $c)
-            }
-            (false, (false, false, true)) => {
-                $query::<false, false, true, false, _, C>($tree, $ray, $c)
-            }
-            (false, (false, true, false)) => {
-                $query::<false, true, false, false, _, C>($tree, $ray, $c)
-            }
-            (false, (false, true, true)) => {
-                $query::<false, true, true, false, _, C>($tree, $ray, $c)
-            }
-            (false, (true, false, false)) => {
-                $query::<true, false, false, false, _, C>($tree, $ray, $c)
-            }
-            (false, (true, false, true)) => {
-                $query::<true, false, true, false, _, C>($tree, $ray, $c)
-            }
-            (false, (true, true, false)) => {
-                $query::<true, true, false, false, _, C>($tree, $ray, $c)
-            }
-            (false, (true, true, true)) => $query::<true, true, true, false, _, C>($tree, $ray, $c),
-            (true, (false, false, false)) => {
-                $query::<false, false, false, true, _, C>($tree, $ray, $c)
-            }
-            (true, (false, false, true)) => {
-                $query::<false, false, true, true, _, C>($tree, $ray, $c)
-            }
-            (true, (false, true, false)) => {
-                $query::<false, true, false, true, _, C>($tree, $ray, $c)
-            }
-            (true, (false, true, true)) => $query::<false, true, true, true, _, C>($tree, $ray, $c),
-            (true, (true, false, false)) => {
-                $query::<true, false, false, true, _, C>($tree, $ray, $c)
-            }
-            (true, (true, false, true)) => $query::<true, false, true, true, _, C>($tree, $ray, $c),
-            (true, (true, true, false)) => $query::<true, true, false, true, _, C>($tree, $ray, $c),
-            (true, (true, true, true)) => $query::<true, true, true, true, _, C>($tree, $ray, $c),
+/// `$body` with each const `$name` set to its bool `$b`: every combination instantiated,
+/// the one of these values chosen at run time.
+macro_rules! with_consts {
+    ([], $body:expr) => {
+        $body
+    };
+    ([($b:expr, $name:ident) $(, ($bs:expr, $names:ident))*], $body:expr) => {
+        if $b {
+            const $name: bool = true;
+            with_consts!([$(($bs, $names)),*], $body)
+        } else {
+            const $name: bool = false;
+            with_consts!([$(($bs, $names)),*], $body)
         }
     };
+}
+
+/// Picks the instantiation of `$query` for the ray's octant and the tree's leaf test: the
+/// direction signs and the leaf test are constants inside each of the sixteen.
+macro_rules! by_octant {
+    ($query:ident, $fast:expr, $tree:expr, $ray:expr, $c:expr) => {{
+        let (x, y, z) = octant($ray);
+        with_consts!(
+            [($fast, F), (x, NX), (y, NY), (z, NZ)],
+            $query::<NX, NY, NZ, F, _, C>($tree, $ray, $c)
+        )
+    }};
 }
 
 /// The closest hit of a valid ray with `t_min ≥ 0` through an 8-wide tree that [`fits`]:

@@ -7,40 +7,38 @@
 use super::super::kernel::LaneHits;
 use super::super::node::{Node8, TriBlock};
 use super::super::shapes::{self, At, ClosestLaneSoFar as Best};
-use super::super::traverse::{fallback_hits, hit_of, take_closest, Tree};
+use super::super::traverse::{any_lane_hit, hit_of, take_closest, LaneTriangles, Tree};
 use super::arena::{Arena8, Tri8};
 use super::leaf::{block_pairs, lanes_tested, leaf_parts, leaf_test, Edges, Frame};
 use super::SlabRay;
 use crate::bvh::traverse::Counter;
-use crate::geometry::{closer, Hit, Ray};
+use crate::geometry::{Hit, Ray, Triangle};
+
+/// What a leaf test is given: the leaf, the ray in its three forms, the closest hit so far (for an
+/// any-hit query it stays at the ray's `t_max`) and the counters.
+pub(super) struct LeafQuery<'a, C> {
+    /// The leaf's code.
+    pub code: u32,
+    pub ray: &'a Ray,
+    pub slab: &'a SlabRay,
+    pub frame: &'a Frame,
+    pub best: &'a mut Best,
+    pub counter: &'a mut C,
+}
 
 /// A tree as the 8-wide queries read it.
 pub(super) trait Store {
     /// The node an inner-node code names.
     fn node(&self, code: u32) -> &Node8;
 
-    /// Tests the leaf `code` names against `ray`, keeping the closest hit in `best`.
+    /// Tests the leaf `q.code` names: with `ANY`, whether anything in it is hit within the
+    /// ray's range; without, keeps the closest hit in `q.best` (and returns `false`).
     ///
     /// # Safety
     /// AVX2, as for every function here.
-    unsafe fn closest_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        query: (&Ray, &SlabRay, &Frame),
-        best: &mut Best,
-        counter: &mut C,
-    );
-
-    /// Whether anything in the leaf `code` names is hit within the ray's range.
-    ///
-    /// # Safety
-    /// AVX2.
-    unsafe fn any_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        query: (&Ray, &SlabRay, &Frame),
-        counter: &mut C,
-    ) -> bool;
+    unsafe fn leaf<const FAST: bool, const ANY: bool, C>(&self, q: LeafQuery<'_, C>) -> bool
+    where
+        C: Counter;
 
     /// The hit `best` describes, if any.
     fn finish(&self, ray: &Ray, best: &Best) -> Option<Hit>;
@@ -53,53 +51,25 @@ impl Store for Arena8 {
     }
 
     #[inline(always)]
-    unsafe fn closest_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        (ray, r, f): (&Ray, &SlabRay, &Frame),
-        best: &mut Best,
-        counter: &mut C,
-    ) {
-        let (first, blocks) = self.leaf(code);
+    unsafe fn leaf<const FAST: bool, const ANY: bool, C>(&self, q: LeafQuery<'_, C>) -> bool
+    where
+        C: Counter,
+    {
+        let (first, blocks) = self.leaf(q.code);
         for (j, block) in blocks.iter().enumerate() {
             if C::ENABLED {
-                counter.add_prim_tests(block.len() as u64);
+                q.counter.add_prim_tests(block.len() as u64);
             }
+            let t = (q.ray.t_max, q.best.t);
             // SAFETY: AVX2 forwarded.
-            let Some(h) = (unsafe { arena_leaf_test::<FAST>(block, r, f, (ray.t_max, best.t)) })
-            else {
+            let Some(h) = (unsafe { arena_leaf_test::<FAST>(block, q.slab, q.frame, t) }) else {
                 continue;
             };
-            take_closest8(&h, block, Tri8::line(first, j), ray, best);
-        }
-    }
-
-    #[inline(always)]
-    unsafe fn any_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        (ray, r, f): (&Ray, &SlabRay, &Frame),
-        counter: &mut C,
-    ) -> bool {
-        for block in self.leaf(code).1 {
-            if C::ENABLED {
-                counter.add_prim_tests(block.len() as u64);
-            }
-            // SAFETY: AVX2 forwarded.
-            let Some(h) = (unsafe { arena_leaf_test::<FAST>(block, r, f, (ray.t_max, ray.t_max)) })
-            else {
-                continue;
-            };
-            if h.hit != 0 {
+            let lanes = (block, Tri8::line(first, j));
+            if !ANY {
+                take_closest(&h, lanes, q.ray, q.best);
+            } else if any_lane_hit(&h, lanes, q.ray) {
                 return true;
-            }
-            let mut fallback = h.fallback;
-            while fallback != 0 {
-                let lane = fallback.trailing_zeros() as usize;
-                fallback &= fallback - 1;
-                if block.triangle(lane).intersect_watertight(ray).is_some() {
-                    return true;
-                }
             }
         }
         false
@@ -146,32 +116,16 @@ unsafe fn arena_leaf_test<const FAST: bool>(
     }
 }
 
-/// Takes the lanes a leaf test of the arena's block `index` found into `best`, as
-/// `traverse::take_closest` does for a pair of 4-triangle blocks: hit lanes as they are,
-/// fallback lanes through the scalar watertight test (clipped to the best hit so far).
-#[inline(always)]
-fn take_closest8(h: &LaneHits<8>, block: &Tri8, index: u32, ray: &Ray, best: &mut Best) {
-    let mut hits = h.hit | h.fallback;
-    while hits != 0 {
-        let lane = hits.trailing_zeros() as usize;
-        hits &= hits - 1;
-        let prim = block.prim[lane];
-        let (t, u, v) = if h.fallback & (1 << lane) != 0 {
-            let clipped = Ray {
-                t_max: best.t,
-                ..*ray
-            };
-            match block.triangle(lane).intersect_watertight(&clipped) {
-                Some(p) => (p.t, p.u, p.v),
-                None => continue,
-            }
-        } else {
-            (h.t[lane], h.u[lane], h.v[lane])
-        };
-        if closer(t, prim, best.t, best.prim) {
-            let at = At::Tri(index, lane as u32);
-            *best = Best { t, prim, u, v, at };
-        }
+/// An arena block's lanes, with the block's line (the `At` of its hits).
+impl LaneTriangles for (&Tri8, u32) {
+    #[inline(always)]
+    fn prim_at(&self, lane: usize) -> (u32, At) {
+        (self.0.prim[lane], At::Tri(self.1, lane as u32))
+    }
+
+    #[inline(always)]
+    fn triangle(&self, lane: usize) -> Triangle {
+        self.0.triangle(lane)
     }
 }
 
@@ -182,57 +136,32 @@ impl Store for Tree<'_, 8> {
     }
 
     #[inline(always)]
-    unsafe fn closest_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        (ray, r, f): (&Ray, &SlabRay, &Frame),
-        best: &mut Best,
-        counter: &mut C,
-    ) {
-        let (tri_blocks, mixed) = leaf_parts(self, code);
+    unsafe fn leaf<const FAST: bool, const ANY: bool, C>(&self, q: LeafQuery<'_, C>) -> bool
+    where
+        C: Counter,
+    {
+        let (tri_blocks, mixed) = leaf_parts(self, q.code);
         if let Some(leaf) = mixed {
-            shapes::closest_in_leaf(self.shapes, leaf, ray, best, counter);
-        }
-        for (b0, b1, lanes, bi) in block_pairs(self, tri_blocks) {
-            if C::ENABLED {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
-            }
-            let pair: (&TriBlock, &TriBlock) = (b0, b1);
-            // SAFETY: AVX2 forwarded.
-            let Some(h) =
-                (unsafe { leaf_test::<FAST, _>((&pair, lanes), r, f, (ray.t_max, best.t)) })
-            else {
-                continue;
-            };
-            take_closest(&h, (b0, b1, bi), ray, best);
-        }
-    }
-
-    #[inline(always)]
-    unsafe fn any_in_leaf<const FAST: bool, C: Counter>(
-        &self,
-        code: u32,
-        (ray, r, f): (&Ray, &SlabRay, &Frame),
-        counter: &mut C,
-    ) -> bool {
-        let (tri_blocks, mixed) = leaf_parts(self, code);
-        if let Some(leaf) = mixed {
-            if shapes::any_in_leaf(self.shapes, leaf, ray, counter) {
+            if !ANY {
+                shapes::closest_in_leaf(self.shapes, leaf, q.ray, q.best, q.counter);
+            } else if shapes::any_in_leaf(self.shapes, leaf, q.ray, q.counter) {
                 return true;
             }
         }
-        for (b0, b1, lanes, _) in block_pairs(self, tri_blocks) {
+        for (b0, b1, lanes, bi) in block_pairs(self, tri_blocks) {
             if C::ENABLED {
-                counter.add_prim_tests(lanes_tested(b0, b1, lanes));
+                q.counter.add_prim_tests(lanes_tested(b0, b1, lanes));
             }
             let pair: (&TriBlock, &TriBlock) = (b0, b1);
+            let t = (q.ray.t_max, q.best.t);
             // SAFETY: AVX2 forwarded.
-            let Some(h) =
-                (unsafe { leaf_test::<FAST, _>((&pair, lanes), r, f, (ray.t_max, ray.t_max)) })
+            let Some(h) = (unsafe { leaf_test::<FAST, _>((&pair, lanes), q.slab, q.frame, t) })
             else {
                 continue;
             };
-            if h.hit != 0 || fallback_hits(h.fallback, (b0, b1), ray) {
+            if !ANY {
+                take_closest(&h, (b0, b1, bi), q.ray, q.best);
+            } else if any_lane_hit(&h, (b0, b1, bi), q.ray) {
                 return true;
             }
         }

@@ -273,6 +273,20 @@ pub(crate) struct ClosestLaneSoFar {
     pub at: At,
 }
 
+impl ClosestLaneSoFar {
+    /// No hit yet, up to `t_max`.
+    #[inline(always)]
+    pub(crate) fn none(t_max: f32) -> Self {
+        Self {
+            t: t_max,
+            prim: u32::MAX,
+            u: 0.0,
+            v: 0.0,
+            at: At::Tri(0, 0),
+        }
+    }
+}
+
 /// Tests the spheres and cones of a mixed leaf against `best`; the caller tests its
 /// triangle blocks. With AVX2, two blocks at a time on eight f32 lanes (`lanes.rs`), where
 /// the lanes whose primitive is outside the f32 range go to the primitive's own test (which
