@@ -5,8 +5,14 @@ mod common;
 
 use std::fs;
 use std::path::Path;
+use std::process::Output;
 
 use common::cli::{assert_error, assert_ok, bvhrender, spd, stdout, TempDir, SMALL_NFF};
+
+/// Runs the binary with `args` split at white space (none of these arguments holds any).
+fn run(dir: &TempDir, args: &str) -> Output {
+    bvhrender(dir, &args.split_whitespace().collect::<Vec<_>>())
+}
 
 fn png_size(path: &Path) -> (u32, u32) {
     image::image_dimensions(path).unwrap()
@@ -18,7 +24,7 @@ fn png_size(path: &Path) -> (u32, u32) {
 fn renders_an_nff_scene_at_the_files_resolution() {
     let dir = TempDir::new("nff");
     dir.write("s.nff", SMALL_NFF);
-    let o = bvhrender(&dir, &["s.nff", "--out", "s.png"]);
+    let o = run(&dir, "s.nff --out s.png");
     assert_ok(&o);
     assert_eq!(png_size(&dir.path("s.png")), (40, 30));
     assert_eq!(
@@ -70,7 +76,7 @@ fn renders_spd_scenes_with_the_documented_flag_spellings() {
 fn stats_print_the_lectures_quantities() {
     let dir = TempDir::new("stats");
     dir.write("s.nff", SMALL_NFF);
-    let o = bvhrender(&dir, &["s.nff", "--out", "s.png", "--stats"]);
+    let o = run(&dir, "s.nff --out s.png --stats");
     assert_ok(&o);
     let out = stdout(&o);
     for word in [
@@ -93,55 +99,18 @@ fn stats_print_the_lectures_quantities() {
 fn stats_json_has_every_documented_key() {
     let dir = TempDir::new("json");
     dir.write("s.nff", SMALL_NFF);
-    let o = bvhrender(
-        &dir,
-        &[
-            "s.nff",
-            "--out",
-            "s.png",
-            "--stats-json",
-            "s.json",
-            "--size",
-            "20x10",
-        ],
-    );
+    let o = run(&dir, "s.nff --out s.png --stats-json s.json --size 20x10");
     assert_ok(&o);
     let json = fs::read_to_string(dir.path("s.json")).unwrap();
     assert!(json.trim_start().starts_with('{') && json.trim_end().ends_with('}'));
-    for key in [
-        "scene",
-        "builder",
-        "traverse",
-        "bv",
-        "leaf_size",
-        "bins",
-        "arity",
-        "threads",
-        "width",
-        "height",
-        "primitives",
-        "shadows",
-        "layout",
-        "intersect",
-        "hierarchy_groups",
-        "build_seconds",
-        "trace_seconds",
-        "primary_rays",
-        "shadow_rays",
-        "rays_per_second",
-        "bv_tests_per_ray",
-        "bv_hits_per_ray",
-        "prim_tests_per_ray",
-        "nodes_visited_per_ray",
-        "primary_bv_tests_per_ray",
-        "shadow_prim_tests_per_ray",
-        "nodes",
-        "leaves",
-        "max_depth",
-        "sah_cost",
-        "bvh_bytes",
-        "triangle_bytes",
-    ] {
+    for key in
+        "scene builder traverse bv leaf_size bins arity threads width height primitives shadows \
+        layout intersect hierarchy_groups build_seconds trace_seconds primary_rays shadow_rays \
+        rays_per_second bv_tests_per_ray bv_hits_per_ray prim_tests_per_ray \
+        nodes_visited_per_ray primary_bv_tests_per_ray shadow_prim_tests_per_ray nodes leaves \
+        max_depth sah_cost bvh_bytes triangle_bytes"
+            .split_whitespace()
+    {
         assert!(
             json.contains(&format!("\"{key}\": ")),
             "key {key} missing:\n{json}"
@@ -149,17 +118,9 @@ fn stats_json_has_every_documented_key() {
     }
     assert!(json.contains("\"primary_rays\": 200,"), "{json}");
     assert!(json.contains("\"builder\": \"binned\""), "{json}");
-    let brute = bvhrender(
+    let brute = run(
         &dir,
-        &[
-            "s.nff",
-            "--out",
-            "b.png",
-            "--builder",
-            "brute",
-            "--stats-json",
-            "b.json",
-        ],
+        "s.nff --out b.png --builder brute --stats-json b.json",
     );
     assert_ok(&brute);
     let json = fs::read_to_string(dir.path("b.json")).unwrap();
@@ -173,24 +134,11 @@ fn stats_json_has_every_documented_key() {
 fn the_cost_heatmap_is_written_beside_the_image_or_where_named() {
     let dir = TempDir::new("aov");
     dir.write("s.nff", SMALL_NFF);
-    assert_ok(&bvhrender(
-        &dir,
-        &["s.nff", "--out", "s.exr", "--aov", "cost"],
-    ));
+    assert_ok(&run(&dir, "s.nff --out s.exr --aov cost"));
     assert_eq!(png_size(&dir.path("s.cost.png")), (40, 30));
-    assert_ok(&bvhrender(
+    assert_ok(&run(
         &dir,
-        &[
-            "s.nff",
-            "--out",
-            "s.png",
-            "--aov",
-            "cost",
-            "--aov-out",
-            "heat.png",
-            "--cost-max",
-            "50",
-        ],
+        "s.nff --out s.png --aov cost --aov-out heat.png --cost-max 50",
     ));
     assert_eq!(png_size(&dir.path("heat.png")), (40, 30));
     assert_eq!(
@@ -202,33 +150,15 @@ fn the_cost_heatmap_is_written_beside_the_image_or_where_named() {
 #[test]
 fn help_documents_every_flag_and_the_camera_convention() {
     let dir = TempDir::new("help");
-    let o = bvhrender(&dir, &["--help"]);
+    let o = run(&dir, "--help");
     assert_ok(&o);
     let help = stdout(&o);
-    for flag in [
-        "--builder",
-        "--traverse",
-        "--bv",
-        "--leaf-size",
-        "--bins",
-        "--threads",
-        "--shadows",
-        "--size",
-        "--camera",
-        "--out",
-        "--aov",
-        "--aov-out",
-        "--cost-max",
-        "--stats",
-        "--stats-json",
-        "--intersect",
-        "--layout",
-        "--ploc-radius",
-        "--sah-leaf-termination",
-        "--reinsertion",
-        "--arity",
-        "--seed",
-    ] {
+    for flag in
+        "--builder --traverse --bv --leaf-size --bins --threads --shadows --size --camera --out \
+        --aov --aov-out --cost-max --stats --stats-json --intersect --layout --ploc-radius \
+        --sah-leaf-termination --reinsertion --arity --seed"
+            .split_whitespace()
+    {
         assert!(help.contains(flag), "{flag} missing from --help");
     }
     for text in [
@@ -254,18 +184,18 @@ fn help_documents_every_flag_and_the_camera_convention() {
 fn the_default_output_never_replaces_an_existing_file() {
     let dir = TempDir::new("default-out");
     dir.write("s.nff", SMALL_NFF);
-    assert_ok(&bvhrender(&dir, &["s.nff"]));
+    assert_ok(&run(&dir, "s.nff"));
     assert_eq!(png_size(&dir.path("bvhrender.png")), (40, 30));
     // A second run without --out must not touch the first image.
     dir.write("bvhrender.png", "precious");
-    let o = bvhrender(&dir, &["s.nff"]);
+    let o = run(&dir, "s.nff");
     assert_error(&o, 1, &["bvhrender.png already exists", "--out"]);
     assert_eq!(
         fs::read_to_string(dir.path("bvhrender.png")).unwrap(),
         "precious"
     );
     // Named, it is replaced.
-    assert_ok(&bvhrender(&dir, &["s.nff", "--out", "bvhrender.png"]));
+    assert_ok(&run(&dir, "s.nff --out bvhrender.png"));
     assert_eq!(png_size(&dir.path("bvhrender.png")), (40, 30));
     assert_eq!(dir.files(), ["bvhrender.png", "s.nff"]);
 }
@@ -275,7 +205,7 @@ fn a_derived_cost_path_never_replaces_an_existing_file() {
     let dir = TempDir::new("derived");
     dir.write("s.nff", SMALL_NFF);
     dir.write("s.cost.png", "precious");
-    let o = bvhrender(&dir, &["s.nff", "--out", "s.png", "--aov", "cost"]);
+    let o = run(&dir, "s.nff --out s.png --aov cost");
     assert_error(&o, 1, &["s.cost.png already exists"]);
     assert_eq!(
         fs::read_to_string(dir.path("s.cost.png")).unwrap(),
@@ -285,17 +215,9 @@ fn a_derived_cost_path_never_replaces_an_existing_file() {
         !dir.path("s.png").exists(),
         "nothing is written when an output is refused"
     );
-    assert_ok(&bvhrender(
+    assert_ok(&run(
         &dir,
-        &[
-            "s.nff",
-            "--out",
-            "s.png",
-            "--aov",
-            "cost",
-            "--aov-out",
-            "s.cost.png",
-        ],
+        "s.nff --out s.png --aov cost --aov-out s.cost.png",
     ));
     assert_eq!(png_size(&dir.path("s.cost.png")), (40, 30));
 }
@@ -305,7 +227,7 @@ fn a_failed_render_leaves_a_named_output_untouched() {
     let dir = TempDir::new("untouched");
     dir.write("bad.nff", "s 0 0 0 banana\n");
     dir.write("out.png", "precious");
-    let o = bvhrender(&dir, &["bad.nff", "--out", "out.png"]);
+    let o = run(&dir, "bad.nff --out out.png");
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(fs::read_to_string(dir.path("out.png")).unwrap(), "precious");
     assert_eq!(dir.files(), ["bad.nff", "out.png"]);
@@ -317,7 +239,7 @@ fn a_failed_render_leaves_a_named_output_untouched() {
 fn a_missing_scene_is_named() {
     let dir = TempDir::new("missing");
     assert_error(
-        &bvhrender(&dir, &["nope.nff", "--out", "o.png"]),
+        &run(&dir, "nope.nff --out o.png"),
         1,
         &["nope.nff", "no such file"],
     );
@@ -329,7 +251,7 @@ fn an_unknown_scene_extension_is_named() {
     let dir = TempDir::new("ext");
     dir.write("s.xyz", SMALL_NFF);
     assert_error(
-        &bvhrender(&dir, &["s.xyz", "--out", "o.png"]),
+        &run(&dir, "s.xyz --out o.png"),
         1,
         &["s.xyz", "unknown scene format"],
     );
@@ -339,11 +261,7 @@ fn an_unknown_scene_extension_is_named() {
 fn a_malformed_scene_is_named_with_its_line() {
     let dir = TempDir::new("malformed");
     dir.write("bad.nff", "b 0 0 0\ns 0 0 0 banana\n");
-    assert_error(
-        &bvhrender(&dir, &["bad.nff", "--out", "o.png"]),
-        1,
-        &["bad.nff:2"],
-    );
+    assert_error(&run(&dir, "bad.nff --out o.png"), 1, &["bad.nff:2"]);
 }
 
 #[test]
@@ -351,7 +269,7 @@ fn an_empty_scene_is_an_error() {
     let dir = TempDir::new("empty");
     dir.write("e.nff", "b 0.1 0.2 0.3\nl 1 2 3\n");
     assert_error(
-        &bvhrender(&dir, &["e.nff", "--out", "o.png"]),
+        &run(&dir, "e.nff --out o.png"),
         1,
         &["e.nff", "no primitives"],
     );
@@ -361,11 +279,11 @@ fn an_empty_scene_is_an_error() {
 fn an_unwritable_output_is_named_before_any_work() {
     let dir = TempDir::new("unwritable");
     dir.write("s.nff", SMALL_NFF);
-    let o = bvhrender(&dir, &["s.nff", "--out", "no/such/dir/o.png"]);
+    let o = run(&dir, "s.nff --out no/such/dir/o.png");
     assert_error(&o, 1, &["cannot write no/such/dir/o.png"]);
     fs::create_dir(dir.path("sub")).unwrap();
     assert_error(
-        &bvhrender(&dir, &["s.nff", "--out", "sub.png", "--stats-json", "sub"]),
+        &run(&dir, "s.nff --out sub.png --stats-json sub"),
         1,
         &["cannot write sub", "directory"],
     );
@@ -383,23 +301,12 @@ fn an_output_extension_must_be_png_or_exr() {
         );
     }
     assert_error(
-        &bvhrender(
-            &dir,
-            &[
-                "s.nff",
-                "--out",
-                "o.png",
-                "--aov",
-                "cost",
-                "--aov-out",
-                "c.exr",
-            ],
-        ),
+        &run(&dir, "s.nff --out o.png --aov cost --aov-out c.exr"),
         2,
         &["c.exr", ".png"],
     );
     assert_error(
-        &bvhrender(&dir, &["s.nff", "--out", "o.png", "--stats-json", "o.png"]),
+        &run(&dir, "s.nff --out o.png --stats-json o.png"),
         2,
         &["o.png", "twice"],
     );
@@ -471,13 +378,10 @@ fn the_wide_layout_names_what_it_cannot_trace() {
     let dir = TempDir::new("wide");
     dir.write("s.nff", SMALL_NFF);
     // Spheres and cones go in the wide layout's mixed leaves: nothing to refuse.
-    let o = bvhrender(&dir, &["s.nff", "--out", "o.png", "--layout", "wide"]);
+    let o = run(&dir, "s.nff --out o.png --layout wide");
     assert_ok(&o);
     std::fs::remove_file(dir.0.join("o.png")).unwrap();
-    let o = bvhrender(
-        &dir,
-        &["s.nff", "--out", "o.png", "--layout", "wide", "--bv", "obb"],
-    );
+    let o = run(&dir, "s.nff --out o.png --layout wide --bv obb");
     assert_error(&o, 1, &["--bv aabb"]);
     assert_eq!(dir.files(), ["s.nff"]);
 }
@@ -490,14 +394,10 @@ fn the_build_and_layout_flags_reach_the_render() {
         "t.obj",
         "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\ng a\nf 1 2 3\ng b\nf 1 3 4\n",
     );
-    let json = |flags: &[&str]| {
-        let o = bvhrender(
+    let json = |flags: &str| {
+        let o = run(
             &dir,
-            &[
-                &["t.obj", "--out", "t.png", "--stats-json", "t.json"][..],
-                flags,
-            ]
-            .concat(),
+            &format!("t.obj --out t.png --stats-json t.json {flags}"),
         );
         assert_ok(&o);
         fs::read_to_string(dir.path("t.json")).unwrap()
@@ -505,7 +405,7 @@ fn the_build_and_layout_flags_reach_the_render() {
     let has = |j: &str, kv: &str| assert!(j.contains(kv), "{kv} missing:\n{j}");
     // --stats-json wants counters, and still auto traces the wide layout (measuring never
     // changes what is measured), with its own leaf size, counting its child boxes...
-    let j = json(&[]);
+    let j = json("");
     has(&j, "\"layout\": \"wide\"");
     has(&j, "\"intersect\": \"watertight\"");
     has(&j, "\"leaf_size\": 16,");
@@ -513,39 +413,27 @@ fn the_build_and_layout_flags_reach_the_render() {
     assert!(!j.contains("\"bv_tests_per_ray\": null"), "{j}");
     assert!(!j.contains("\"count_seconds\": null"), "{j}");
     // ... and the generic tree when asked, with its leaf size.
-    let j = json(&["--layout", "generic"]);
+    let j = json("--layout generic");
     has(&j, "\"layout\": \"generic\"");
     has(&j, "\"leaf_size\": 4,");
     assert!(!j.contains("\"bv_tests_per_ray\": null"), "{j}");
-    let j = json(&["--layout", "wide", "--leaf-size", "3"]);
+    let j = json("--layout wide --leaf-size 3");
     has(&j, "\"leaf_size\": 3,");
-    let j = json(&["--intersect", "fast"]);
+    let j = json("--intersect fast");
     has(&j, "\"intersect\": \"fast\"");
     // Reinsertion through the generic trees and through the wide layout (its quality build).
-    let j = json(&["--builder", "sah", "--reinsertion", "4"]);
+    let j = json("--builder sah --reinsertion 4");
     has(&j, "\"builder\": \"sah\"");
     for builder in ["sah", "binned", "ploc"] {
-        let j = json(&[
-            "--layout",
-            "wide",
-            "--builder",
-            builder,
-            "--reinsertion",
-            "4",
-        ]);
+        let j = json(&format!(
+            "--layout wide --builder {builder} --reinsertion 4"
+        ));
         has(&j, "\"layout\": \"wide\"");
     }
     // OBJ groups are the scene graph's groups.
-    let j = json(&["--builder", "scene-graph"]);
+    let j = json("--builder scene-graph");
     has(&j, "\"hierarchy_groups\": 2,");
-    let j = json(&[
-        "--builder",
-        "ploc",
-        "--ploc-radius",
-        "3",
-        "--sah-leaf-termination",
-        "off",
-    ]);
+    let j = json("--builder ploc --ploc-radius 3 --sah-leaf-termination off");
     has(&j, "\"builder\": \"ploc\"");
 }
 
@@ -553,20 +441,9 @@ fn the_build_and_layout_flags_reach_the_render() {
 fn auto_picks_a_volume_and_builder_and_says_what_it_cost() {
     let dir = TempDir::new("auto");
     dir.write("s.nff", SMALL_NFF);
-    let o = bvhrender(
+    let o = run(
         &dir,
-        &[
-            "s.nff",
-            "--out",
-            "s.png",
-            "--bv",
-            "auto",
-            "--builder",
-            "auto",
-            "--stats",
-            "--stats-json",
-            "s.json",
-        ],
+        "s.nff --out s.png --bv auto --builder auto --stats --stats-json s.json",
     );
     assert_ok(&o);
     let out = stdout(&o);
@@ -577,35 +454,15 @@ fn auto_picks_a_volume_and_builder_and_says_what_it_cost() {
     assert!(out.contains("s choosing"), "{out}");
     let json = fs::read_to_string(dir.path("s.json")).unwrap();
     assert!(!json.contains("\"auto_seconds\": null"), "{json}");
-    let o = bvhrender(
-        &dir,
-        &[
-            "s.nff",
-            "--out",
-            "b.png",
-            "--builder",
-            "brute",
-            "--bv",
-            "auto",
-        ],
-    );
+    let o = run(&dir, "s.nff --out b.png --builder brute --bv auto");
     assert_error(&o, 2, &["--bv auto", "brute"]);
-    let o = bvhrender(&dir, &["s.nff", "--out", "b.png", "--bv", "tight"]);
+    let o = run(&dir, "s.nff --out b.png --bv tight");
     assert_error(&o, 2, &["'tight'", "auto"]);
     // Where the wide layout would trace boxes, its tree is a measured candidate of its own,
     // and the layout traced is the pick's: wide if the wide row won, else the generic tree.
-    let o = bvhrender(
+    let o = run(
         &dir,
-        &[
-            "s.nff",
-            "--out",
-            "w.png",
-            "--bv",
-            "auto",
-            "--stats",
-            "--stats-json",
-            "w.json",
-        ],
+        "s.nff --out w.png --bv auto --stats --stats-json w.json",
     );
     assert_ok(&o);
     let out = stdout(&o);
@@ -626,9 +483,9 @@ fn a_camera_made_degenerate_by_an_override_is_named() {
     let dir = TempDir::new("camera");
     dir.write("s.nff", SMALL_NFF);
     // The file looks at the origin; moving the eye there leaves no view direction.
-    let o = bvhrender(&dir, &["s.nff", "--out", "o.png", "--camera", "from=0,0,0"]);
+    let o = run(&dir, "s.nff --out o.png --camera from=0,0,0");
     assert_error(&o, 1, &["s.nff", "--camera", "same point"]);
-    let o = bvhrender(&dir, &["s.nff", "--out", "o.png", "--camera", "up=0,3,-1"]);
+    let o = run(&dir, "s.nff --out o.png --camera up=0,3,-1");
     assert_error(&o, 1, &["--camera", "parallel"]);
     let o = bvhrender(
         &dir,
