@@ -101,10 +101,45 @@ fn check_against_brute(tris: &[Triangle], wide: &WideBvh, rays: &[Ray], what: &s
     }
 }
 
+/// The fast path's tree over `tris` with the leaves of `params`, in `layout`.
+fn built(tris: &[Triangle], params: BuildParams, layout: NodeWidth) -> WideBvh {
+    let params = WideParams::fast_build()
+        .with_build_params(params)
+        .with_width(layout);
+    WideBvh::new(tris, &params).unwrap()
+}
+
+/// `bvh` compiled for the fast path in `layout`.
+fn compiled(bvh: Bvh<Aabb>, tris: &[Triangle], layout: NodeWidth) -> WideBvh {
+    WideBvh::compile(bvh, tris, &WideParams::fast_build().with_width(layout)).unwrap()
+}
+
+/// For each `(n, size, leaf)`: a soup of `n` triangles of `size` and 600 awkward rays at it,
+/// then `check` on the tree of every builder and layout with leaves of up to `leaf`.
+fn each_soup_tree(
+    cases: &[(usize, f32, usize)],
+    rng: &mut Rng,
+    mut check: impl FnMut(&[Triangle], &[Ray], WideParams, WideBvh),
+) {
+    for &(n, size, leaf) in cases {
+        let tris = soup(n, size, rng);
+        let rays = rays(&tris, 600, rng);
+        for builder in WideBuilder::ALL {
+            for layout in layouts() {
+                let params = WideParams::fast_build()
+                    .with_build_params(BuildParams::new().with_max_leaf_size(leaf))
+                    .with_builder(builder)
+                    .with_width(layout);
+                let wide = WideBvh::new(&tris, &params).unwrap();
+                check(&tris, &rays, params, wide);
+            }
+        }
+    }
+}
+
 #[test]
 fn random_soups_agree_with_brute_force() {
-    let mut rng = Rng(7);
-    for (n, size, leaf) in [
+    let cases = [
         (1, 1.0, 4),
         (2, 1.0, 4),
         (3, 2.0, 1),
@@ -115,23 +150,14 @@ fn random_soups_agree_with_brute_force() {
         (3000, 0.5, 8),
         (2000, 1.0, 16),
         (257, 2.0, 12),
-    ] {
-        let tris = soup(n, size, &mut rng);
-        let rays = rays(&tris, 600, &mut rng);
-        for builder in WideBuilder::ALL {
-            for layout in layouts() {
-                let params = WideParams::fast_build()
-                    .with_build_params(BuildParams::new().with_max_leaf_size(leaf))
-                    .with_builder(builder)
-                    .with_width(layout);
-                let wide = WideBvh::new(&tris, &params).unwrap();
-                assert_eq!(wide.prim_count(), n);
-                assert_eq!(wide.arity(), layout.width());
-                let what = format!("{n} tris, {builder}, {layout:?}");
-                check_against_brute(&tris, &wide, &rays, &what);
-            }
-        }
-    }
+    ];
+    each_soup_tree(&cases, &mut Rng(7), |tris, rays, params, wide| {
+        let (n, builder, layout) = (tris.len(), params.builder, params.width);
+        assert_eq!(wide.prim_count(), n);
+        assert_eq!(wide.arity(), layout.width());
+        let what = format!("{n} tris, {builder}, {layout:?}");
+        check_against_brute(tris, &wide, rays, &what);
+    });
 }
 
 /// Rays leaving the surface (from a vertex, an edge or inside a triangle, `t_min = 0`), at
@@ -181,12 +207,7 @@ fn every_builder_compiles_and_agrees() {
             let params = BuildParams::new().with_arity(arity);
             let bvh: Bvh<Aabb> = kind.build(&tris, &params).unwrap();
             for layout in layouts() {
-                let wide = WideBvh::compile(
-                    bvh.clone(),
-                    &tris,
-                    &WideParams::fast_build().with_width(layout),
-                )
-                .unwrap();
+                let wide = compiled(bvh.clone(), &tris, layout);
                 let what = format!("{kind} arity {arity} {layout:?}");
                 check_against_brute(&tris, &wide, &rays, &what);
             }
@@ -209,13 +230,7 @@ fn shared_edges_and_vertices_never_leak() {
         }
     }
     for layout in layouts() {
-        let wide = WideBvh::new(
-            &tris,
-            &WideParams::fast_build()
-                .with_build_params(BuildParams::new())
-                .with_width(layout),
-        )
-        .unwrap();
+        let wide = built(&tris, BuildParams::new(), layout);
         grid_rays_never_leak(&tris, &wide, n);
     }
 }
@@ -265,13 +280,7 @@ fn ties_go_to_the_lowest_index() {
     for layout in layouts() {
         for leaf in [1, 4, 8] {
             let params = BuildParams::new().with_max_leaf_size(leaf);
-            let wide = WideBvh::new(
-                &tris,
-                &WideParams::fast_build()
-                    .with_build_params(params)
-                    .with_width(layout),
-            )
-            .unwrap();
+            let wide = built(&tris, params, layout);
             let hit = wide.closest_hit(&Ray::new(Vec3::ZERO, Vec3::Z)).unwrap();
             assert_eq!((hit.prim, hit.t), (3, 2.0), "{layout:?} leaf {leaf}");
         }
@@ -315,13 +324,7 @@ fn degenerate_inputs() {
     for (name, tris) in [("same", &same), ("flat", &flat), ("line", &line)] {
         let rays = rays(tris, 400, &mut rng);
         for layout in layouts() {
-            let wide = WideBvh::new(
-                tris,
-                &WideParams::fast_build()
-                    .with_build_params(BuildParams::new())
-                    .with_width(layout),
-            )
-            .unwrap();
+            let wide = built(tris, BuildParams::new(), layout);
             check_against_brute(tris, &wide, &rays, &format!("{name} {layout:?}"));
         }
     }
@@ -336,12 +339,7 @@ fn degenerate_inputs() {
     assert_eq!(one_leaf.nodes().len(), 1);
     let rays = rays(&tris, 300, &mut rng);
     for layout in layouts() {
-        let wide = WideBvh::compile(
-            one_leaf.clone(),
-            &tris,
-            &WideParams::fast_build().with_width(layout),
-        )
-        .unwrap();
+        let wide = compiled(one_leaf.clone(), &tris, layout);
         check_against_brute(&tris, &wide, &rays, &format!("one big leaf {layout:?}"));
     }
 }
@@ -377,12 +375,7 @@ fn deep_trees_use_a_heap_stack() {
     let bvh = Bvh::from_parts(nodes, (0..n as u32).collect(), n).unwrap();
     let rays = rays(&tris, 500, &mut rng);
     for layout in layouts() {
-        let wide = WideBvh::compile(
-            bvh.clone(),
-            &tris,
-            &WideParams::fast_build().with_width(layout),
-        )
-        .unwrap();
+        let wide = compiled(bvh.clone(), &tris, layout);
         check_against_brute(&tris, &wide, &rays, &format!("deep {layout:?}"));
         assert!(
             wide.depth() > 32,
@@ -414,13 +407,7 @@ fn real_meshes_agree_with_the_generic_traversal() {
             // Leaves of one block, and the fast path's own parameters (leaves of up to four
             // blocks: pairs and a lone block in the 8-wide test).
             for p in [params, WideParams::fast_build().build_params] {
-                let wide = WideBvh::new(
-                    &tris,
-                    &WideParams::fast_build()
-                        .with_build_params(p)
-                        .with_width(layout),
-                )
-                .unwrap();
+                let wide = built(&tris, p, layout);
                 mesh_agrees(name, &tris, &generic, &wide);
             }
         }
@@ -573,40 +560,30 @@ fn the_fast_leaf_test_agrees_with_brute_force_over_fast_triangles() {
     use bvhrender::bvh::wide::LeafTest;
     use bvhrender::geometry::Fast;
     let mut rng = Rng(0xfa57);
-    for (n, size, leaf) in [
+    let cases = [
         (1, 1.0, 4),
         (5, 3.0, 4),
         (100, 2.0, 4),
         (2000, 1.0, 16),
         (257, 2.0, 12),
-    ] {
-        let tris = soup(n, size, &mut rng);
-        let rays = rays(&tris, 600, &mut rng);
-        let fast = Fast::slice(&tris);
-        for builder in WideBuilder::ALL {
-            for layout in layouts() {
-                let params = WideParams::fast_build()
-                    .with_build_params(BuildParams::new().with_max_leaf_size(leaf))
-                    .with_builder(builder)
-                    .with_width(layout);
-                let wide = WideBvh::new(&tris, &params)
-                    .unwrap()
-                    .with_leaf_test(LeafTest::Fast);
-                assert_eq!(wide.leaf_test(), LeafTest::Fast);
-                for (i, ray) in rays.iter().enumerate() {
-                    let what = format!("{n} tris, {builder}, {layout:?}, ray {i} {ray:?}");
-                    let want = BruteForce::closest(fast, ray, &mut NoCount);
-                    assert_eq!(wide.closest_hit(ray), want, "{what}: closest");
-                    let want_any = BruteForce::occluded(fast, ray, &mut NoCount);
-                    assert_eq!(wide.any_hit(ray), want_any, "{what}: any");
-                }
-                let mut out = vec![None; rays.len()];
-                wide.closest_hits(&rays, &mut out);
-                let single: Vec<_> = rays.iter().map(|r| wide.closest_hit(r)).collect();
-                assert_eq!(out, single, "{n} tris, {builder}, {layout:?}: batch");
-            }
+    ];
+    each_soup_tree(&cases, &mut rng, |tris, rays, params, wide| {
+        let (n, builder, layout) = (tris.len(), params.builder, params.width);
+        let fast = Fast::slice(tris);
+        let wide = wide.with_leaf_test(LeafTest::Fast);
+        assert_eq!(wide.leaf_test(), LeafTest::Fast);
+        for (i, ray) in rays.iter().enumerate() {
+            let what = format!("{n} tris, {builder}, {layout:?}, ray {i} {ray:?}");
+            let want = BruteForce::closest(fast, ray, &mut NoCount);
+            assert_eq!(wide.closest_hit(ray), want, "{what}: closest");
+            let want_any = BruteForce::occluded(fast, ray, &mut NoCount);
+            assert_eq!(wide.any_hit(ray), want_any, "{what}: any");
         }
-    }
+        let mut out = vec![None; rays.len()];
+        wide.closest_hits(rays, &mut out);
+        let single: Vec<_> = rays.iter().map(|r| wide.closest_hit(r)).collect();
+        assert_eq!(out, single, "{n} tris, {builder}, {layout:?}: batch");
+    });
     let tris = soup(300, 1.0, &mut rng);
     let built = WideBvh::new(
         &tris,
