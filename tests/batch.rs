@@ -213,9 +213,8 @@ fn random_directions_and_t_min_above_zero() {
     }
 }
 
-#[test]
-fn degenerate_and_axis_parallel_directions() {
-    // A grid of unit squares in z = 0 (shared edges and vertices), plus a soup above it.
+/// The unit squares of [-8, 8]² in z = 0, two triangles each, then `n` of [`soup`].
+fn grid_and_soup(n: usize, rng: &mut Rng) -> Vec<Triangle> {
     let mut tris = Vec::new();
     for i in -8..8 {
         for j in -8..8 {
@@ -225,8 +224,14 @@ fn degenerate_and_axis_parallel_directions() {
             tris.push(Triangle::new(p(0.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)));
         }
     }
-    let mut rng = Rng(3);
-    tris.extend(soup(300, &mut rng));
+    tris.extend(soup(n, rng));
+    tris
+}
+
+#[test]
+fn degenerate_and_axis_parallel_directions() {
+    // A grid of unit squares in z = 0 (shared edges and vertices), plus a soup above it.
+    let tris = grid_and_soup(300, &mut Rng(3));
     for (width, wide) in builds(&tris) {
         let mut rays = Vec::new();
         // Straight down the z axis through vertices and edges, in coherent runs of 16.
@@ -353,17 +358,8 @@ fn scanned_meshes_match_single_rays() {
 #[test]
 fn culled_packets_stay_the_single_rays() {
     // The unit grid in z = 0 puts box planes at integers; a soup above it.
-    let mut tris = Vec::new();
-    for i in -8..8 {
-        for j in -8..8 {
-            let (x, y) = (i as f32, j as f32);
-            let p = |a: f32, b: f32| Vec3::new(x + a, y + b, 0.0);
-            tris.push(Triangle::new(p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0)));
-            tris.push(Triangle::new(p(0.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)));
-        }
-    }
     let mut rng = Rng(25);
-    tris.extend(soup(1200, &mut rng));
+    let tris = grid_and_soup(1200, &mut rng);
     for (width, wide) in builds(&tris) {
         // Straight at the centre: the middle tiles hold both signs of x and y.
         // 30 pixels: the tiles at 12..16 straddle the centre.
