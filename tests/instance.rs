@@ -8,11 +8,12 @@ mod common;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::instance::{Blas, Instance, InstanceError, MeshBlas, TwoLevelBvh, WideBlas};
 use bvhrender::bvh::traverse::{BruteForce, NoCount};
-use bvhrender::bvh::volume::{Aabb, Obb};
+use bvhrender::bvh::volume::{Aabb, BoundingVolume, Obb};
 use bvhrender::bvh::wide::WideParams;
 use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Triangle};
+use common::instances::{placement, wide_two_level};
 use common::{bumpy_grid, Rng};
-use glam::{Affine3A, DVec3, Quat, Vec3};
+use glam::{Affine3A, DVec3, Vec3};
 
 /// A closed sphere mesh: an octahedron subdivided `levels` times, vertices on the sphere,
 /// shared exactly between neighbours (every vertex computed once).
@@ -61,35 +62,25 @@ fn grid(n: usize) -> Vec<Triangle> {
 /// Rotated, non-uniformly scaled, mirrored and translated placements of two meshes.
 fn placements(rng: &mut Rng, n: usize, scale: f32, offset: Vec3) -> Vec<Instance> {
     (0..n)
-        .map(|i| {
-            let rot = Quat::from_axis_angle(rng.unit(), rng.range(0.0, std::f32::consts::TAU));
-            let mut s = Vec3::new(
-                rng.range(0.4, 2.0),
-                rng.range(0.4, 2.0),
-                rng.range(0.4, 2.0),
-            );
-            if i % 3 == 1 {
-                s.x = -s.x; // mirrored: negative determinant
-            }
-            if i % 5 == 2 {
-                s = Vec3::splat(s.y.abs()); // uniform
-            }
-            let at = rng.vec3(-6.0, 6.0) * scale + offset;
-            let m = Affine3A::from_scale_rotation_translation(s * scale, rot, at);
-            // A shear now and then: a general affine map, not a similarity.
-            let m = if i % 4 == 3 {
-                m * Affine3A::from_cols_array(&[
-                    1.0, 0.3, 0.0, 0.0, 1.0, -0.2, 0.1, 0.0, 1.0, 0.0, 0.0, 0.0,
-                ])
-            } else {
-                m
-            };
-            Instance {
-                blas: (i % 2) as u32,
-                transform: m,
-            }
+        .map(|i| Instance {
+            blas: (i % 2) as u32,
+            transform: placement(rng, i, i % 5 == 2, scale, offset),
         })
         .collect()
+}
+
+/// The two-level tree over generic BLASes of kind `V` built by `blas`, its TLAS by `tlas`.
+fn mesh_tree<V: BoundingVolume>(
+    meshes: &[Vec<Triangle>],
+    instances: &[Instance],
+    blas: BuilderKind,
+    tlas: BuilderKind,
+) -> TwoLevelBvh<MeshBlas<V, Triangle>> {
+    let blases = meshes
+        .iter()
+        .map(|m| MeshBlas::build(m.clone(), blas, &BuildParams::new()).unwrap())
+        .collect();
+    TwoLevelBvh::build(blases, instances, tlas, &BuildParams::new()).unwrap()
 }
 
 /// The flattened world triangles: instance order, then the mesh's order, each vertex by
@@ -257,11 +248,7 @@ fn agrees_with_brute_force_over_flattened_triangles() {
             BuilderKind::Ploc,
             BuilderKind::Insertion,
         ] {
-            let blases: Vec<WideBlas> = meshes
-                .iter()
-                .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
-                .collect();
-            let tl = TwoLevelBvh::build(blases, &instances, builder, &BuildParams::new()).unwrap();
+            let tl = wide_two_level(&meshes, &instances, builder);
             assert_eq!(tl.flat_len(), flat.len());
             let n = check_agreement(
                 &tl,
@@ -275,31 +262,15 @@ fn agrees_with_brute_force_over_flattened_triangles() {
             );
         }
         // Generic BLASes of two kinds.
-        let blases: Vec<MeshBlas<Aabb, Triangle>> = meshes
-            .iter()
-            .map(|m| MeshBlas::build(m.clone(), BuilderKind::Sah, &BuildParams::new()).unwrap())
-            .collect();
-        let tl = TwoLevelBvh::build(
-            blases,
+        let tl = mesh_tree::<Aabb>(
+            &meshes,
             &instances,
+            BuilderKind::Sah,
             BuilderKind::BinnedSah,
-            &BuildParams::new(),
-        )
-        .unwrap();
+        );
         check_agreement(&tl, &flat, &rays, &format!("aabb BLAS, scale {scale}"));
-        let blases: Vec<MeshBlas<Obb, Triangle>> = meshes
-            .iter()
-            .map(|m| {
-                MeshBlas::build(m.clone(), BuilderKind::BinnedSah, &BuildParams::new()).unwrap()
-            })
-            .collect();
-        let tl = TwoLevelBvh::build(
-            blases,
-            &instances,
-            BuilderKind::MedianLongest,
-            &BuildParams::new(),
-        )
-        .unwrap();
+        let (blas, tlas) = (BuilderKind::BinnedSah, BuilderKind::MedianLongest);
+        let tl = mesh_tree::<Obb>(&meshes, &instances, blas, tlas);
         check_agreement(&tl, &flat, &rays, &format!("obb BLAS, scale {scale}"));
     }
 }
@@ -310,17 +281,7 @@ fn batch_queries_equal_single_ones_and_ids_round_trip() {
     let mut rng = Rng(3);
     let instances = placements(&mut rng, 40, 1.0, Vec3::ZERO);
     let flat = flatten(&meshes, &instances);
-    let blases: Vec<WideBlas> = meshes
-        .iter()
-        .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
-        .collect();
-    let tl = TwoLevelBvh::build(
-        blases,
-        &instances,
-        BuilderKind::BinnedSah,
-        &BuildParams::new(),
-    )
-    .unwrap();
+    let tl = wide_two_level(&meshes, &instances, BuilderKind::BinnedSah);
     let rays = rays(&flat, &mut rng, 500);
     let mut closest = vec![None; rays.len()];
     let mut any = vec![false; rays.len()];
@@ -356,11 +317,7 @@ fn nothing_leaks_through_shared_edges_of_an_instance() {
     for scale in [1e-4f32, 1.0, 1e4] {
         for inst in placements(&mut rng, 6, scale, Vec3::splat(3.0 * scale)) {
             let inst = Instance { blas: 0, ..inst };
-            let blases =
-                vec![WideBlas::build(&mesh, &WideParams::fast_build().build_params).unwrap()];
-            let tl =
-                TwoLevelBvh::build(blases, &[inst], BuilderKind::BinnedSah, &BuildParams::new())
-                    .unwrap();
+            let tl = wide_two_level(std::slice::from_ref(&mesh), &[inst], BuilderKind::BinnedSah);
             let centre = inst.transform.transform_point3(Vec3::ZERO);
             for t in &mesh {
                 for k in 0..3 {
@@ -398,10 +355,7 @@ fn no_shadow_self_intersection_at_any_scale() {
         let mut total = 0;
         for inst in placements(&mut rng, 4, scale, Vec3::splat(offset)) {
             let inst = Instance { blas: 0, ..inst };
-            let blases =
-                vec![WideBlas::build(&mesh, &WideParams::fast_build().build_params).unwrap()];
-            let tl =
-                TwoLevelBvh::build(blases, &[inst], BuilderKind::Sah, &BuildParams::new()).unwrap();
+            let tl = wide_two_level(std::slice::from_ref(&mesh), &[inst], BuilderKind::Sah);
             let centre = inst.transform.transform_point3(Vec3::ZERO);
             let size = inst.transform.matrix3.x_axis.length() * 4.0;
             for _ in 0..300 {

@@ -18,9 +18,10 @@ use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::fuzzing::{check_two_level_against_brute, load_two_level_bytes};
 use bvhrender::geometry::{Primitive, Ray, Triangle};
+use common::instances::{placement, wide_two_level};
 use common::tree_file::{assert_fuzz_seed, put_u32, put_u64, reseal, tlas_box_at, Layout};
 use common::{bumpy_grid, triangle_soup, Rng};
-use glam::{Affine3A, Quat, Vec3};
+use glam::{Affine3A, Vec3};
 
 type Tree = TwoLevelBvh<WideBlas>;
 /// A named set of meshes and their placements.
@@ -43,38 +44,11 @@ fn meshes() -> Vec<Vec<Triangle>> {
 /// meshes (instance `i` places mesh `i % meshes`).
 fn placements(n: usize, meshes: u32, rng: &mut Rng) -> Vec<Instance> {
     (0..n)
-        .map(|i| {
-            let rot = Quat::from_axis_angle(rng.unit(), rng.range(0.0, std::f32::consts::TAU));
-            let mut s = Vec3::new(
-                rng.range(0.4, 2.0),
-                rng.range(0.4, 2.0),
-                rng.range(0.4, 2.0),
-            );
-            if i % 3 == 1 {
-                s.x = -s.x; // mirrored
-            }
-            let m = Affine3A::from_scale_rotation_translation(s, rot, rng.vec3(-6.0, 6.0));
-            let m = if i % 4 == 3 {
-                m * Affine3A::from_cols_array(&[
-                    1.0, 0.3, 0.0, 0.0, 1.0, -0.2, 0.1, 0.0, 1.0, 0.0, 0.0, 0.0,
-                ])
-            } else {
-                m
-            };
-            Instance {
-                blas: i as u32 % meshes,
-                transform: m,
-            }
+        .map(|i| Instance {
+            blas: i as u32 % meshes,
+            transform: placement(rng, i, false, 1.0, Vec3::ZERO),
         })
         .collect()
-}
-
-fn build(meshes: &[Vec<Triangle>], instances: &[Instance], builder: BuilderKind) -> Tree {
-    let blases = meshes
-        .iter()
-        .map(|m| WideBlas::build(m, &WideParams::fast_build().build_params).unwrap())
-        .collect();
-    TwoLevelBvh::build(blases, instances, builder, &BuildParams::new()).unwrap()
 }
 
 fn provenance(meshes: &[Vec<Triangle>], instances: &[Instance]) -> TwoLevelProvenance {
@@ -156,7 +130,7 @@ fn round_trip_every_instance_set() {
     for (name, meshes, instances) in instance_sets() {
         for builder in [BuilderKind::BinnedSah, BuilderKind::Sah, BuilderKind::Ploc] {
             let what = format!("{name}, {builder}");
-            let tree = build(&meshes, &instances, builder);
+            let tree = wide_two_level(&meshes, &instances, builder);
             let file = save(&tree, &meshes, &instances);
             let back = Tree::read_for(&file[..], &meshes, &instances)
                 .unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -196,7 +170,7 @@ fn round_trip_every_instance_set() {
 fn the_provenance_is_recorded_and_write_to_records_counts_only() {
     let meshes = meshes();
     let instances = placements(12, 2, &mut Rng(4));
-    let tree = build(&meshes, &instances, BuilderKind::BinnedSah);
+    let tree = wide_two_level(&meshes, &instances, BuilderKind::BinnedSah);
     let file = save(&tree, &meshes, &instances);
     let (_, p) = Tree::read_with_provenance(&file[..]).unwrap();
     assert_eq!(p, provenance(&meshes, &instances));
@@ -239,7 +213,7 @@ fn the_provenance_is_recorded_and_write_to_records_counts_only() {
 fn a_file_for_another_scene_is_refused() {
     let meshes = meshes();
     let instances = placements(10, 2, &mut Rng(8));
-    let tree = build(&meshes, &instances, BuilderKind::BinnedSah);
+    let tree = wide_two_level(&meshes, &instances, BuilderKind::BinnedSah);
     let file = save(&tree, &meshes, &instances);
     let load = |m: &[Vec<Triangle>], i: &[Instance]| Tree::read_for(&file[..], m, i);
     // Another mesh of the same size: its BLAS names it.
@@ -295,7 +269,7 @@ fn a_file_for_another_scene_is_refused() {
 fn other_layouts_and_versions_are_refused() {
     let meshes = meshes();
     let instances = placements(5, 2, &mut Rng(2));
-    let tree = build(&meshes, &instances, BuilderKind::BinnedSah);
+    let tree = wide_two_level(&meshes, &instances, BuilderKind::BinnedSah);
     let file = save(&tree, &meshes, &instances);
     let wide = WideBvh::new(&meshes[0], &WideParams::fast_build()).unwrap();
     let mut flat = Vec::new();
@@ -344,7 +318,7 @@ fn other_layouts_and_versions_are_refused() {
 fn truncated_and_bit_flipped_files_never_panic() {
     let meshes: Vec<Vec<Triangle>> = vec![meshes()[0][..6].to_vec(), meshes()[1][..3].to_vec()];
     let instances = placements(4, 2, &mut Rng(6));
-    let tree = build(&meshes, &instances, BuilderKind::BinnedSah);
+    let tree = wide_two_level(&meshes, &instances, BuilderKind::BinnedSah);
     let file = save(&tree, &meshes, &instances);
     let layout = Layout::of(&file);
     for len in layout.boundaries() {
@@ -391,7 +365,7 @@ fn truncated_and_bit_flipped_files_never_panic() {
 
 /// A tree file of `meshes`, `instances`, written without names (a fixed header length).
 fn bare(meshes: &[Vec<Triangle>], instances: &[Instance]) -> (Tree, Vec<u8>) {
-    let tree = build(meshes, instances, BuilderKind::BinnedSah);
+    let tree = wide_two_level(meshes, instances, BuilderKind::BinnedSah);
     let mut f = Vec::new();
     tree.write_to(&mut f).unwrap();
     (tree, f)
@@ -556,14 +530,14 @@ fn fuzz_seeds_are_current() {
     let m: Vec<Vec<Triangle>> = vec![meshes()[0][..8].to_vec(), meshes()[1][..4].to_vec()];
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mixed = placements(6, 2, &mut Rng(31));
-    let tree = build(&m, &mixed, BuilderKind::BinnedSah);
+    let tree = wide_two_level(&m, &mixed, BuilderKind::BinnedSah);
     files.push(("seed-mixed".into(), save(&tree, &m, &mixed)));
     let one = placements(5, 1, &mut Rng(32));
-    let tree = build(&m[..1], &one, BuilderKind::Sah);
+    let tree = wide_two_level(&m[..1], &one, BuilderKind::Sah);
     let mut f = Vec::new();
     tree.write_to(&mut f).unwrap();
     files.push(("seed-one-mesh-bare".into(), f));
-    let tree = build(&m, &[], BuilderKind::BinnedSah);
+    let tree = wide_two_level(&m, &[], BuilderKind::BinnedSah);
     files.push(("seed-no-instances".into(), save(&tree, &m, &[])));
     // Hostile inputs: deterministic mutations of the first seed, re-sealed so they reach the
     // structural checks (the fuzz target was not run here; these stand in for its corpus).
