@@ -192,19 +192,20 @@ fn sah_leaf_termination_off_stops_at_the_leaf_size() {
 
 // ---------------------------------------------------------------- PCA sweep
 
+/// The SAH cost of the box tree `builder` builds over `tris` with the default parameters.
+fn sah_cost(tris: &[Triangle], builder: BuilderKind) -> f64 {
+    let params = BuildParams::new();
+    let bvh = Bvh::<Aabb>::build(tris, builder, &params).unwrap();
+    bvh.stats(&params).sah_cost
+}
+
 /// On an isotropic soup the principal axis is arbitrary, so the PCA sweep's planes are
 /// often diagonal to the boxes they cut: it loses to the three-axis sweep, but not by much.
 #[test]
 fn pca_sweep_is_close_to_the_full_sweep() {
     let mut rng = Rng(56);
     let tris = triangle_soup(3000, &mut rng);
-    let params = BuildParams::new();
-    let cost = |b| {
-        Bvh::<Aabb>::build(&tris, b, &params)
-            .unwrap()
-            .stats(&params)
-            .sah_cost
-    };
+    let cost = |b| sah_cost(&tris, b);
     let (pca, sah) = (cost(BuilderKind::PcaSweep), cost(BuilderKind::Sah));
     assert!(pca < 1.3 * sah, "pca {pca}, sah {sah}");
 }
@@ -237,13 +238,7 @@ fn pca_sweep_cuts_a_tilted_slab_along_its_length() {
 fn clustering_is_close_to_the_sah() {
     let mut rng = Rng(57);
     let tris = triangle_soup(3000, &mut rng);
-    let params = BuildParams::new();
-    let cost = |b| {
-        Bvh::<Aabb>::build(&tris, b, &params)
-            .unwrap()
-            .stats(&params)
-            .sah_cost
-    };
+    let cost = |b| sah_cost(&tris, b);
     let sah = cost(BuilderKind::Sah);
     for b in [BuilderKind::BottomUp, BuilderKind::Ploc] {
         assert!(cost(b) < 1.15 * sah, "{b}: {} vs sah {sah}", cost(b));
