@@ -10,9 +10,12 @@ use std::path::PathBuf;
 use bvhrender::bvh::precision::measure_rays;
 use bvhrender::geometry::reference::PrecisionStats;
 use bvhrender::geometry::Shape;
-use bvhrender::render::camera::Camera;
 use bvhrender::scene::{load, CameraSpec};
-use glam::Vec3;
+
+// The scaled scene and rays that `tests/precision.rs` checks.
+#[path = "../tests/common/scaled_view.rs"]
+mod scaled_view;
+use scaled_view::scaled_view;
 
 /// The scales the report covers.
 const SCALES: [f32; 3] = [1e-3, 1.0, 1e6];
@@ -21,19 +24,7 @@ const SIZE: (u32, u32) = (160, 120);
 
 /// Traces primary rays through the scene scaled by `scale` and compares every hit.
 fn measure(shapes: &[Shape], spec: &CameraSpec, scale: f32) -> PrecisionStats {
-    let scaled: Vec<Shape> = shapes
-        .iter()
-        .map(|s| s.transformed(scale, Vec3::ZERO))
-        .collect();
-    let spec = CameraSpec {
-        from: spec.from * scale,
-        at: spec.at * scale,
-        ..*spec
-    };
-    let camera = Camera::from_spec(&spec, SIZE).expect("the scene's camera is valid");
-    let rays: Vec<_> = (0..SIZE.1)
-        .flat_map(|y| (0..SIZE.0).map(move |x| camera.ray(x, y)))
-        .collect();
+    let (scaled, rays) = scaled_view(shapes, spec, scale, SIZE);
     measure_rays(&scaled, &rays).expect("finite scene")
 }
 

@@ -4,14 +4,16 @@
 
 mod common;
 
+use std::path::Path;
+
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::precision::measure_rays;
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::reference::reference_distance;
 use bvhrender::geometry::{ray_sphere_roots, Cone, Ray, Shape, SpherePrim, Triangle};
-use bvhrender::render::camera::Camera;
 use bvhrender::scene::{load, CameraSpec};
+use common::scaled_view::scaled_view;
 use common::{shared_dir, Rng};
 use glam::Vec3;
 
@@ -33,22 +35,41 @@ fn assert_precise(name: &str, shapes: &[Shape], rays: &[Ray]) {
     assert!(stats.mean_relative <= MEAN_RELATIVE, "{name}: {stats:?}");
 }
 
+/// The scales every scene is checked at.
+const SCALES: [f32; 3] = [1e-3, 1.0, 1e6];
+
+/// The scene and its view scaled by `scale`, with the rays of an 80×60 image.
 fn scaled(shapes: &[Shape], spec: &CameraSpec, scale: f32) -> (Vec<Shape>, Vec<Ray>) {
-    let shapes = shapes
-        .iter()
-        .map(|s| s.transformed(scale, Vec3::ZERO))
-        .collect();
-    let spec = CameraSpec {
-        from: spec.from * scale,
-        at: spec.at * scale,
-        ..*spec
-    };
-    let camera = Camera::from_spec(&spec, (80, 60)).expect("valid camera");
-    let rays = (0..60)
-        .flat_map(|y| (0..80).map(move |x| (x, y)))
-        .map(|(x, y)| camera.ray(x, y))
-        .collect();
-    (shapes, rays)
+    scaled_view(shapes, spec, scale, (80, 60))
+}
+
+/// `check(name, scale, shapes, rays)` for the SPD scenes `names` of `shared` at their own
+/// views, at every scale.
+fn each_spd_scale(
+    shared: &Path,
+    names: &[&str],
+    mut check: impl FnMut(&str, f32, &[Shape], &[Ray]),
+) {
+    for name in names {
+        let scene = load(&shared.join(format!("spd/{name}.nff"))).expect("SPD scene loads");
+        let spec = scene.camera.expect("SPD scenes have a view");
+        for scale in SCALES {
+            let (shapes, rays) = scaled(&scene.shapes, &spec, scale);
+            check(name, scale, &shapes, &rays);
+        }
+    }
+}
+
+/// The view of the generated scenes: from well outside them, looking at their centre.
+fn generated_view() -> CameraSpec {
+    CameraSpec {
+        from: Vec3::new(0.0, -20.0, 3.0),
+        at: Vec3::ZERO,
+        up: Vec3::Z,
+        fov_degrees: 40.0,
+        fov_span: bvhrender::scene::FovSpan::PixelCentres,
+        size: None,
+    }
 }
 
 #[test]
@@ -56,16 +77,12 @@ fn spd_scenes_within_bound_at_every_scale() {
     let Some(shared) = shared_dir("spd_scenes_within_bound_at_every_scale") else {
         return;
     };
-    for name in [
+    let names = [
         "gears", "mount", "rings", "teapot", "tetra", "tree", "balls3",
-    ] {
-        let scene = load(&shared.join(format!("spd/{name}.nff"))).expect("SPD scene loads");
-        let spec = scene.camera.expect("SPD scenes have a view");
-        for scale in [1e-3, 1.0, 1e6] {
-            let (shapes, rays) = scaled(&scene.shapes, &spec, scale);
-            assert_precise(&format!("{name} ×{scale:e}"), &shapes, &rays);
-        }
-    }
+    ];
+    each_spd_scale(&shared, &names, |name, scale, shapes, rays| {
+        assert_precise(&format!("{name} ×{scale:e}"), shapes, rays);
+    });
 }
 
 #[test]
@@ -84,15 +101,8 @@ fn generated_scene_within_bound_at_every_scale() {
             rng.range(0.05, 0.5),
         )));
     }
-    let spec = CameraSpec {
-        from: Vec3::new(0.0, -20.0, 3.0),
-        at: Vec3::ZERO,
-        up: Vec3::Z,
-        fov_degrees: 40.0,
-        fov_span: bvhrender::scene::FovSpan::PixelCentres,
-        size: None,
-    };
-    for scale in [1e-3, 1.0, 1e6] {
+    let spec = generated_view();
+    for scale in SCALES {
         let (s, rays) = scaled(&shapes, &spec, scale);
         assert_precise(&format!("generated ×{scale:e}"), &s, &rays);
     }
@@ -199,27 +209,14 @@ fn f32_sphere_and_cone_forms_against_the_f64_ones() {
             }
         })
         .collect();
-    let spec = CameraSpec {
-        from: Vec3::new(0.0, -20.0, 3.0),
-        at: Vec3::ZERO,
-        up: Vec3::Z,
-        fov_degrees: 40.0,
-        fov_span: bvhrender::scene::FovSpan::PixelCentres,
-        size: None,
-    };
-    for scale in [1e-3, 1.0, 1e6] {
+    let spec = generated_view();
+    for scale in SCALES {
         let (s, rays) = scaled(&shapes, &spec, scale);
         assert_forms("generated", scale, &s, &rays);
     }
     let Some(shared) = shared_dir("f32_sphere_and_cone_forms_against_the_f64_ones") else {
         return;
     };
-    for name in ["balls4", "mount", "rings", "tree"] {
-        let scene = load(&shared.join(format!("spd/{name}.nff"))).expect("SPD scene loads");
-        let spec = scene.camera.expect("SPD scenes have a view");
-        for scale in [1e-3, 1.0, 1e6] {
-            let (shapes, rays) = scaled(&scene.shapes, &spec, scale);
-            assert_forms(name, scale, &shapes, &rays);
-        }
-    }
+    let names = ["balls4", "mount", "rings", "tree"];
+    each_spd_scale(&shared, &names, assert_forms);
 }

@@ -6,6 +6,7 @@ pub mod gltf;
 pub mod instances;
 pub mod loaders;
 pub mod query_scenes;
+pub mod scaled_view;
 pub mod tree_file;
 
 use std::path::PathBuf;
