@@ -42,12 +42,43 @@ fn clip_oracle(v: &[Vec3; 3], b: &Aabb, grow: f64) -> bool {
     true
 }
 
+/// How often an exact overlap test said yes and no, checked against two conservative oracles.
+#[derive(Default)]
+struct Bracket {
+    met: usize,
+    missed: usize,
+}
+
+impl Bracket {
+    /// `surely` (the oracle that meets only what surely overlaps) implies `exact`, which
+    /// implies `maybe` (the oracle that meets all that may); `what` names the case.
+    fn check(&mut self, exact: bool, surely: bool, maybe: bool, what: impl Fn() -> String) {
+        if surely {
+            assert!(exact, "{}", what());
+        }
+        if !maybe {
+            assert!(!exact, "{}", what());
+        }
+        if exact {
+            self.met += 1
+        } else {
+            self.missed += 1
+        }
+    }
+
+    /// Both answers must be common, or the oracles checked little.
+    fn assert_both_common(&self) {
+        let (met, missed) = (self.met, self.missed);
+        assert!(met > 100 && missed > 100, "{met} {missed}");
+    }
+}
+
 #[test]
 fn triangle_box_matches_clipping() {
     let mut rng = Rng(20);
     let tris = triangles(&mut rng, 400);
     let boxes = regions(&tris, &mut rng, 400);
-    let (mut met, mut missed) = (0, 0);
+    let mut bracket = Bracket::default();
     for t in &tris {
         for b in boxes.iter().step_by(7) {
             if !bvhrender::geometry::overlap::valid_region(b) {
@@ -56,20 +87,11 @@ fn triangle_box_matches_clipping() {
             }
             let exact = triangle_box(&t.v, b);
             // Clipping against a box grown or shrunk by a hair brackets the exact answer.
-            if clip_oracle(&t.v, b, -1e-6) {
-                assert!(exact, "{t:?} {b:?}");
-            }
-            if !clip_oracle(&t.v, b, 1e-6) {
-                assert!(!exact, "{t:?} {b:?}");
-            }
-            if exact {
-                met += 1
-            } else {
-                missed += 1
-            }
+            let (surely, maybe) = (clip_oracle(&t.v, b, -1e-6), clip_oracle(&t.v, b, 1e-6));
+            bracket.check(exact, surely, maybe, || format!("{t:?} {b:?}"));
         }
     }
-    assert!(met > 100 && missed > 100, "{met} {missed}");
+    bracket.assert_both_common();
 }
 
 #[test]
@@ -157,7 +179,7 @@ fn cone_tests_match_sampling() {
         .filter(|c| c.base != c.apex)
         .collect();
     let n = 48;
-    let (mut met, mut missed) = (0, 0);
+    let mut bracket = Bracket::default();
     for c in &cones {
         let samples = cone_samples(c, n);
         let size = (c.apex - c.base).length() + c.base_radius.max(c.apex_radius);
@@ -193,20 +215,12 @@ fn cone_tests_match_sampling() {
                     (0..3).all(|k| b.min[k] as f64 - grow <= s[k] && s[k] <= b.max[k] as f64 + grow)
                 })
             };
-            if inside(-1e-6) {
-                assert!(exact, "{c:?} {b:?}: a surface sample is inside");
-            }
-            if !inside(h) {
-                assert!(!exact, "{c:?} {b:?}: no sample within {h}");
-            }
-            if exact {
-                met += 1
-            } else {
-                missed += 1
-            }
+            let (surely, maybe) = (inside(-1e-6), inside(h));
+            let what = || format!("{c:?} {b:?}: a sample inside: {surely}, within {h}: {maybe}");
+            bracket.check(exact, surely, maybe, what);
         }
     }
-    assert!(met > 100 && missed > 100, "{met} {missed}");
+    bracket.assert_both_common();
 }
 
 #[test]
