@@ -286,23 +286,19 @@ fn auto_takes_the_wide_layout_only_where_it_applies() {
         traverse: TraversalKind::Dfs,
         ..default()
     };
-    assert_eq!(layout(&tetra, dfs), Layout::Generic, "dfs");
     let mut eight = default();
     eight.params = eight.params.with_arity(8);
-    assert_eq!(
-        layout(&tetra, eight),
-        Layout::Wide,
-        "arity 8: the CPU's width decides"
-    );
     let sphere = RenderSettings {
         bv: BvKind::Sphere,
         ..default()
     };
-    assert_eq!(
-        layout(&tetra, sphere),
-        Layout::Generic,
-        "spheres as volumes"
-    );
+    for (settings, want, why) in [
+        (dfs, Layout::Generic, "dfs"),
+        (eight, Layout::Wide, "arity 8: the CPU's width decides"),
+        (sphere, Layout::Generic, "spheres as volumes"),
+    ] {
+        assert_eq!(layout(&tetra, settings), want, "{why}");
+    }
 
     // Asked for explicitly, the wide layout traces spheres too (mixed leaves), and says why it
     // cannot trace another volume kind; with counting asked for too it traces and counts its
