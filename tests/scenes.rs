@@ -8,11 +8,8 @@ mod common;
 use std::path::Path;
 
 use bvhrender::bvh::build::BuildParams;
-use bvhrender::bvh::volume::Aabb;
-use bvhrender::geometry::{Primitive, Ray};
-use bvhrender::render::camera::{auto_frame, Camera};
-use bvhrender::scene::load;
-use common::{assert_agreement, rays_into, shared_dir, Rng};
+use bvhrender::geometry::Ray;
+use common::{assert_agreement, rays_into, scene_view, shared_dir, Rng};
 
 /// Primary rays of a `w × h` view of the scene, plus `random` rays into its box.
 fn scene_rays(
@@ -21,22 +18,9 @@ fn scene_rays(
     h: u32,
     random: usize,
 ) -> (Vec<bvhrender::geometry::Shape>, Vec<Ray>) {
-    let scene = load(path).unwrap_or_else(|e| panic!("{e}"));
-    let bounds = scene
-        .shapes
-        .iter()
-        .fold(Aabb::EMPTY, |b, s| b.union(s.bounds()));
-    let spec = match scene.camera {
-        Some(spec) => spec,
-        None => auto_frame(bounds, 45.0, (w, h)).expect("a finite scene frames"),
-    };
-    let camera = Camera::from_spec(&spec, (w, h)).expect("valid camera");
-    let mut rays: Vec<Ray> = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| camera.ray(x, y))
-        .collect();
+    let (shapes, bounds, mut rays) = scene_view(path, w, h);
     rays.extend(rays_into(bounds, random, &mut Rng(7)));
-    (scene.shapes, rays)
+    (shapes, rays)
 }
 
 fn check(shared: &Path, relative: &str, w: u32, h: u32, random: usize) {

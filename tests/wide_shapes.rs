@@ -15,10 +15,8 @@ use bvhrender::bvh::traverse::{BruteForce, Counts, NoCount};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
-use bvhrender::geometry::{Cone, Hit, Primitive, Ray, Shape, SpherePrim, Triangle};
-use bvhrender::render::camera::{auto_frame, Camera};
-use bvhrender::scene::load;
-use common::{rays_at, rays_into, shared_dir, Rng};
+use bvhrender::geometry::{Cone, Hit, Ray, Shape, SpherePrim, Triangle};
+use common::{rays_at, rays_into, scene_view, shared_dir, Rng};
 use glam::Vec3;
 
 /// Both widths, the 8-wide one only where it runs.
@@ -118,24 +116,11 @@ fn kinds(shapes: &[Shape]) -> (usize, usize, usize) {
 
 /// The scene's own view at `w × h` plus `random` rays into its box and at its primitives.
 fn scene_rays(path: &Path, w: u32, h: u32, random: usize) -> (Vec<Shape>, Vec<Ray>) {
-    let scene = load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let bounds = scene
-        .shapes
-        .iter()
-        .fold(Aabb::EMPTY, |b, s| b.union(s.bounds()));
-    let spec = match scene.camera {
-        Some(spec) => spec,
-        None => auto_frame(bounds, 45.0, (w, h)).expect("a finite scene frames"),
-    };
-    let camera = Camera::from_spec(&spec, (w, h)).expect("valid camera");
-    let mut rays: Vec<Ray> = (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| camera.ray(x, y))
-        .collect();
+    let (shapes, bounds, mut rays) = scene_view(path, w, h);
     let mut rng = Rng(11);
     rays.extend(rays_into(bounds, random, &mut rng));
-    rays.extend(rays_at(&scene.shapes, random, &mut rng));
-    (scene.shapes, rays)
+    rays.extend(rays_at(&shapes, random, &mut rng));
+    (shapes, rays)
 }
 
 #[test]

@@ -9,7 +9,7 @@ pub mod query_scenes;
 pub mod scaled_view;
 pub mod tree_file;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::StoredVolume;
@@ -17,6 +17,8 @@ use bvhrender::bvh::traverse::{BruteForce, Dfs, NoCount, Ordered, PriorityQueue,
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Sphere};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Cone, Hit, Primitive, Ray, Shape, SpherePrim, Triangle};
+use bvhrender::render::camera::{auto_frame, Camera};
+use bvhrender::scene::load;
 use glam::Vec3;
 
 /// A small deterministic generator (SplitMix64), so tests need no RNG crate.
@@ -427,6 +429,22 @@ pub fn scene_rays(rng: &mut Rng, scale: f32, offset: Vec3, n: usize) -> Vec<Ray>
 /// The box around `prims`.
 pub fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
     prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
+}
+
+/// A scene file's shapes, their box, and the primary rays of a `w × h` image of its own view
+/// (or, where it has none, of a view framing the box), row by row.
+pub fn scene_view(path: &Path, w: u32, h: u32) -> (Vec<Shape>, Aabb, Vec<Ray>) {
+    let scene = load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let bounds = bounds_of(&scene.shapes);
+    let spec = match scene.camera {
+        Some(spec) => spec,
+        None => auto_frame(bounds, 45.0, (w, h)).expect("a finite scene frames"),
+    };
+    let camera = Camera::from_spec(&spec, (w, h)).expect("valid camera");
+    let rays = (0..h)
+        .flat_map(|y| (0..w).map(move |x| camera.ray(x, y)))
+        .collect();
+    (scene.shapes, bounds, rays)
 }
 
 /// `n` clusters of a sphere, a cone and a triangle at random centres in a 20³ box.
