@@ -9,8 +9,8 @@ use bvhrender::bvh::volume::{Aabb, Sphere};
 use bvhrender::bvh::{Bvh, Node};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
 use common::{
-    assert_agreement, assert_enclosing_and_conservative_for, key, scaled_case, scaled_scene,
-    scene_rays, Rng,
+    assert_agreement, assert_enclosing_and_conservative_for, axis_rays, key, scaled_case,
+    scaled_scene, scene_rays, Rng,
 };
 use glam::Vec3;
 use proptest::prelude::*;
@@ -172,19 +172,7 @@ fn degenerate_primitives_are_defined() {
             Vec3::new(0.0, 1.0, 3.0),
         )),
     ];
-    let rays: Vec<Ray> = [
-        Vec3::Z,
-        Vec3::X,
-        Vec3::new(0.0, 0.0, 1.0) + Vec3::splat(1e-7),
-    ]
-    .iter()
-    .flat_map(|&d| {
-        [
-            Ray::new(Vec3::ZERO, d),
-            Ray::new(Vec3::new(0.5, 0.0, 0.0), d),
-        ]
-    })
-    .collect();
+    let rays = axis_rays(&[Vec3::ZERO, Vec3::new(0.5, 0.0, 0.0)]);
     assert_agreement(
         &prims,
         &rays,

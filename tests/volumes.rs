@@ -8,8 +8,9 @@ use bvhrender::bvh::build::BuildParams;
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Hull, Intersection, Kdop26, Sphere};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
 use common::{
-    assert_agreement_for, assert_enclosing_and_conservative_for, bounds_of, each_kind_except,
-    mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup, ForEachKind, Rng,
+    assert_agreement_for, assert_enclosing_and_conservative_for, axis_rays, bounds_of,
+    each_kind_except, mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup,
+    ForEachKind, Rng,
 };
 use glam::Vec3;
 use proptest::prelude::*;
@@ -268,20 +269,11 @@ fn degenerate_input_gives_valid_conservative_volumes() {
         .into_iter()
         .flat_map(|(_, p)| p)
         .collect();
-    let rays: Vec<Ray> = [
-        Vec3::Z,
-        Vec3::X,
-        Vec3::new(0.0, 0.0, 1.0) + Vec3::splat(1e-7),
-    ]
-    .iter()
-    .flat_map(|&d| {
-        [
-            Ray::new(Vec3::new(0.5, -0.25, 0.0), d),
-            Ray::new(Vec3::new(0.0, 0.0, 0.0), d),
-            Ray::new(Vec3::new(-1.0, -0.25, 2.0), d),
-        ]
-    })
-    .collect();
+    let rays = axis_rays(&[
+        Vec3::new(0.5, -0.25, 0.0),
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(-1.0, -0.25, 2.0),
+    ]);
     each_kind(&mut Agreement {
         prims: &prims,
         rays: &rays,

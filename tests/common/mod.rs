@@ -426,6 +426,19 @@ pub fn scene_rays(rng: &mut Rng, scale: f32, offset: Vec3, n: usize) -> Vec<Ray>
         .collect()
 }
 
+/// For each direction — +z, +x and a hair off +z (zero and near-zero components) — a ray
+/// from each of `origins`.
+pub fn axis_rays(origins: &[Vec3]) -> Vec<Ray> {
+    let dirs = [
+        Vec3::Z,
+        Vec3::X,
+        Vec3::new(0.0, 0.0, 1.0) + Vec3::splat(1e-7),
+    ];
+    dirs.iter()
+        .flat_map(|&d| origins.iter().map(move |&o| Ray::new(o, d)))
+        .collect()
+}
+
 /// The box around `prims`.
 pub fn bounds_of<P: Primitive>(prims: &[P]) -> Aabb {
     prims.iter().fold(Aabb::EMPTY, |b, p| b.union(p.bounds()))
