@@ -38,6 +38,11 @@ use bvhrender::geometry::{Primitive, Ray, Shape, Triangle};
 use bvhrender::render::measure::{ns_per_item, test_costs};
 use glam::Vec3;
 
+// The generated torus that `tests/volumes.rs` falls back on too.
+#[path = "../tests/common/torus.rs"]
+mod torus;
+use torus::torus;
+
 /// Seconds each timed loop repeats for (the fastest of three such runs counts).
 const LOOP_SECONDS: f64 = 0.02;
 
@@ -104,7 +109,7 @@ fn default_inputs() -> Vec<Input> {
         );
         return vec![Input {
             name: "torus (generated)".into(),
-            prims: torus(256, 64),
+            prims: torus(256, 64).into_iter().map(Shape::Triangle).collect(),
             camera: None,
         }];
     }
@@ -175,27 +180,6 @@ fn read_obj(text: &str) -> Vec<Shape> {
                 }
             }
             _ => {}
-        }
-    }
-    tris
-}
-
-/// A torus of `n × m` quads, radii 1 and 0.3.
-fn torus(n: usize, m: usize) -> Vec<Shape> {
-    let at = |i: usize, j: usize| {
-        let (a, b) = (
-            std::f32::consts::TAU * i as f32 / n as f32,
-            std::f32::consts::TAU * j as f32 / m as f32,
-        );
-        let r = 1.0 + 0.3 * b.cos();
-        Vec3::new(r * a.cos(), r * a.sin(), 0.3 * b.sin())
-    };
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in 0..m {
-            let (p, q, r, s) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            tris.push(Shape::Triangle(Triangle::new(p, q, r)));
-            tris.push(Shape::Triangle(Triangle::new(p, r, s)));
         }
     }
     tris

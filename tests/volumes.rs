@@ -7,6 +7,7 @@ mod common;
 use bvhrender::bvh::build::BuildParams;
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Hull, Intersection, Kdop26, Sphere};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
+use common::torus::torus;
 use common::{
     assert_agreement_for, assert_enclosing_and_conservative_for, axis_rays, bounds_of,
     each_kind_except, mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup,
@@ -294,27 +295,6 @@ fn every_kind_has_a_name_that_parses_back() {
     assert_eq!(Intersection::<Kdop26, Hull>::NAME, "kdop26,hull");
     let err = "kdop12".parse::<BvKind>().unwrap_err().to_string();
     assert!(err.contains("kdop12") && err.contains("hull") && err.contains("sphere,obb"));
-}
-
-/// A torus of `n × m` quads (two triangles each), radii 1 and 0.3.
-fn torus(n: usize, m: usize) -> Vec<Triangle> {
-    let at = |i: usize, j: usize| {
-        let (a, b) = (
-            std::f32::consts::TAU * i as f32 / n as f32,
-            std::f32::consts::TAU * j as f32 / m as f32,
-        );
-        let r = 1.0 + 0.3 * b.cos();
-        Vec3::new(r * a.cos(), r * a.sin(), 0.3 * b.sin())
-    };
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in 0..m {
-            let (p, q, r, s) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            tris.push(Triangle::new(p, q, r));
-            tris.push(Triangle::new(p, r, s));
-        }
-    }
-    tris
 }
 
 /// The bunny from `../shared` when it is there, else a generated torus.
