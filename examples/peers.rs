@@ -38,6 +38,9 @@ use bvhrender::geometry::{Primitive, Triangle};
 use bvhrender::render::measure::on_one_thread;
 use glam::Vec3;
 
+mod support;
+use support::best_of;
+
 const QUERIES: usize = 2000;
 const BRUTE_QUERIES: usize = 20;
 
@@ -54,18 +57,6 @@ impl Rng {
     fn vec3(&mut self) -> Vec3 {
         Vec3::new(self.f32(), self.f32(), self.f32())
     }
-}
-
-fn best_of<T>(rounds: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut out = None;
-    for _ in 0..rounds {
-        let t = Instant::now();
-        let r = f();
-        best = best.min(t.elapsed().as_secs_f64());
-        out = Some(r);
-    }
-    (best, out.expect("at least one round"))
 }
 
 /// The `bvh` crate's view of a triangle: its box and the node index the build stores.

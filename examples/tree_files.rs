@@ -17,7 +17,6 @@
 //! built, saved with `TwoLevelBvh::write_with` and loaded with `TwoLevelBvh::read_for`.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::io::{Provenance, StoredVolume};
@@ -26,17 +25,8 @@ use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::Triangle;
 
-fn best_of<T>(rounds: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
-    let mut out = None;
-    for _ in 0..rounds {
-        let t = Instant::now();
-        let r = f();
-        best = best.min(t.elapsed().as_secs_f64());
-        out = Some(r);
-    }
-    (best, out.expect("at least one round"))
-}
+mod support;
+use support::best_of;
 
 fn row<V: StoredVolume>(tris: &[Triangle], builder: BuilderKind) {
     let params = BuildParams::new();

@@ -1,4 +1,6 @@
-//! What the table-making examples print about the machine they ran on.
+//! What the table-making examples print about the machine they ran on, and how they time.
+// Each example uses some of these.
+#![allow(dead_code)]
 
 /// The CPU's model name from `/proc/cpuinfo`, or "unknown CPU".
 pub fn cpu_model() -> String {
@@ -13,9 +15,21 @@ pub fn cpu_model() -> String {
 }
 
 /// The 1, 5 and 15 minute load averages from `/proc/loadavg`, or "unknown".
-#[allow(dead_code)] // not every example reports the load
 pub fn load_average() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
         .unwrap_or_else(|_| "unknown".into())
+}
+
+/// The fastest of `rounds` runs of `f`, in seconds, and the last run's result.
+pub fn best_of<T>(rounds: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..rounds {
+        let t = std::time::Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        out = Some(r);
+    }
+    (best, out.expect("at least one round"))
 }
