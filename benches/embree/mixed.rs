@@ -40,36 +40,7 @@ impl Device {
             let scene = rtcNewScene(self.0);
             rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_MEDIUM);
             if !tris.is_empty() {
-                let geom = rtcNewGeometry(self.0, RTC_GEOMETRY_TYPE_TRIANGLE);
-                let n = tris.len();
-                let v = rtcSetNewGeometryBuffer(
-                    geom,
-                    RTC_BUFFER_TYPE_VERTEX,
-                    0,
-                    RTC_FORMAT_FLOAT3,
-                    12,
-                    3 * n,
-                ) as *mut f32;
-                let idx = rtcSetNewGeometryBuffer(
-                    geom,
-                    RTC_BUFFER_TYPE_INDEX,
-                    0,
-                    RTC_FORMAT_UINT3,
-                    12,
-                    n,
-                ) as *mut u32;
-                assert!(
-                    !v.is_null() && !idx.is_null(),
-                    "rtcSetNewGeometryBuffer failed"
-                );
-                for (i, (t, _)) in tris.iter().enumerate() {
-                    for (k, p) in t.v.iter().enumerate() {
-                        for axis in 0..3 {
-                            *v.add(9 * i + 3 * k + axis) = p[axis];
-                        }
-                        *idx.add(3 * i + k) = (3 * i + k) as u32;
-                    }
-                }
+                let geom = triangle_geometry(self.0, tris.iter().map(|(t, _)| t));
                 attach(
                     scene,
                     geom,

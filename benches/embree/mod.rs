@@ -255,31 +255,7 @@ impl Device {
             if robust {
                 rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
             }
-            let geom = rtcNewGeometry(self.0, RTC_GEOMETRY_TYPE_TRIANGLE);
-            let n = tris.len();
-            let v = rtcSetNewGeometryBuffer(
-                geom,
-                RTC_BUFFER_TYPE_VERTEX,
-                0,
-                RTC_FORMAT_FLOAT3,
-                12,
-                3 * n,
-            ) as *mut f32;
-            let idx =
-                rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n)
-                    as *mut u32;
-            assert!(
-                !v.is_null() && !idx.is_null(),
-                "rtcSetNewGeometryBuffer failed"
-            );
-            for (i, t) in tris.iter().enumerate() {
-                for (k, p) in t.v.iter().enumerate() {
-                    for axis in 0..3 {
-                        *v.add(9 * i + 3 * k + axis) = p[axis];
-                    }
-                    *idx.add(3 * i + k) = (3 * i + k) as u32;
-                }
-            }
+            let geom = triangle_geometry(self.0, tris.iter());
             rtcCommitGeometry(geom);
             rtcAttachGeometry(scene, geom);
             rtcReleaseGeometry(geom);
@@ -288,6 +264,46 @@ impl Device {
             assert_eq!(err, 0, "Embree error {err}");
             Scene(scene)
         }
+    }
+}
+
+/// A new triangle-mesh geometry of `tris` (three vertices of its own each), its buffers
+/// filled; not yet committed.
+///
+/// # Safety
+/// `device` is a live device handle.
+unsafe fn triangle_geometry<'a>(
+    device: RTCDevice,
+    tris: impl ExactSizeIterator<Item = &'a Triangle>,
+) -> RTCGeometry {
+    // SAFETY: forwarded from the caller; the buffers are allocated by Embree with the sizes
+    // written here and filled within them.
+    unsafe {
+        let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        let n = tris.len();
+        let v = rtcSetNewGeometryBuffer(
+            geom,
+            RTC_BUFFER_TYPE_VERTEX,
+            0,
+            RTC_FORMAT_FLOAT3,
+            12,
+            3 * n,
+        ) as *mut f32;
+        let idx = rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, n)
+            as *mut u32;
+        assert!(
+            !v.is_null() && !idx.is_null(),
+            "rtcSetNewGeometryBuffer failed"
+        );
+        for (i, t) in tris.enumerate() {
+            for (k, p) in t.v.iter().enumerate() {
+                for axis in 0..3 {
+                    *v.add(9 * i + 3 * k + axis) = p[axis];
+                }
+                *idx.add(3 * i + k) = (3 * i + k) as u32;
+            }
+        }
+        geom
     }
 }
 
