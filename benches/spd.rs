@@ -29,14 +29,15 @@ use bvhrender::bvh::traverse::{NoCount, Ordered};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
-use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Shape};
+use bvhrender::geometry::{Ray, Shape};
 use bvhrender::render::camera::{resolve, CameraOverride};
-use bvhrender::render::shade::{POINT_LIGHT_REACH, SHADOW_T_MIN};
-use bvhrender::scene::{self, LightKind, Scene};
+use bvhrender::scene::{self, Scene};
 
 #[cfg(feature = "bench-embree")]
 #[allow(dead_code)]
 mod embree;
+mod support;
+use support::view_rays;
 
 const SCENES: [&str; 6] = ["balls4", "balls5", "mount", "rings", "tree", "gears"];
 const SIZE: u32 = 512;
@@ -52,37 +53,7 @@ fn rays(scene: &Scene, reference: &Bvh<Aabb>) -> (Vec<Ray>, Vec<Ray>) {
     let camera = resolve(scene, &CameraOverride::default(), Some((SIZE, SIZE)))
         .unwrap_or_else(|(origin, e)| panic!("{origin}: {e}"));
     let light = scene.lights.first().map(|l| l.kind);
-    let mut primary = Vec::new();
-    let mut shadow = Vec::new();
-    for y in 0..camera.height() {
-        for x in 0..camera.width() {
-            let ray = camera.ray(x, y);
-            primary.push(ray);
-            let (Some(hit), Some(light)) = (reference.closest_hit(&scene.shapes, &ray), light)
-            else {
-                continue;
-            };
-            let (p, err) = scene.shapes[hit.prim as usize].hit_point(&ray, &hit.prim_hit());
-            let n = hit.facing(ray.dir);
-            let (l, reach) = match light {
-                LightKind::Point(at) => {
-                    let d = at - p;
-                    (d.normalize_or_zero(), d.length() * POINT_LIGHT_REACH)
-                }
-                LightKind::Directional(d) => (-d.normalize_or_zero(), f32::INFINITY),
-            };
-            if n.dot(l) <= 0.0 || l == glam::Vec3::ZERO {
-                continue;
-            }
-            shadow.push(Ray::with_interval(
-                offset_ray_origin(p, err, n),
-                l,
-                SHADOW_T_MIN,
-                reach,
-            ));
-        }
-    }
-    (primary, shadow)
+    view_rays(&scene.shapes, &camera, light, reference)
 }
 
 /// A closest-hit query: `(t, shape index)`.

@@ -6,26 +6,13 @@
 //! levels take the parallel paths), and skips, saying so, when the shared data is absent.
 #![cfg(feature = "parallel")]
 
+mod common;
+
 use std::path::Path;
 
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::geometry::{Shape, SpherePrim, Triangle};
-
-/// Each triangle cut into four at its edge midpoints.
-fn subdivide(tris: &[Triangle]) -> Vec<Triangle> {
-    let mut out = Vec::with_capacity(4 * tris.len());
-    for t in tris {
-        let [a, b, c] = t.v;
-        let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
-        out.extend([
-            Triangle::new(a, ab, ca),
-            Triangle::new(ab, b, bc),
-            Triangle::new(ca, bc, c),
-            Triangle::new(ab, bc, ca),
-        ]);
-    }
-    out
-}
+use common::subdivide::subdivide;
 
 /// The bunny subdivided once, or `None` (saying so) without the shared data.
 fn bunny_x4() -> Option<Vec<Triangle>> {

@@ -56,6 +56,8 @@ mod check;
 mod obvhs_peer;
 mod ours;
 mod scenes;
+#[path = "../support/mod.rs"]
+mod support;
 
 #[cfg(feature = "bench-embree")]
 #[path = "../embree/mod.rs"]

@@ -5,13 +5,18 @@ use std::path::PathBuf;
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::Bvh;
-use bvhrender::geometry::{offset_ray_origin, Primitive, Ray, Triangle};
+use bvhrender::geometry::{Primitive, Ray, Triangle};
 use bvhrender::render::camera::{auto_frame, Camera, CameraOverride, AUTO_FOV_DEGREES};
-use bvhrender::render::shade::{default_light, POINT_LIGHT_REACH, SHADOW_T_MIN};
-use bvhrender::scene::{self, LightKind};
-use glam::Vec3;
+use bvhrender::render::shade::default_light;
+use bvhrender::scene;
 
+use super::support::view_rays;
 use super::{wanted, BATCH_GROUPS, QUERY_GROUPS};
+
+// The mesh refinement `tests/wide_threads.rs` builds its large scene with.
+#[path = "../../tests/common/subdivide.rs"]
+mod subdivide;
+use subdivide::subdivide;
 
 /// One scene: its triangles and the rays of its two query groups.
 pub struct Bench {
@@ -26,60 +31,8 @@ fn shared() -> Option<PathBuf> {
     dir.is_dir().then_some(dir)
 }
 
-/// Each triangle split into four at its edge midpoints.
-fn subdivide(tris: &[Triangle]) -> Vec<Triangle> {
-    let mut out = Vec::with_capacity(tris.len() * 4);
-    for t in tris {
-        let [a, b, c] = t.v;
-        let (ab, bc, ca) = ((a + b) * 0.5, (b + c) * 0.5, (c + a) * 0.5);
-        out.extend([
-            Triangle::new(a, ab, ca),
-            Triangle::new(ab, b, bc),
-            Triangle::new(ca, bc, c),
-            Triangle::new(ab, bc, ca),
-        ]);
-    }
-    out
-}
-
 fn bounds(tris: &[Triangle]) -> Aabb {
     tris.iter().fold(Aabb::EMPTY, |b, t| b.union(t.bounds()))
-}
-
-/// The primary rays of `camera` and, from their hits (found by the generic traversal), the
-/// shadow rays towards `light`, as the renderer makes them.
-fn make_rays(
-    tris: &[Triangle],
-    camera: &Camera,
-    light: LightKind,
-    reference: &Bvh<Aabb>,
-) -> (Vec<Ray>, Vec<Ray>) {
-    let mut primary = Vec::new();
-    let mut shadow = Vec::new();
-    for y in 0..camera.height() {
-        for x in 0..camera.width() {
-            let ray = camera.ray(x, y);
-            primary.push(ray);
-            let Some(hit) = reference.closest_hit(tris, &ray) else {
-                continue;
-            };
-            let (p, err) = tris[hit.prim as usize].hit_point(&ray, &hit.prim_hit());
-            let n = hit.facing(ray.dir);
-            let (l, reach) = match light {
-                LightKind::Point(at) => {
-                    let d = at - p;
-                    (d.normalize_or_zero(), d.length() * POINT_LIGHT_REACH)
-                }
-                LightKind::Directional(d) => (-d.normalize_or_zero(), f32::INFINITY),
-            };
-            if n.dot(l) <= 0.0 || l == Vec3::ZERO {
-                continue;
-            }
-            let o = offset_ray_origin(p, err, n);
-            shadow.push(Ray::with_interval(o, l, SHADOW_T_MIN, reach));
-        }
-    }
-    (primary, shadow)
 }
 
 pub fn load_scenes(filters: &[String]) -> Vec<Bench> {
@@ -221,7 +174,7 @@ fn prepare(
         .and_then(|s| s.lights.first().map(|l| l.kind))
         .unwrap_or(default_light(&camera).kind);
     let reference = Bvh::<Aabb>::build(&tris, BuilderKind::BinnedSah, &BuildParams::new()).unwrap();
-    let (primary, shadow) = make_rays(&tris, &camera, light, &reference);
+    let (primary, shadow) = view_rays(&tris, &camera, Some(light), &reference);
     eprintln!(
         "compare: {name}: {} triangles, {} primary rays, {} shadow rays",
         tris.len(),

@@ -7,6 +7,7 @@ pub mod instances;
 pub mod loaders;
 pub mod query_scenes;
 pub mod scaled_view;
+pub mod subdivide;
 pub mod torus;
 pub mod tree_file;
 
