@@ -25,6 +25,11 @@ use bvhrender::bvh::wide::{WideBvh, WideParams};
 use bvhrender::geometry::{offset_ray_origin, Hit, Primitive, Ray, Triangle};
 use glam::{Affine3A, Quat, Vec3};
 
+// The glTF camera node that the tests' scenes use too.
+#[path = "../tests/common/gltf_camera.rs"]
+mod gltf_camera;
+use gltf_camera::camera_at;
+
 /// The 20 000-triangle sheet, unit size, centred on the origin, bumps up to 0.15.
 fn sheet() -> Vec<Triangle> {
     let n = 100;
@@ -172,16 +177,7 @@ fn write_gltf(count: usize, path: &std::path::Path) -> std::io::Result<()> {
             )
         })
         .collect();
-    // The camera's node: x right, y up, looking down −z, at the eye.
-    let forward = (Vec3::ZERO - eye(extent)).normalize();
-    let right = forward.cross(Vec3::Y).normalize();
-    let up = right.cross(forward);
-    let camera = glam::Mat4::from_cols(
-        right.extend(0.0),
-        up.extend(0.0),
-        (-forward).extend(0.0),
-        eye(extent).extend(1.0),
-    );
+    let camera = camera_at(eye(extent));
     nodes.push(format!(r#"{{"camera":0,"matrix":[{}]}}"#, matrix(camera)));
     let light = glam::Mat4::from_translation(Vec3::new(-0.3, 1.0, 0.2) * extent);
     nodes.push(format!(

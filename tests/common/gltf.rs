@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Quat, Vec3};
 
+use super::gltf_camera::camera_at;
+
 /// One glTF mesh primitive.
 pub struct Prim {
     pub positions: Vec<Vec3>,
@@ -340,16 +342,7 @@ pub fn many(dir: &Path, count: usize) -> PathBuf {
     ));
     let roots: Vec<usize> = (0..nodes.len()).collect();
     let eye = Vec3::new(0.7, 0.5, 0.7) * extent;
-    // The camera's node: x right, y up, looking down −z, at the eye.
-    let forward = (Vec3::ZERO - eye).normalize();
-    let right = forward.cross(Vec3::Y).normalize();
-    let up = right.cross(forward);
-    let camera = glam::Mat4::from_cols(
-        right.extend(0.0),
-        up.extend(0.0),
-        (-forward).extend(0.0),
-        eye.extend(1.0),
-    );
+    let camera = camera_at(eye);
     write_gltf(
         dir,
         &format!("many{count}"),

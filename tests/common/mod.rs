@@ -3,6 +3,7 @@
 
 pub mod cli;
 pub mod gltf;
+pub mod gltf_camera;
 pub mod instances;
 pub mod loaders;
 pub mod query_scenes;
