@@ -9,7 +9,7 @@ use std::path::Path;
 
 use bvhrender::bvh::build::BuildParams;
 use bvhrender::geometry::Ray;
-use common::{assert_agreement, rays_into, scene_view, shared_dir, Rng};
+use common::{assert_agreement, rays_into, scene_view, shared_dir, Rng, SPD_SCENES};
 
 /// Primary rays of a `w × h` view of the scene, plus `random` rays into its box.
 fn scene_rays(
@@ -39,10 +39,7 @@ fn spd_scenes_agree_with_brute_force() {
     let Some(shared) = shared_dir("spd_scenes_agree_with_brute_force") else {
         return;
     };
-    for name in [
-        "balls1", "balls2", "balls3", "balls4", "gears", "mount", "rings", "teapot", "tetra",
-        "tree",
-    ] {
+    for name in SPD_SCENES {
         check(&shared, &format!("spd/{name}.nff"), 24, 18, 100);
     }
     check(&shared, "spd/balls5.nff", 12, 9, 20);

@@ -16,7 +16,7 @@ use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::wide::{NodeWidth, WideBuilder, WideBvh, WideParams};
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Cone, Hit, Ray, Shape, SpherePrim, Triangle};
-use common::{rays_at, rays_into, scene_view, shared_dir, Rng};
+use common::{rays_at, rays_into, scene_view, shared_dir, Rng, SPD_SCENES};
 use glam::Vec3;
 
 /// Both widths, the 8-wide one only where it runs.
@@ -128,10 +128,7 @@ fn every_spd_scene_agrees_with_brute_force() {
     let Some(shared) = shared_dir("every_spd_scene_agrees_with_brute_force") else {
         return;
     };
-    for name in [
-        "balls1", "balls2", "balls3", "balls4", "gears", "mount", "rings", "teapot", "tetra",
-        "tree",
-    ] {
+    for name in SPD_SCENES {
         let (shapes, rays) = scene_rays(&shared.join(format!("spd/{name}.nff")), 24, 18, 100);
         eprintln!("{name}: {:?} (triangles, spheres, cones)", kinds(&shapes));
         assert_same(&shapes, &rays, name);

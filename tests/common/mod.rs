@@ -60,6 +60,11 @@ impl Rng {
     }
 }
 
+/// The SPD scenes small enough to check every ray of a low-resolution view against brute force.
+pub const SPD_SCENES: [&str; 10] = [
+    "balls1", "balls2", "balls3", "balls4", "gears", "mount", "rings", "teapot", "tetra", "tree",
+];
+
 /// `../shared` beside the checkout, or `None` with a message saying the test is skipped.
 pub fn shared_dir(test: &str) -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared");
