@@ -7,9 +7,11 @@ mod common;
 use bvhrender::bvh::build::BuildParams;
 use bvhrender::bvh::volume::{Aabb, BoundingVolume, BvKind, Hull, Intersection, Kdop26, Sphere};
 use bvhrender::geometry::{Cone, Primitive, Ray, Shape, SpherePrim, Triangle};
+use common::torus::torus;
 use common::{
-    assert_agreement_for, assert_enclosing_and_conservative_for, bounds_of, each_kind_except,
-    mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup, ForEachKind, Rng,
+    assert_agreement_for, assert_enclosing_and_conservative_for, axis_rays, bounds_of,
+    each_kind_except, mixed_shapes, rays_at, rays_into, read_obj, scaled_case, triangle_soup,
+    ForEachKind, Rng,
 };
 use glam::Vec3;
 use proptest::prelude::*;
@@ -268,20 +270,11 @@ fn degenerate_input_gives_valid_conservative_volumes() {
         .into_iter()
         .flat_map(|(_, p)| p)
         .collect();
-    let rays: Vec<Ray> = [
-        Vec3::Z,
-        Vec3::X,
-        Vec3::new(0.0, 0.0, 1.0) + Vec3::splat(1e-7),
-    ]
-    .iter()
-    .flat_map(|&d| {
-        [
-            Ray::new(Vec3::new(0.5, -0.25, 0.0), d),
-            Ray::new(Vec3::new(0.0, 0.0, 0.0), d),
-            Ray::new(Vec3::new(-1.0, -0.25, 2.0), d),
-        ]
-    })
-    .collect();
+    let rays = axis_rays(&[
+        Vec3::new(0.5, -0.25, 0.0),
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::new(-1.0, -0.25, 2.0),
+    ]);
     each_kind(&mut Agreement {
         prims: &prims,
         rays: &rays,
@@ -302,27 +295,6 @@ fn every_kind_has_a_name_that_parses_back() {
     assert_eq!(Intersection::<Kdop26, Hull>::NAME, "kdop26,hull");
     let err = "kdop12".parse::<BvKind>().unwrap_err().to_string();
     assert!(err.contains("kdop12") && err.contains("hull") && err.contains("sphere,obb"));
-}
-
-/// A torus of `n × m` quads (two triangles each), radii 1 and 0.3.
-fn torus(n: usize, m: usize) -> Vec<Triangle> {
-    let at = |i: usize, j: usize| {
-        let (a, b) = (
-            std::f32::consts::TAU * i as f32 / n as f32,
-            std::f32::consts::TAU * j as f32 / m as f32,
-        );
-        let r = 1.0 + 0.3 * b.cos();
-        Vec3::new(r * a.cos(), r * a.sin(), 0.3 * b.sin())
-    };
-    let mut tris = Vec::new();
-    for i in 0..n {
-        for j in 0..m {
-            let (p, q, r, s) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            tris.push(Triangle::new(p, q, r));
-            tris.push(Triangle::new(p, r, s));
-        }
-    }
-    tris
 }
 
 /// The bunny from `../shared` when it is there, else a generated torus.
