@@ -83,6 +83,18 @@ def _limit(x, name, rows):
     return _native(a, np.float32)
 
 
+def _empty(n, *fields):
+    # The output arrays of `n` rays or points, for the native layer to fill: each field is
+    # (name, dtype) for an (n,) array or (name, dtype, columns). The dict keeps the fields'
+    # order, which is the order the native method takes them in (`*out.values()`).
+    return {name: np.empty((n, *columns), dtype) for name, dtype, *columns in fields}
+
+
+#: The closest-hit outputs of `Mesh.intersect`; `Scene.intersect` adds ``geom`` after ``prim``.
+_HITS = (("t", np.float32), ("prim", np.uint32), ("u", np.float32), ("v", np.float32),
+         ("normal", np.float32, 3))
+
+
 def _int(x, name, low, allow_none=False):
     if x is None and allow_none:
         return None
@@ -245,16 +257,8 @@ class Mesh:
         float32 unit geometric normal (not flipped towards the ray; zero on a miss).
         """
         o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
-        r = len(o)
-        out = {
-            "t": np.empty(r, np.float32),
-            "prim": np.empty(r, np.uint32),
-            "u": np.empty(r, np.float32),
-            "v": np.empty(r, np.float32),
-            "normal": np.empty((r, 3), np.float32),
-        }
-        self._core.intersect(o, d, lo, hi, threads, out["t"], out["prim"], out["u"], out["v"],
-                             out["normal"])
+        out = _empty(len(o), *_HITS)
+        self._core.intersect(o, d, lo, hi, threads, *out.values())
         return out
 
     def occluded(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
@@ -274,11 +278,10 @@ class Mesh:
         `NO_HIT`; for ``query="any"`` 0 on a hit).
         """
         o, d, lo, hi, threads = self._rays(origins, directions, t_min, t_max, threads)
-        r = len(o)
-        out = {k: np.empty(r, np.uint64) for k in ("bv_tests", "bv_hits", "prim_tests")}
-        out["prim"] = np.empty(r, np.uint32)
+        out = _empty(len(o), ("bv_tests", np.uint64), ("bv_hits", np.uint64),
+                     ("prim_tests", np.uint64), ("prim", np.uint32))
         self._core.counts(o, d, lo, hi, threads, _name(query, "query", ("closest", "any")),
-                          out["bv_tests"], out["bv_hits"], out["prim_tests"], out["prim"])
+                          *out.values())
         return out
 
     def _points(self, points, threads):
@@ -297,16 +300,9 @@ class Mesh:
         An empty mesh gives NaN points, ``inf`` distances and `NO_HIT`.
         """
         p, threads = self._points(points, threads)
-        n = len(p)
-        out = {
-            "point": np.empty((n, 3), np.float64),
-            "distance": np.empty(n, np.float64),
-            "prim": np.empty(n, np.uint32),
-            "u": np.empty(n, np.float64),
-            "v": np.empty(n, np.float64),
-        }
-        self._core.closest_point(p, threads, out["point"], out["distance"], out["prim"],
-                                 out["u"], out["v"])
+        out = _empty(len(p), ("point", np.float64, 3), ("distance", np.float64),
+                     ("prim", np.uint32), ("u", np.float64), ("v", np.float64))
+        self._core.closest_point(p, threads, *out.values())
         return out
 
     def contains(self, points, threads=None):
@@ -439,18 +435,8 @@ class Scene:
         index in its own mesh, ``t`` the world distance (units of ``|direction|``), ``normal``
         the world-space unit geometric normal."""
         o, d, lo, hi, threads = Mesh._rays(None, origins, directions, t_min, t_max, threads)
-        r = len(o)
-        out = {
-            "t": np.empty(r, np.float32),
-            "prim": np.empty(r, np.uint32),
-            "geom": np.empty(r, np.uint32),
-            "u": np.empty(r, np.float32),
-            "v": np.empty(r, np.float32),
-            "normal": np.empty((r, 3), np.float32),
-        }
-        core = self._built()
-        core.intersect(o, d, lo, hi, threads, out["t"], out["prim"], out["geom"], out["u"],
-                       out["v"], out["normal"])
+        out = _empty(len(o), *_HITS[:2], ("geom", np.uint32), *_HITS[2:])
+        self._built().intersect(o, d, lo, hi, threads, *out.values())
         return out
 
     def occluded(self, origins, directions, t_min=0.0, t_max=np.inf, threads=None):
