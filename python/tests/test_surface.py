@@ -107,21 +107,23 @@ def test_closest_point_dtypes_and_threads():
     np.testing.assert_allclose(a["distance"][:50], d, rtol=1e-9)
 
 
+def contains_case(name):
+    """Mesh `name` (its arrays and the built mesh) and the points the inside tests ask about:
+    on and near its surface, far from it, and over its box."""
+    v, f = MESHES[name]
+    pts = points_on_near_far(v, f)
+    return v, f, bvhrender.Mesh(v, f), np.concatenate([pts["near"], pts["far"], pts["box"]])
+
+
 @pytest.mark.parametrize("name", MESHES)
 def test_contains_is_the_three_ray_vote(name):
-    v, f = MESHES[name]
-    mesh = bvhrender.Mesh(v, f)
-    pts = points_on_near_far(v, f)
-    p = np.concatenate([pts["near"], pts["far"], pts["box"]])
+    v, f, mesh, p = contains_case(name)
     np.testing.assert_array_equal(mesh.contains(p), brute.contains_by_vote(v, f, p))
 
 
 @pytest.mark.parametrize("name", CLOSED)
 def test_contains_matches_the_winding_number_on_closed_meshes(name):
-    v, f = MESHES[name]
-    mesh = bvhrender.Mesh(v, f)
-    pts = points_on_near_far(v, f)
-    p = np.concatenate([pts["near"], pts["far"], pts["box"]])
+    v, f, mesh, p = contains_case(name)
     w = brute.winding_number(v, f, p)
     np.testing.assert_array_equal(mesh.contains(p), np.abs(w) > 0.5)
     # Either orientation: the inside test is of |winding|.
