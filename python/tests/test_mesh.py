@@ -1,11 +1,17 @@
 """bvhrender.Mesh against the crate's brute force (builder="brute") and an f64 numpy oracle."""
 
 import os
+import sys
 
 import numpy as np
 import pytest
 
 import bvhrender
+
+# The examples' OBJ reader (positions and triangulated faces), the one the comparisons load
+# the scanned meshes with.
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
+from compare import load_obj  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "meshes")
 
@@ -253,18 +259,6 @@ def test_gil_is_released_while_tracing():
     # With the GIL held, the ticker could not run at all during the call.
     if t1 - t0 > 0.05:
         assert len(during) >= 3, (t1 - t0, len(during))
-
-
-def load_obj(path):
-    v, f = [], []
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("v "):
-                v.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                idx = [int(x.split("/")[0]) - 1 for x in line.split()[1:]]
-                f.extend([idx[0], idx[k], idx[k + 1]] for k in range(1, len(idx) - 1))
-    return np.array(v, np.float32), np.array(f, np.int64)
 
 
 def test_scanned_mesh_wide_and_generic_match_brute_force():
