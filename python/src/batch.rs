@@ -3,15 +3,19 @@
 
 use std::collections::HashMap;
 use std::ptr::NonNull;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use glam::Vec3;
 use pyo3::buffer::{Element, PyBuffer};
 use pyo3::exceptions::PyValueError;
-use pyo3::PyResult;
+use pyo3::{FromPyObject, PyErr, PyResult};
 use rayon::prelude::*;
 
-use bvhrender::geometry::Ray;
+use bvhrender::geometry::{Hit, Ray};
+
+/// The miss value of `prim`.
+pub const NO_HIT: u32 = u32::MAX;
 
 /// A C-contiguous buffer's memory, checked for shape, that can cross into the GIL-free part of
 /// a call. It does not own the memory: the [`PyBuffer`] it was made from must outlive it.
@@ -210,12 +214,78 @@ pub fn on_pool<R: Send>(threads: Option<usize>, f: impl FnOnce(bool) -> R + Send
 pub trait Chunked: Sized + Send {
     /// Splits into consecutive pieces of `n` rays (the last may be shorter).
     fn chunks(self, n: usize) -> Vec<Self>;
+    /// How many rays (or points) the outputs hold.
+    fn len(&self) -> usize;
 }
 
 impl<T: Send> Chunked for &mut [T] {
     fn chunks(self, n: usize) -> Vec<Self> {
         self.chunks_mut(n).collect()
     }
+    fn len(&self) -> usize {
+        <[T]>::len(self)
+    }
+}
+
+/// Output views as a native method takes their arrays (one tuple, in the Python layer's
+/// order), and the slices the tracing loops write: so that a method names its outputs once.
+pub trait OutViews: Sized + Send {
+    /// The output buffers, as the tail of the method's arguments.
+    type Buffers: for<'a, 'py> FromPyObject<'a, 'py, Error = PyErr>;
+    /// The outputs to write.
+    type Slices<'a>
+    where
+        Self: 'a;
+    /// Each of `bufs` checked into a writable view of `rows` values, or `rows` x `cols`
+    /// where `names` (name, cols) gives more than 1 column.
+    fn new(bufs: &Self::Buffers, names: &[(&str, usize)], rows: usize) -> PyResult<Self>;
+    /// The views' elements, to write.
+    fn slices(&mut self) -> Self::Slices<'_>;
+}
+
+/// The output view of `buf`: `rows` values, or `rows` x `cols`.
+fn out_view<T: Element>(
+    buf: &PyBuffer<T>,
+    name: &str,
+    rows: usize,
+    cols: usize,
+) -> PyResult<View<T>> {
+    if cols == 1 {
+        View::new(buf, name, &[Some(rows)], true)
+    } else {
+        View::new(buf, name, &[Some(rows), Some(cols)], true)
+    }
+}
+
+/// [`OutViews`] for a tuple of views, one per output array.
+macro_rules! out_views {
+    ($($T:ident $i:tt),*) => {
+        impl<$($T: Element + Send),*> OutViews for ($(View<$T>,)*) {
+            type Buffers = ($(PyBuffer<$T>,)*);
+            type Slices<'a> = ($(&'a mut [$T],)*) where Self: 'a;
+            fn new(bufs: &Self::Buffers, names: &[(&str, usize)], rows: usize) -> PyResult<Self> {
+                Ok(($(out_view(&bufs.$i, names[$i].0, rows, names[$i].1)?,)*))
+            }
+            fn slices(&mut self) -> Self::Slices<'_> {
+                ($(self.$i.slice_mut(),)*)
+            }
+        }
+    };
+}
+out_views!(A 0);
+out_views!(A 0, B 1, C 2, D 3);
+out_views!(A 0, B 1, C 2, D 3, E 4);
+out_views!(A 0, B 1, C 2, D 3, E 4, F 5);
+
+/// No output arrays, for a method that returns its results: its arguments end at `threads`
+/// (pyo3 reads a tuple of none as an empty array).
+impl OutViews for () {
+    type Buffers = [PyBuffer<u8>; 0];
+    type Slices<'a> = ();
+    fn new(_: &Self::Buffers, _: &[(&str, usize)], _: usize) -> PyResult<Self> {
+        Ok(())
+    }
+    fn slices(&mut self) -> Self::Slices<'_> {}
 }
 
 /// The closest-hit outputs: `t`, `prim`, `u`, `v` and the `(R, 3)` normals.
@@ -232,7 +302,60 @@ pub struct HitOut<'a> {
     pub normal: &'a mut [f32],
 }
 
+impl<'a> HitOut<'a> {
+    /// The arrays, as the Python layer passes them: (name, columns per ray).
+    pub const ARRAYS: &'static [(&'static str, usize)] =
+        &[("t", 1), ("prim", 1), ("u", 1), ("v", 1), ("normal", 3)];
+
+    /// Writes ray `k`'s hit, or a miss (`t` infinite, `prim` [`NO_HIT`], the rest zero).
+    pub fn set(&mut self, k: usize, hit: Option<Hit>) {
+        match hit {
+            Some(h) => {
+                self.t[k] = h.t;
+                self.prim[k] = h.prim;
+                self.u[k] = h.u;
+                self.v[k] = h.v;
+                self.normal[3 * k..3 * k + 3].copy_from_slice(&h.normal.to_array());
+            }
+            None => {
+                self.t[k] = f32::INFINITY;
+                self.prim[k] = NO_HIT;
+                self.u[k] = 0.0;
+                self.v[k] = 0.0;
+                self.normal[3 * k..3 * k + 3].fill(0.0);
+            }
+        }
+    }
+}
+
+/// The views of [`HitOut`]'s arrays.
+pub type HitViews = (View<f32>, View<u32>, View<f32>, View<f32>, View<f32>);
+
+/// Five output slices, as [`OutViews::slices`] hands them out.
+pub type Slices5<'a, A, B, C, D, E> = (
+    &'a mut [A],
+    &'a mut [B],
+    &'a mut [C],
+    &'a mut [D],
+    &'a mut [E],
+);
+
+impl<'a> From<Slices5<'a, f32, u32, f32, f32, f32>> for HitOut<'a> {
+    fn from((t, prim, u, v, normal): Slices5<'a, f32, u32, f32, f32, f32>) -> Self {
+        Self {
+            t,
+            prim,
+            u,
+            v,
+            normal,
+        }
+    }
+}
+
 impl Chunked for HitOut<'_> {
+    fn len(&self) -> usize {
+        self.t.len()
+    }
     fn chunks(self, n: usize) -> Vec<Self> {
         let mut t = self.t.chunks_mut(n);
         let mut prim = self.prim.chunks_mut(n);
@@ -267,7 +390,37 @@ pub struct CountOut<'a> {
     pub prim: &'a mut [u32],
 }
 
+impl<'a> CountOut<'a> {
+    /// The arrays, as the Python layer passes them (one value per ray each).
+    pub const ARRAYS: &'static [(&'static str, usize)] = &[
+        ("bv_tests", 1),
+        ("bv_hits", 1),
+        ("prim_tests", 1),
+        ("prim", 1),
+    ];
+}
+
+/// The views of [`CountOut`]'s arrays.
+pub type CountViews = (View<u64>, View<u64>, View<u64>, View<u32>);
+
+/// Four output slices, as [`OutViews::slices`] hands them out.
+pub type Slices4<'a, A, B, C, D> = (&'a mut [A], &'a mut [B], &'a mut [C], &'a mut [D]);
+
+impl<'a> From<Slices4<'a, u64, u64, u64, u32>> for CountOut<'a> {
+    fn from((bv_tests, bv_hits, prim_tests, prim): Slices4<'a, u64, u64, u64, u32>) -> Self {
+        Self {
+            bv_tests,
+            bv_hits,
+            prim_tests,
+            prim,
+        }
+    }
+}
+
 impl Chunked for CountOut<'_> {
+    fn len(&self) -> usize {
+        self.prim.len()
+    }
     fn chunks(self, n: usize) -> Vec<Self> {
         let mut a = self.bv_tests.chunks_mut(n);
         let mut b = self.bv_hits.chunks_mut(n);
@@ -301,4 +454,77 @@ where
     } else {
         pieces.into_iter().enumerate().for_each(run);
     }
+}
+
+/// Calls `f(piece, k, ray)` for every finite ray of each chunk of `out` (`k` counting in the
+/// piece), in parallel when `parallel`; false if a ray was not finite.
+pub fn each_ray<O: Chunked>(
+    parallel: bool,
+    rays: &Rays<'_>,
+    out: O,
+    f: impl Fn(&mut O, usize, &Ray) + Sync,
+) -> bool {
+    let finite = AtomicBool::new(true);
+    for_chunks(parallel, out, |first, mut o| {
+        if !rays.each(first, o.len(), |k, ray| f(&mut o, k, ray)) {
+            finite.store(false, Ordering::Relaxed);
+        }
+    });
+    finite.into_inner()
+}
+
+/// Calls `f(batch, piece)` with the rays of each chunk of `out` gathered into one batch (for
+/// the crate's batch queries: a camera's or a scanline's rays stay together, so its packets
+/// fill); false if a ray was not finite, and its chunk is skipped.
+pub fn each_batch<O: Chunked>(
+    parallel: bool,
+    rays: &Rays<'_>,
+    out: O,
+    f: impl Fn(&[Ray], O) + Sync,
+) -> bool {
+    let finite = AtomicBool::new(true);
+    for_chunks(parallel, out, |first, o| {
+        let mut batch = Vec::with_capacity(o.len());
+        if rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
+            f(&batch, o);
+        } else {
+            finite.store(false, Ordering::Relaxed);
+        }
+    });
+    finite.into_inner()
+}
+
+/// The closest hits by a batch query `hits(batch, found)`, each written by `set(piece, k, hit)`;
+/// false if a ray was not finite.
+pub fn closest_batched<O: Chunked>(
+    parallel: bool,
+    rays: &Rays<'_>,
+    out: O,
+    hits: impl Fn(&[Ray], &mut [Option<Hit>]) + Sync,
+    set: impl Fn(&mut O, usize, Option<Hit>) + Sync,
+) -> bool {
+    each_batch(parallel, rays, out, |batch, mut o| {
+        let mut found = vec![None; batch.len()];
+        hits(batch, &mut found);
+        for (k, h) in found.into_iter().enumerate() {
+            set(&mut o, k, h);
+        }
+    })
+}
+
+/// Whether each ray hits anything, by a batch query `any(batch, hit)`, into `out` (0/1);
+/// false if a ray was not finite.
+pub fn any_batched(
+    parallel: bool,
+    rays: &Rays<'_>,
+    out: &mut [u8],
+    any: impl Fn(&[Ray], &mut [bool]) + Sync,
+) -> bool {
+    each_batch(parallel, rays, out, |batch, o| {
+        let mut hit = vec![false; o.len()];
+        any(batch, &mut hit);
+        for (slot, h) in o.iter_mut().zip(hit) {
+            *slot = h as u8;
+        }
+    })
 }

@@ -6,19 +6,18 @@
 //! released, on the crate's rayon pool.
 
 mod batch;
+mod call;
 mod info;
 mod scene;
 mod surface;
 mod tree;
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
 use glam::Vec3;
 use pyo3::buffer::PyBuffer;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyBytes, PyDict, PyTuple};
 
 use bvhrender::bvh::io::{scene_hash, Provenance};
 use bvhrender::bvh::query::QueryTree;
@@ -26,11 +25,13 @@ use bvhrender::bvh::query::QueryTree;
 use bvhrender::bvh::traverse::Counts;
 use bvhrender::geometry::{Hit, Ray, Triangle};
 
-use batch::{for_chunks, on_pool, CountOut, HitOut, Limit, Rays, View};
+use batch::{
+    any_batched, closest_batched, each_ray, on_pool, CountOut, CountViews, HitOut, HitViews, Rays,
+    View, NO_HIT,
+};
+use call::{value_error, Call, Inputs, PointViews, RayViews};
+use surface::{ClosestOut, ClosestViews};
 use tree::{Request, Resolved, Tree};
-
-/// The miss value of `prim`.
-const NO_HIT: u32 = u32::MAX;
 
 /// A triangle mesh with a tree built over it. Made by `bvhrender.Mesh`, which checks the
 /// arrays first; the checks here are the last line (a bad array never reaches the crate).
@@ -43,143 +44,30 @@ struct MeshCore {
     query: OnceLock<Result<QueryTree, String>>,
 }
 
-/// The rays of a call, read from its buffers.
-struct RayViews {
-    origins: View<f32>,
-    dirs: View<f32>,
-    t_min: View<f32>,
-    t_max: View<f32>,
-    len: usize,
-}
-
-impl RayViews {
-    fn new(
-        origins: &PyBuffer<f32>,
-        dirs: &PyBuffer<f32>,
-        t_min: &PyBuffer<f32>,
-        t_max: &PyBuffer<f32>,
-    ) -> PyResult<Self> {
-        let origins_view = View::new(origins, "origins", &[None, Some(3)], false)?;
-        let len = origins.shape()[0];
-        let dirs = View::new(dirs, "directions", &[Some(len), Some(3)], false)?;
-        let bound = |b: &PyBuffer<f32>, name: &str| {
-            let n = if b.item_count() == 1 { 1 } else { len };
-            View::new(b, name, &[Some(n)], false)
-        };
-        Ok(Self {
-            origins: origins_view,
-            dirs,
-            t_min: bound(t_min, "t_min")?,
-            t_max: bound(t_max, "t_max")?,
-            len,
-        })
-    }
-
-    fn rays(&self) -> Rays<'_> {
-        Rays {
-            origins: self.origins.slice(),
-            dirs: self.dirs.slice(),
-            t_min: Limit(self.t_min.slice()),
-            t_max: Limit(self.t_max.slice()),
-        }
-    }
-}
-
 impl MeshCore {
     /// The closest hits of `rays` into `out`; false if a ray had a non-finite component.
     fn trace_closest(&self, parallel: bool, rays: &Rays<'_>, out: HitOut<'_>) -> bool {
-        fn fill(o: &mut HitOut<'_>, k: usize, hit: Option<Hit>) {
-            match hit {
-                Some(h) => {
-                    o.t[k] = h.t;
-                    o.prim[k] = h.prim;
-                    o.u[k] = h.u;
-                    o.v[k] = h.v;
-                    o.normal[3 * k..3 * k + 3].copy_from_slice(&h.normal.to_array());
-                }
-                None => {
-                    o.t[k] = f32::INFINITY;
-                    o.prim[k] = NO_HIT;
-                    o.u[k] = 0.0;
-                    o.v[k] = 0.0;
-                    o.normal[3 * k..3 * k + 3].fill(0.0);
-                }
-            }
-        }
-        fn run<F: Fn(&Ray) -> Option<Hit> + Sync>(
-            parallel: bool,
-            rays: &Rays<'_>,
-            out: HitOut<'_>,
-            query: F,
-        ) -> bool {
-            let finite = AtomicBool::new(true);
-            for_chunks(parallel, out, |first, mut o| {
-                let n = o.t.len();
-                if !rays.each(first, n, |k, ray| fill(&mut o, k, query(ray))) {
-                    finite.store(false, Ordering::Relaxed);
-                }
-            });
-            finite.into_inner()
-        }
         match &self.tree {
-            Tree::Wide(w) => {
-                // The crate's batch query on each chunk of consecutive rays: a camera's or a
-                // scanline's rays stay together, so its packets fill.
-                let finite = AtomicBool::new(true);
-                for_chunks(parallel, out, |first, mut o| {
-                    let n = o.t.len();
-                    let mut batch = Vec::with_capacity(n);
-                    let all = rays.each(first, n, |_, ray| batch.push(*ray));
-                    if !all {
-                        finite.store(false, Ordering::Relaxed);
-                        return;
-                    }
-                    let mut hits = vec![None; n];
-                    w.closest_hits(&batch, &mut hits);
-                    for (k, h) in hits.into_iter().enumerate() {
-                        fill(&mut o, k, h);
-                    }
-                });
-                finite.into_inner()
-            }
-            Tree::Dyn(d) => run(parallel, rays, out, |r| d.closest(&self.tris, r)),
+            Tree::Wide(w) => closest_batched(
+                parallel,
+                rays,
+                out,
+                |b, h| w.closest_hits(b, h),
+                HitOut::set,
+            ),
+            Tree::Dyn(d) => each_ray(parallel, rays, out, |o, k, r| {
+                o.set(k, d.closest(&self.tris, r))
+            }),
         }
     }
 
     /// Whether each ray hits anything, into `out`; false if a ray had a non-finite component.
     fn trace_any(&self, parallel: bool, rays: &Rays<'_>, out: &mut [u8]) -> bool {
-        fn run<F: Fn(&Ray) -> bool + Sync>(
-            parallel: bool,
-            rays: &Rays<'_>,
-            out: &mut [u8],
-            f: F,
-        ) -> bool {
-            let finite = AtomicBool::new(true);
-            for_chunks(parallel, out, |first, o: &mut [u8]| {
-                if !rays.each(first, o.len(), |k, ray| o[k] = f(ray) as u8) {
-                    finite.store(false, Ordering::Relaxed);
-                }
-            });
-            finite.into_inner()
-        }
         match &self.tree {
-            Tree::Wide(w) => {
-                let finite = AtomicBool::new(true);
-                for_chunks(parallel, out, |first, o: &mut [u8]| {
-                    let mut batch = Vec::with_capacity(o.len());
-                    if !rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
-                        finite.store(false, Ordering::Relaxed);
-                        return;
-                    }
-                    let mut hit = vec![false; o.len()];
-                    w.any_hits(&batch, &mut hit);
-                    for (slot, h) in o.iter_mut().zip(hit) {
-                        *slot = h as u8;
-                    }
-                });
-                finite.into_inner()
-            }
-            Tree::Dyn(d) => run(parallel, rays, out, |r| d.any(&self.tris, r)),
+            Tree::Wide(w) => any_batched(parallel, rays, out, |b, h| w.any_hits(b, h)),
+            Tree::Dyn(d) => each_ray(parallel, rays, out, |o, k, r| {
+                o[k] = d.any(&self.tris, r) as u8
+            }),
         }
     }
 
@@ -192,20 +80,13 @@ impl MeshCore {
             out: CountOut<'_>,
             query: F,
         ) -> bool {
-            let finite = AtomicBool::new(true);
-            for_chunks(parallel, out, |first, o| {
-                let ok = rays.each(first, o.prim.len(), |k, ray| {
-                    let mut c = Counts::default();
-                    o.prim[k] = query(ray, &mut c);
-                    o.bv_tests[k] = c.bv_tests;
-                    o.bv_hits[k] = c.bv_hits;
-                    o.prim_tests[k] = c.prim_tests;
-                });
-                if !ok {
-                    finite.store(false, Ordering::Relaxed);
-                }
-            });
-            finite.into_inner()
+            each_ray(parallel, rays, out, |o, k, ray| {
+                let mut c = Counts::default();
+                o.prim[k] = query(ray, &mut c);
+                o.bv_tests[k] = c.bv_tests;
+                o.bv_hits[k] = c.bv_hits;
+                o.prim_tests[k] = c.prim_tests;
+            })
         }
         let any_prim = |hit: bool| if hit { 0 } else { NO_HIT };
         let prim = |hit: Option<Hit>| hit.map_or(NO_HIT, |h| h.prim);
@@ -224,9 +105,7 @@ impl MeshCore {
             }),
         }
     }
-}
 
-impl MeshCore {
     /// The query tree, built on the first call that needs it.
     fn query_tree(&self) -> Result<&QueryTree, String> {
         self.query
@@ -234,34 +113,6 @@ impl MeshCore {
             .as_ref()
             .map_err(Clone::clone)
     }
-
-    /// The `(N, 3)` float64 points of a point query, read and checked.
-    fn points(points: &PyBuffer<f64>) -> PyResult<(View<f64>, usize)> {
-        let view = View::new(points, "points", &[None, Some(3)], false)?;
-        Ok((view, points.shape()[0]))
-    }
-}
-
-/// `Ok` when every ray was finite, else the error naming the first that was not.
-fn finite_or_error(finite: bool, rays: &Rays<'_>) -> Result<(), String> {
-    if finite {
-        Ok(())
-    } else {
-        rays.check()
-    }
-}
-
-fn value_error(e: String) -> PyErr {
-    PyValueError::new_err(e)
-}
-
-fn check_threads(threads: Option<usize>) -> PyResult<()> {
-    if threads == Some(0) {
-        return Err(value_error(
-            "threads must be at least 1 (or None for the crate's pool)".into(),
-        ));
-    }
-    Ok(())
 }
 
 #[pymethods]
@@ -337,92 +188,40 @@ impl MeshCore {
         })
     }
 
-    /// Closest hits of the rays into the given output arrays.
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, t, prim, u, v, normal))]
-    #[allow(clippy::too_many_arguments)]
-    fn intersect(
-        &self,
-        py: Python<'_>,
-        origins: PyBuffer<f32>,
-        directions: PyBuffer<f32>,
-        t_min: PyBuffer<f32>,
-        t_max: PyBuffer<f32>,
-        threads: Option<usize>,
-        t: PyBuffer<f32>,
-        prim: PyBuffer<u32>,
-        u: PyBuffer<f32>,
-        v: PyBuffer<f32>,
-        normal: PyBuffer<f32>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let r = Some(rv.len);
-        let mut t = View::new(&t, "t", &[r], true)?;
-        let mut prim = View::new(&prim, "prim", &[r], true)?;
-        let mut u = View::new(&u, "u", &[r], true)?;
-        let mut v = View::new(&v, "v", &[r], true)?;
-        let mut normal = View::new(&normal, "normal", &[r, Some(3)], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
-            let out = HitOut {
-                t: t.slice_mut(),
-                prim: prim.slice_mut(),
-                u: u.slice_mut(),
-                v: v.slice_mut(),
-                normal: normal.slice_mut(),
-            };
-            let finite = on_pool(threads, |par| self.trace_closest(par, &rays, out));
-            finite_or_error(finite, &rays)
+    // The ray and point methods take their arguments as `*args` (see `call.rs`): the
+    // Python layer's positional order, `(origins, directions, t_min, t_max, threads, ...)` or
+    // `(points, threads, ...)`, then the outputs named in each method's `Call::new`.
+
+    /// Closest hits of the rays into the given output arrays: `(origins, directions, t_min,
+    /// t_max, threads, t, prim, u, v, normal)`.
+    #[pyo3(signature = (*args))]
+    fn intersect(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<RayViews, HitViews>::new(args, 0, HitOut::ARRAYS)?;
+        call.run(py, |rays, out, threads| {
+            Ok(on_pool(threads, |par| {
+                self.trace_closest(par, rays, HitOut::from(out))
+            }))
         })
-        .map_err(value_error)
     }
 
-    /// Whether each ray hits anything in its interval, into `out` (uint8, viewed as bool).
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
-    #[allow(clippy::too_many_arguments)]
-    fn occluded(
-        &self,
-        py: Python<'_>,
-        origins: PyBuffer<f32>,
-        directions: PyBuffer<f32>,
-        t_min: PyBuffer<f32>,
-        t_max: PyBuffer<f32>,
-        threads: Option<usize>,
-        out: PyBuffer<u8>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
-            let out = out.slice_mut();
-            let finite = on_pool(threads, |par| self.trace_any(par, &rays, out));
-            finite_or_error(finite, &rays)
+    /// Whether each ray hits anything in its interval, into `out` (uint8, viewed as bool):
+    /// `(origins, directions, t_min, t_max, threads, out)`.
+    #[pyo3(signature = (*args))]
+    fn occluded(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<RayViews, (View<u8>,)>::new(args, 0, &[("out", 1)])?;
+        call.run(py, |rays, (out,), threads| {
+            Ok(on_pool(threads, |par| self.trace_any(par, rays, out)))
         })
-        .map_err(value_error)
     }
 
-    /// Per-ray counters of the closest-hit (`query="closest"`) or any-hit (`"any"`) query.
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, query, bv_tests, bv_hits, prim_tests, prim))]
-    #[allow(clippy::too_many_arguments)]
-    fn counts(
-        &self,
-        py: Python<'_>,
-        origins: PyBuffer<f32>,
-        directions: PyBuffer<f32>,
-        t_min: PyBuffer<f32>,
-        t_max: PyBuffer<f32>,
-        threads: Option<usize>,
-        query: &str,
-        bv_tests: PyBuffer<u64>,
-        bv_hits: PyBuffer<u64>,
-        prim_tests: PyBuffer<u64>,
-        prim: PyBuffer<u32>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let any = match query {
+    /// Per-ray counters of the closest-hit (`query="closest"`) or any-hit (`"any"`) query:
+    /// `(origins, directions, t_min, t_max, threads, query, bv_tests, bv_hits, prim_tests,
+    /// prim)`.
+    #[pyo3(signature = (*args))]
+    fn counts(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let query: String = args.get_item(RayViews::ARGS + 1)?.extract()?;
+        let call = Call::<RayViews, CountViews>::new(args, 1, CountOut::ARRAYS)?;
+        let any = match query.as_str() {
             "closest" => false,
             "any" => true,
             other => {
@@ -431,140 +230,74 @@ impl MeshCore {
                 )))
             }
         };
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let r = Some(rv.len);
-        let mut a = View::new(&bv_tests, "bv_tests", &[r], true)?;
-        let mut b = View::new(&bv_hits, "bv_hits", &[r], true)?;
-        let mut c = View::new(&prim_tests, "prim_tests", &[r], true)?;
-        let mut d = View::new(&prim, "prim", &[r], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
-            let out = CountOut {
-                bv_tests: a.slice_mut(),
-                bv_hits: b.slice_mut(),
-                prim_tests: c.slice_mut(),
-                prim: d.slice_mut(),
-            };
-            let finite = on_pool(threads, |par| self.trace_counted(par, &rays, any, out));
-            finite_or_error(finite, &rays)
+        call.run(py, |rays, out, threads| {
+            Ok(on_pool(threads, |par| {
+                self.trace_counted(par, rays, any, CountOut::from(out))
+            }))
         })
-        .map_err(value_error)
     }
 
-    /// Closest points of `points` `(N, 3)` float64 into the given outputs.
-    #[pyo3(signature = (points, threads, point, distance, prim, u, v))]
-    #[allow(clippy::too_many_arguments)]
-    fn closest_point(
-        &self,
-        py: Python<'_>,
-        points: PyBuffer<f64>,
-        threads: Option<usize>,
-        point: PyBuffer<f64>,
-        distance: PyBuffer<f64>,
-        prim: PyBuffer<u32>,
-        u: PyBuffer<f64>,
-        v: PyBuffer<f64>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let (pv, n) = Self::points(&points)?;
-        let mut point = View::new(&point, "point", &[Some(n), Some(3)], true)?;
-        let mut distance = View::new(&distance, "distance", &[Some(n)], true)?;
-        let mut prim = View::new(&prim, "prim", &[Some(n)], true)?;
-        let mut u = View::new(&u, "u", &[Some(n)], true)?;
-        let mut v = View::new(&v, "v", &[Some(n)], true)?;
-        py.detach(|| {
-            let p = pv.slice();
-            surface::check_points(p, "points")?;
+    /// Closest points of `points` `(N, 3)` float64 into the given outputs: `(points,
+    /// threads, point, distance, prim, u, v)`.
+    #[pyo3(signature = (*args))]
+    fn closest_point(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<PointViews, ClosestViews>::new(args, 0, ClosestOut::ARRAYS)?;
+        call.run(py, |p, out, threads| {
             let bvh = self.query_tree()?;
-            let out = surface::ClosestOut {
-                point: point.slice_mut(),
-                distance: distance.slice_mut(),
-                prim: prim.slice_mut(),
-                u: u.slice_mut(),
-                v: v.slice_mut(),
-            };
-            on_pool(threads, |par| surface::closest_points(bvh, par, p, out));
+            on_pool(threads, |par| {
+                surface::closest_points(bvh, par, p, ClosestOut::from(out))
+            });
             Ok(())
         })
-        .map_err(value_error)
     }
 
-    /// Signed distances (negative inside) of `points` into `out` float64.
-    #[pyo3(signature = (points, threads, out))]
-    fn signed_distance(
-        &self,
-        py: Python<'_>,
-        points: PyBuffer<f64>,
-        threads: Option<usize>,
-        out: PyBuffer<f64>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let (pv, n) = Self::points(&points)?;
-        let mut out = View::new(&out, "out", &[Some(n)], true)?;
-        py.detach(|| {
-            let p = pv.slice();
-            surface::check_points(p, "points")?;
+    /// Signed distances (negative inside) of `points` into `out` float64: `(points,
+    /// threads, out)`.
+    #[pyo3(signature = (*args))]
+    fn signed_distance(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<PointViews, (View<f64>,)>::new(args, 0, &[("out", 1)])?;
+        call.run(py, |p, (out,), threads| {
             let bvh = self.query_tree()?;
-            let out = out.slice_mut();
             on_pool(threads, |par| surface::signed_distance(bvh, par, p, out));
             Ok(())
         })
-        .map_err(value_error)
     }
 
-    /// The inside test of `points` into `out` (uint8, viewed as bool).
-    #[pyo3(signature = (points, threads, out))]
-    fn contains(
-        &self,
-        py: Python<'_>,
-        points: PyBuffer<f64>,
-        threads: Option<usize>,
-        out: PyBuffer<u8>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let (pv, n) = Self::points(&points)?;
-        let mut out = View::new(&out, "out", &[Some(n)], true)?;
-        py.detach(|| {
-            let p = pv.slice();
-            surface::check_points(p, "points")?;
+    /// The inside test of `points` into `out` (uint8, viewed as bool): `(points, threads,
+    /// out)`.
+    #[pyo3(signature = (*args))]
+    fn contains(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<PointViews, (View<u8>,)>::new(args, 0, &[("out", 1)])?;
+        call.run(py, |p, (out,), threads| {
             let bvh = self.query_tree()?;
-            let out = out.slice_mut();
             on_pool(threads, |par| surface::contains(bvh, par, p, out));
             Ok(())
         })
-        .map_err(value_error)
     }
 
     /// Every surface crossing of every ray: `(ray, t, prim)` as bytes of int64, float32 and
-    /// uint32, sorted by ray then `t`.
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads))]
+    /// uint32, sorted by ray then `t`. `(origins, directions, t_min, t_max, threads)`.
+    #[pyo3(signature = (*args))]
     fn intersect_all<'py>(
         &self,
         py: Python<'py>,
-        origins: PyBuffer<f32>,
-        directions: PyBuffer<f32>,
-        t_min: PyBuffer<f32>,
-        t_max: PyBuffer<f32>,
-        threads: Option<usize>,
+        args: &Bound<'py, PyTuple>,
     ) -> PyResult<(
         Bound<'py, PyBytes>,
         Bound<'py, PyBytes>,
         Bound<'py, PyBytes>,
     )> {
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let (ray, t, prim) = py
-            .detach(|| {
-                let rays = rv.rays();
-                rays.check_bounds()?;
-                let bvh = self.query_tree()?;
-                let (ray, t, prim, finite) =
-                    on_pool(threads, |par| surface::all_hits(bvh, par, &rays, rv.len));
-                finite_or_error(finite, &rays)?;
-                Ok((ray, t, prim))
-            })
-            .map_err(value_error)?;
+        let call = Call::<RayViews, ()>::new(args, 0, &[])?;
+        let mut found = Default::default();
+        call.run(py, |rays, (), threads| {
+            let bvh = self.query_tree()?;
+            let n = rays.origins.len() / 3;
+            let (ray, t, prim, finite) =
+                on_pool(threads, |par| surface::all_hits(bvh, par, rays, n));
+            found = (ray, t, prim);
+            Ok(finite)
+        })?;
+        let (ray, t, prim): (Vec<i64>, Vec<f32>, Vec<u32>) = found;
         let bytes = |b: Vec<u8>| PyBytes::new(py, &b);
         Ok((
             bytes(ray.iter().flat_map(|x| x.to_ne_bytes()).collect()),
@@ -573,33 +306,17 @@ impl MeshCore {
         ))
     }
 
-    /// The number of surface crossings of each ray, into `out` (uint32).
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
-    #[allow(clippy::too_many_arguments)]
-    fn count_intersections(
-        &self,
-        py: Python<'_>,
-        origins: PyBuffer<f32>,
-        directions: PyBuffer<f32>,
-        t_min: PyBuffer<f32>,
-        t_max: PyBuffer<f32>,
-        threads: Option<usize>,
-        out: PyBuffer<u32>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let mut out = View::new(&out, "out", &[Some(rv.len)], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
+    /// The number of surface crossings of each ray, into `out` (uint32): `(origins,
+    /// directions, t_min, t_max, threads, out)`.
+    #[pyo3(signature = (*args))]
+    fn count_intersections(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<RayViews, (View<u32>,)>::new(args, 0, &[("out", 1)])?;
+        call.run(py, |rays, (out,), threads| {
             let bvh = self.query_tree()?;
-            let out = out.slice_mut();
-            let finite = on_pool(threads, |par| {
-                surface::count_crossings(bvh, par, &rays, out)
-            });
-            finite_or_error(finite, &rays)
+            Ok(on_pool(threads, |par| {
+                surface::count_crossings(bvh, par, rays, out)
+            }))
         })
-        .map_err(value_error)
     }
 
     /// The tree's statistics (`nodes`, `sah`, `bytes`, …) and how it was resolved.

@@ -2,18 +2,18 @@
 //! through the crate's two-level tree (`TwoLevelBvh<WideBlas>`: one wide BLAS per distinct
 //! mesh, a TLAS over the placements' world boxes).
 
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use glam::Affine3A;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use bvhrender::bvh::build::{BuildParams, BuilderKind};
 use bvhrender::bvh::instance::{Instance, TwoLevelBvh, WideBlas};
 use bvhrender::bvh::wide;
 use bvhrender::geometry::Hit;
 
-use crate::batch::{for_chunks, on_pool, Chunked, HitOut};
-use crate::{check_threads, finite_or_error, value_error, MeshCore, RayViews, NO_HIT};
+use crate::batch::{any_batched, closest_batched, on_pool, Chunked, HitOut, View, NO_HIT};
+use crate::call::{value_error, Call, RayViews};
+use crate::MeshCore;
 
 /// A built scene: the two-level tree and, per flat triangle id, nothing more — the ids are
 /// taken apart by [`TwoLevelBvh::locate`].
@@ -28,7 +28,32 @@ struct SceneOut<'a> {
     geom: &'a mut [u32],
 }
 
+impl SceneOut<'_> {
+    /// The arrays, as the Python layer passes them: (name, columns per ray).
+    const ARRAYS: &'static [(&'static str, usize)] = &[
+        ("t", 1),
+        ("prim", 1),
+        ("geom", 1),
+        ("u", 1),
+        ("v", 1),
+        ("normal", 3),
+    ];
+}
+
+/// The views of [`SceneOut`]'s arrays.
+type SceneViews = (
+    View<f32>,
+    View<u32>,
+    View<u32>,
+    View<f32>,
+    View<f32>,
+    View<f32>,
+);
+
 impl Chunked for SceneOut<'_> {
+    fn len(&self) -> usize {
+        self.geom.len()
+    }
     fn chunks(self, n: usize) -> Vec<Self> {
         self.hit
             .chunks(n)
@@ -72,112 +97,36 @@ impl SceneCore {
     }
 
     /// Closest hits into the outputs; `prim` is the triangle's index in its own mesh.
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, t, prim, geom, u, v, normal))]
-    #[allow(clippy::too_many_arguments)]
-    fn intersect(
-        &self,
-        py: Python<'_>,
-        origins: pyo3::buffer::PyBuffer<f32>,
-        directions: pyo3::buffer::PyBuffer<f32>,
-        t_min: pyo3::buffer::PyBuffer<f32>,
-        t_max: pyo3::buffer::PyBuffer<f32>,
-        threads: Option<usize>,
-        t: pyo3::buffer::PyBuffer<f32>,
-        prim: pyo3::buffer::PyBuffer<u32>,
-        geom: pyo3::buffer::PyBuffer<u32>,
-        u: pyo3::buffer::PyBuffer<f32>,
-        v: pyo3::buffer::PyBuffer<f32>,
-        normal: pyo3::buffer::PyBuffer<f32>,
-    ) -> PyResult<()> {
-        use crate::batch::View;
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let r = Some(rv.len);
-        let mut t = View::new(&t, "t", &[r], true)?;
-        let mut prim = View::new(&prim, "prim", &[r], true)?;
-        let mut geom = View::new(&geom, "geom", &[r], true)?;
-        let mut u = View::new(&u, "u", &[r], true)?;
-        let mut v = View::new(&v, "v", &[r], true)?;
-        let mut normal = View::new(&normal, "normal", &[r, Some(3)], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
+    /// `*args` as `MeshCore.intersect`'s, with `geom` after `prim`: `(origins, directions,
+    /// t_min, t_max, threads, t, prim, geom, u, v, normal)`.
+    #[pyo3(signature = (*args))]
+    fn intersect(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<RayViews, SceneViews>::new(args, 0, SceneOut::ARRAYS)?;
+        call.run(py, |rays, (t, prim, geom, u, v, normal), threads| {
             let out = SceneOut {
-                hit: HitOut {
-                    t: t.slice_mut(),
-                    prim: prim.slice_mut(),
-                    u: u.slice_mut(),
-                    v: v.slice_mut(),
-                    normal: normal.slice_mut(),
-                },
-                geom: geom.slice_mut(),
+                hit: HitOut::from((t, prim, u, v, normal)),
+                geom,
             };
-            let finite = AtomicBool::new(true);
-            on_pool(threads, |par| {
-                for_chunks(par, out, |first, o| {
-                    let n = o.geom.len();
-                    let mut batch = Vec::with_capacity(n);
-                    if !rays.each(first, n, |_, ray| batch.push(*ray)) {
-                        finite.store(false, Ordering::Relaxed);
-                        return;
-                    }
-                    let mut hits: Vec<Option<Hit>> = vec![None; n];
-                    self.tree.closest_hits(&batch, &mut hits);
-                    for (k, h) in hits.into_iter().enumerate() {
-                        self.fill(&mut o.hit.t[..], &mut o.hit.prim[..], &mut o.geom[..], k, h);
-                        let (uu, vv, nn) = match h {
-                            Some(h) => (h.u, h.v, h.normal.to_array()),
-                            None => (0.0, 0.0, [0.0; 3]),
-                        };
-                        o.hit.u[k] = uu;
-                        o.hit.v[k] = vv;
-                        o.hit.normal[3 * k..3 * k + 3].copy_from_slice(&nn);
-                    }
-                });
-            });
-            finite_or_error(finite.into_inner(), &rays)
+            let set = |o: &mut SceneOut<'_>, k: usize, h: Option<Hit>| {
+                o.hit.set(k, h);
+                self.fill(&mut o.hit.t[..], &mut o.hit.prim[..], &mut o.geom[..], k, h);
+            };
+            Ok(on_pool(threads, |par| {
+                closest_batched(par, rays, out, |b, h| self.tree.closest_hits(b, h), set)
+            }))
         })
-        .map_err(value_error)
     }
 
-    /// Whether each ray hits anything in its interval, into `out` (uint8, viewed as bool).
-    #[pyo3(signature = (origins, directions, t_min, t_max, threads, out))]
-    #[allow(clippy::too_many_arguments)]
-    fn occluded(
-        &self,
-        py: Python<'_>,
-        origins: pyo3::buffer::PyBuffer<f32>,
-        directions: pyo3::buffer::PyBuffer<f32>,
-        t_min: pyo3::buffer::PyBuffer<f32>,
-        t_max: pyo3::buffer::PyBuffer<f32>,
-        threads: Option<usize>,
-        out: pyo3::buffer::PyBuffer<u8>,
-    ) -> PyResult<()> {
-        check_threads(threads)?;
-        let rv = RayViews::new(&origins, &directions, &t_min, &t_max)?;
-        let mut out = crate::batch::View::new(&out, "out", &[Some(rv.len)], true)?;
-        py.detach(|| {
-            let rays = rv.rays();
-            rays.check_bounds()?;
-            let out = out.slice_mut();
-            let finite = AtomicBool::new(true);
-            on_pool(threads, |par| {
-                for_chunks(par, out, |first, o: &mut [u8]| {
-                    let mut batch = Vec::with_capacity(o.len());
-                    if !rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
-                        finite.store(false, Ordering::Relaxed);
-                        return;
-                    }
-                    let mut hit = vec![false; o.len()];
-                    self.tree.any_hits(&batch, &mut hit);
-                    for (slot, h) in o.iter_mut().zip(hit) {
-                        *slot = h as u8;
-                    }
-                });
-            });
-            finite_or_error(finite.into_inner(), &rays)
+    /// Whether each ray hits anything in its interval, into `out` (uint8, viewed as bool):
+    /// `*args` as `MeshCore.occluded`'s.
+    #[pyo3(signature = (*args))]
+    fn occluded(&self, py: Python<'_>, args: &Bound<'_, PyTuple>) -> PyResult<()> {
+        let call = Call::<RayViews, (View<u8>,)>::new(args, 0, &[("out", 1)])?;
+        call.run(py, |rays, (out,), threads| {
+            Ok(on_pool(threads, |par| {
+                any_batched(par, rays, out, |b, h| self.tree.any_hits(b, h))
+            }))
         })
-        .map_err(value_error)
     }
 
     /// Triangles over all placements (each placement counts its mesh's).

@@ -16,7 +16,7 @@ use bvhrender::bvh::volume::Aabb;
 use bvhrender::bvh::Bvh;
 use bvhrender::geometry::{Hit, Ray, Triangle};
 
-use crate::batch::{for_chunks, Chunked, Rays};
+use crate::batch::{for_chunks, Chunked, Rays, Slices5, View};
 
 /// The three ray directions of the inside test (up to signs, see `inside`): unit vectors far
 /// from the axes and from each other (an axis-aligned mesh's edges and faces are never
@@ -73,7 +73,36 @@ pub struct ClosestOut<'a> {
     pub v: &'a mut [f64],
 }
 
+impl<'a> ClosestOut<'a> {
+    /// The arrays, as the Python layer passes them: (name, columns per point).
+    pub const ARRAYS: &'static [(&'static str, usize)] = &[
+        ("point", 3),
+        ("distance", 1),
+        ("prim", 1),
+        ("u", 1),
+        ("v", 1),
+    ];
+}
+
+/// The views of [`ClosestOut`]'s arrays.
+pub type ClosestViews = (View<f64>, View<f64>, View<u32>, View<f64>, View<f64>);
+
+impl<'a> From<Slices5<'a, f64, f64, u32, f64, f64>> for ClosestOut<'a> {
+    fn from((point, distance, prim, u, v): Slices5<'a, f64, f64, u32, f64, f64>) -> Self {
+        Self {
+            point,
+            distance,
+            prim,
+            u,
+            v,
+        }
+    }
+}
+
 impl Chunked for ClosestOut<'_> {
+    fn len(&self) -> usize {
+        self.distance.len()
+    }
     fn chunks(self, n: usize) -> Vec<Self> {
         let mut p = self.point.chunks_mut(3 * n);
         let mut d = self.distance.chunks_mut(n);
