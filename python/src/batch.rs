@@ -456,42 +456,47 @@ where
     }
 }
 
-/// Calls `f(piece, k, ray)` for every finite ray of each chunk of `out` (`k` counting in the
-/// piece), in parallel when `parallel`; false if a ray was not finite.
-pub fn each_ray<O: Chunked>(
-    parallel: bool,
-    rays: &Rays<'_>,
-    out: O,
-    f: impl Fn(&mut O, usize, &Ray) + Sync,
-) -> bool {
+/// Runs `f(first_ray, piece)` on each chunk of `out`, in parallel when `parallel`; false if
+/// a call found a ray that was not finite.
+fn all_finite<O: Chunked, F>(parallel: bool, out: O, f: F) -> bool
+where
+    F: Fn(usize, O) -> bool + Sync + Send,
+{
     let finite = AtomicBool::new(true);
-    for_chunks(parallel, out, |first, mut o| {
-        if !rays.each(first, o.len(), |k, ray| f(&mut o, k, ray)) {
+    for_chunks(parallel, out, |first, piece| {
+        if !f(first, piece) {
             finite.store(false, Ordering::Relaxed);
         }
     });
     finite.into_inner()
 }
 
+/// Calls `f(piece, k, ray)` for every finite ray of each chunk of `out` (`k` counting in the
+/// piece); false if a ray was not finite.
+pub fn each_ray<O: Chunked, F>(parallel: bool, rays: &Rays<'_>, out: O, f: F) -> bool
+where
+    F: Fn(&mut O, usize, &Ray) + Sync,
+{
+    all_finite(parallel, out, |first, mut o| {
+        rays.each(first, o.len(), |k, ray| f(&mut o, k, ray))
+    })
+}
+
 /// Calls `f(batch, piece)` with the rays of each chunk of `out` gathered into one batch (for
 /// the crate's batch queries: a camera's or a scanline's rays stay together, so its packets
 /// fill); false if a ray was not finite, and its chunk is skipped.
-pub fn each_batch<O: Chunked>(
-    parallel: bool,
-    rays: &Rays<'_>,
-    out: O,
-    f: impl Fn(&[Ray], O) + Sync,
-) -> bool {
-    let finite = AtomicBool::new(true);
-    for_chunks(parallel, out, |first, o| {
+pub fn each_batch<O: Chunked, F>(parallel: bool, rays: &Rays<'_>, out: O, f: F) -> bool
+where
+    F: Fn(&[Ray], O) + Sync,
+{
+    all_finite(parallel, out, |first, o| {
         let mut batch = Vec::with_capacity(o.len());
-        if rays.each(first, o.len(), |_, ray| batch.push(*ray)) {
+        let all = rays.each(first, o.len(), |_, ray| batch.push(*ray));
+        if all {
             f(&batch, o);
-        } else {
-            finite.store(false, Ordering::Relaxed);
         }
-    });
-    finite.into_inner()
+        all
+    })
 }
 
 /// The closest hits by a batch query `hits(batch, found)`, each written by `set(piece, k, hit)`;
