@@ -116,13 +116,9 @@ class Mesh:
         cls, path: str | os.PathLike[str], vertices: ArrayLike, faces: ArrayLike, **options: Any
     ) -> Mesh: ...
 
-class SceneHits(TypedDict):
-    t: NDArray[np.float32]
-    prim: NDArray[np.uint32]
+# A mesh's hits plus the geometry id of each.
+class SceneHits(Hits):
     geom: NDArray[np.uint32]
-    u: NDArray[np.float32]
-    v: NDArray[np.float32]
-    normal: NDArray[np.float32]
 
 class Scene:
     def __init__(self) -> None: ...
