@@ -230,6 +230,8 @@ impl<T: Send> Chunked for &mut [T] {
 /// Output views as a native method takes their arrays (one tuple, in the Python layer's
 /// order), and the slices the tracing loops write: so that a method names its outputs once.
 pub trait OutViews: Sized + Send {
+    /// How many output arrays.
+    const COUNT: usize;
     /// The output buffers, as the tail of the method's arguments.
     type Buffers: for<'a, 'py> FromPyObject<'a, 'py, Error = PyErr>;
     /// The outputs to write.
@@ -261,6 +263,7 @@ fn out_view<T: Element>(
 macro_rules! out_views {
     ($($T:ident $i:tt),*) => {
         impl<$($T: Element + Send),*> OutViews for ($(View<$T>,)*) {
+            const COUNT: usize = [$($i),*].len();
             type Buffers = ($(PyBuffer<$T>,)*);
             type Slices<'a> = ($(&'a mut [$T],)*) where Self: 'a;
             fn new(bufs: &Self::Buffers, names: &[(&str, usize)], rows: usize) -> PyResult<Self> {
@@ -280,6 +283,7 @@ out_views!(A 0, B 1, C 2, D 3, E 4, F 5);
 /// No output arrays, for a method that returns its results: its arguments end at `threads`
 /// (pyo3 reads a tuple of none as an empty array).
 impl OutViews for () {
+    const COUNT: usize = 0;
     type Buffers = [PyBuffer<u8>; 0];
     type Slices<'a> = ();
     fn new(_: &Self::Buffers, _: &[(&str, usize)], _: usize) -> PyResult<Self> {

@@ -4,7 +4,7 @@
 //! the run with the GIL released, are here once.
 
 use pyo3::buffer::PyBuffer;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
@@ -146,6 +146,15 @@ impl<I: Inputs, O: OutViews> Call<I, O> {
         outputs: &[(&str, usize)],
     ) -> PyResult<Self> {
         let k = I::ARGS;
+        // The arity check a signature would make, so that a wrong count is a TypeError.
+        let want = k + 1 + extra + O::COUNT;
+        if args.len() != want {
+            return Err(PyTypeError::new_err(format!(
+                "takes {want} positional arguments but {} were given",
+                args.len()
+            )));
+        }
+        debug_assert_eq!(outputs.len(), O::COUNT, "a name per output");
         let inputs: I::Buffers = args.get_slice(0, k).extract()?;
         let threads: Option<usize> = args.get_item(k)?.extract()?;
         let buffers: O::Buffers = args.get_slice(k + 1 + extra, args.len()).extract()?;
