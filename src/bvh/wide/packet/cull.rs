@@ -300,10 +300,13 @@ impl Goal for Occlusion {
         stats: &mut PacketCounts,
     ) -> bool {
         let hit = leaf_any(tree, code, p, rays, active, t_max, counter, stats);
+        if hit == 0 {
+            return false;
+        }
         self.occluded |= hit;
         self.alive &= !hit;
         retire(&mut self.ranges, hit);
-        hit != 0
+        true
     }
 
     /// Drops the lanes already occluded.
