@@ -108,7 +108,7 @@ fn stats_json_has_every_documented_key() {
         layout intersect hierarchy_groups build_seconds trace_seconds primary_rays shadow_rays \
         rays_per_second bv_tests_per_ray bv_hits_per_ray prim_tests_per_ray \
         nodes_visited_per_ray primary_bv_tests_per_ray shadow_prim_tests_per_ray nodes leaves \
-        max_depth sah_cost bvh_bytes triangle_bytes"
+        max_depth sah_cost bvh_bytes triangle_bytes arena_bytes"
             .split_whitespace()
     {
         assert!(
@@ -410,6 +410,9 @@ fn the_build_and_layout_flags_reach_the_render() {
     has(&j, "\"intersect\": \"watertight\"");
     has(&j, "\"leaf_size\": 16,");
     has(&j, "\"triangle_bytes\": ");
+    // The 8-wide single rays' arena is a second copy of the tree: counted, so that the bytes
+    // reported are the bytes held.
+    has(&j, "\"arena_bytes\": ");
     assert!(!j.contains("\"bv_tests_per_ray\": null"), "{j}");
     assert!(!j.contains("\"count_seconds\": null"), "{j}");
     // ... and the generic tree when asked, with its leaf size.

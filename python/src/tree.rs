@@ -325,5 +325,6 @@ pub fn wide_stats(tree: &WideBvh, params: &BuildParams) -> Vec<(&'static str, f6
         ("sah", tree.sah_cost(params)),
         ("bytes", tree.memory_bytes() as f64),
         ("triangle_bytes", tree.triangle_bytes() as f64),
+        ("arena_bytes", tree.arena_bytes() as f64),
     ]
 }

@@ -84,7 +84,7 @@ bv_tests_per_ray (n), bv_hits_per_ray (m), prim_tests_per_ray, nodes_visited_per
 rays; the same with primary_ and shadow_ prefixes for each kind), primary_rays_per_packet, \
 primary_packet_fraction, primary_leaf_lanes_active (the same with shadow_; wide layout with \
 --packets on), nodes, leaves, max_depth, \
-mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, wide_arity (tree \
+mean_leaf_depth, max_leaf_size, mean_leaf_size, sah_cost, bvh_bytes, triangle_bytes, arena_bytes, wide_arity (tree \
 keys are null for brute force and for an instanced scene), instances (mesh instances placed), \
 meshes, unique_triangles (each mesh once), triangles (placed in the world, = primitives), \
 blas_bytes (the bottom level: every mesh tree once), tlas_bytes (the top level and the \

@@ -163,6 +163,7 @@ fn with_wide(
             sah_cost: wide.sah_cost(&params),
             bytes: wide.memory_bytes(),
             triangle_bytes: wide.triangle_bytes(),
+            arena_bytes: wide.arena_bytes(),
         }),
         hierarchy_groups: hierarchy_groups(job.scene, builder),
         ..Run::new(traced, build_seconds)

@@ -86,6 +86,10 @@ pub struct WideTreeStats {
     pub bytes: usize,
     /// Bytes of the leaf blocks (the triangles, copied).
     pub triangle_bytes: usize,
+    /// Bytes of the 8-wide single rays' arena: a second copy of nodes and triangles laid out
+    /// for those queries (0 without one), so that `bytes + triangle_bytes + arena_bytes` is
+    /// what the tree holds.
+    pub arena_bytes: usize,
 }
 
 /// The two levels of an instanced scene's tree (`bvh::instance::TwoLevelBvh`).
@@ -182,7 +186,8 @@ impl RenderStats {
     /// `max_leaf_size`, `mean_leaf_size`, `sah_cost`, `bvh_bytes`; for the wide layout `nodes`
     /// counts its 4- or 8-wide nodes (`wide_arity` says which; `null` for the generic layout), `bvh_bytes` their bytes, `triangle_bytes` its leaf blocks (the
     /// triangles copied in SIMD order; `null` for the generic layout, which holds indices into
-    /// the scene's own shapes), and the leaf keys are `null`. Instancing (`null` for a flattened
+    /// the scene's own shapes), `arena_bytes` the 8-wide single rays' second copy of nodes and
+    /// triangles (0 without one; `null` for the generic layout), and the leaf keys are `null`. Instancing (`null` for a flattened
     /// scene; the tree keys above are then `null`, these describe its two levels): `instances`
     /// (mesh instances placed), `meshes` (meshes stored), `unique_triangles` (every mesh once),
     /// `triangles` (placed in the world: the flattened scene's, also `primitives`),
@@ -256,6 +261,7 @@ impl RenderStats {
         j.opt_number("sah_cost", t.map(|t| t.sah_cost).or(w.map(|w| w.sah_cost)));
         j.opt_number("bvh_bytes", t.map(|t| t.bytes).or(w.map(|w| w.bytes)));
         j.opt_number("triangle_bytes", w.map(|w| w.triangle_bytes));
+        j.opt_number("arena_bytes", w.map(|w| w.arena_bytes));
         j.opt_number("wide_arity", w.map(|w| w.arity));
         let i = self.instancing;
         j.opt_number("instances", i.map(|i| i.instances));
@@ -389,8 +395,8 @@ impl RenderStats {
             writeln!(
                 s,
                 "tree       {} {}-wide nodes, depth {}, SAH cost {:.3}, {} bytes of nodes, {} \
-                 bytes of triangle blocks",
-                w.nodes, w.arity, w.max_depth, w.sah_cost, w.bytes, w.triangle_bytes
+                 bytes of triangle blocks, {} bytes of single-ray arena",
+                w.nodes, w.arity, w.max_depth, w.sah_cost, w.bytes, w.triangle_bytes, w.arena_bytes
             )?;
         }
         Ok(())
