@@ -74,9 +74,14 @@ pub(crate) struct Packet<L> {
     shear: Shear<L>,
 }
 
-/// What must agree across a packet's rays: direction signs, shear permutation, `t_min ≥ 0`.
+/// What must agree across a packet's rays — direction signs, shear permutation, `t_min ≥ 0` —
+/// packed into one word: the sign bits, the dominant axis `kz` and whether `d[kz] < 0` (which
+/// together fix `watertight_shear`'s permutation `[kx, ky, kz]`), and the `t_min` bit. One
+/// word because this runs for every ray of every batch: comparing the tuple it replaces went
+/// through the stack, and its 16-byte reload of three 8-byte stores missed store forwarding
+/// (8 % of the packet loop's samples on duck-side, `perf annotate`).
 #[inline(always)]
-fn shape(ray: &Ray) -> Option<(u32, [usize; 3], bool)> {
+fn shape(ray: &Ray) -> Option<u32> {
     if !ray.is_valid() {
         return None;
     }
@@ -84,8 +89,9 @@ fn shape(ray: &Ray) -> Option<(u32, [usize; 3], bool)> {
     let signs = inv.x.is_sign_negative() as u32
         | (inv.y.is_sign_negative() as u32) << 1
         | (inv.z.is_sign_negative() as u32) << 2;
-    let (k, _) = watertight_shear(ray.dir);
-    Some((signs, k, ray.t_min >= 0.0))
+    let kz = ray.dir.abs().max_position();
+    let swapped = ray.dir[kz] < 0.0;
+    Some(signs | (kz as u32) << 3 | (swapped as u32) << 5 | ((ray.t_min >= 0.0) as u32) << 6)
 }
 
 /// Whether `rays` (1 to [`PACKET`]) agree (see the module documentation), and whether they
@@ -98,7 +104,7 @@ fn coherent(rays: &[Ray]) -> Option<bool> {
             return None;
         }
     }
-    Some(first.2)
+    Some(first & 1 << 6 != 0)
 }
 
 impl<L: Lanes<PACKET>> Packet<L> {
@@ -331,5 +337,46 @@ unsafe fn culled<Q: PacketQuery, C: Counter>(
     unsafe {
         let p = Packet::<F8>::new::<true>(rays);
         Q::culled::<C>(tree, &p, rays, out, counter, stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shape;
+    use crate::geometry::{watertight_shear, Ray};
+    use glam::Vec3;
+
+    /// The packed key agrees exactly where the tuple it stands for — signs, the watertight
+    /// test's permutation, `t_min ≥ 0` — agrees: on every pair of directions made of 0, ±0.5,
+    /// ±1 (ties of the dominant axis and signed zeros included) and both `t_min` signs.
+    #[test]
+    fn the_packed_shape_is_the_tuple() {
+        let v = [0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0];
+        let mut rays = Vec::new();
+        for &x in &v {
+            for &y in &v {
+                for &z in &v {
+                    for t_min in [0.0, -1.0] {
+                        let mut r = Ray::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(x, y, z));
+                        r.t_min = t_min;
+                        rays.push(r);
+                    }
+                }
+            }
+        }
+        let tuple = |r: &Ray| {
+            r.is_valid().then(|| {
+                let i = r.inv_dir;
+                let signs = [i.x, i.y, i.z].map(f32::is_sign_negative);
+                (signs, watertight_shear(r.dir).0, r.t_min >= 0.0)
+            })
+        };
+        for a in &rays {
+            for b in &rays {
+                let same_tuple = matches!((tuple(a), tuple(b)), (Some(x), Some(y)) if x == y);
+                let same_key = matches!((shape(a), shape(b)), (Some(x), Some(y)) if x == y);
+                assert_eq!(same_tuple, same_key, "{:?} {:?}", a.dir, b.dir);
+            }
+        }
     }
 }
