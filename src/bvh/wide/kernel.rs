@@ -73,30 +73,6 @@ pub(crate) fn slab_row<const NONNEG_T_MIN: bool>(ray: &Ray) -> [f32; 10] {
 }
 
 impl<L> SlabRay<L> {
-    /// The rays whose [`slab_row`]s are `rows` transposed (`rows[i][lane]`), one per lane.
-    ///
-    /// # Safety
-    /// The CPU must run `L` (see [`Lanes`]).
-    #[inline(always)]
-    pub(crate) unsafe fn from_rows<const N: usize>(
-        rows: &[[f32; N]; 10],
-        near_plane: [usize; 3],
-    ) -> Self
-    where
-        L: Lanes<N>,
-    {
-        // SAFETY: forwarded from the caller.
-        unsafe {
-            Self {
-                origin: [L::load(&rows[0]), L::load(&rows[1]), L::load(&rows[2])],
-                inv_near: [L::load(&rows[3]), L::load(&rows[4]), L::load(&rows[5])],
-                inv_far: [L::load(&rows[6]), L::load(&rows[7]), L::load(&rows[8])],
-                near_plane,
-                t_min: L::load(&rows[9]),
-            }
-        }
-    }
-
     /// One ray in every lane.
     ///
     /// # Safety

@@ -48,7 +48,12 @@
 //! the single-ray traversal's own (`kernel.rs`, with one box or triangle broadcast against
 //! the rays in the lanes); `closest.rs` and `any.rs` hold the two traversal loops.
 
-use super::kernel::{near_planes, slab_row, slab_test, watertight};
+use std::arch::x86_64::*;
+use std::mem::{offset_of, size_of};
+
+use glam::Vec3;
+
+use super::kernel::{near_planes, slab_test, watertight, SLACK};
 use super::kernel::{Child, LaneHits, OneTriangle, Shear, SlabRay};
 use super::node::{TriBlock, WideNode};
 use super::simd::{Lanes, F8};
@@ -107,40 +112,69 @@ fn coherent(rays: &[Ray]) -> Option<bool> {
     Some(first & 1 << 6 != 0)
 }
 
-impl<L: Lanes<PACKET>> Packet<L> {
-    /// The packet of `rays` (1 to [`PACKET`], agreeing: [`coherent`]).
+impl Packet<F8> {
+    /// The packet of `rays` (1 to [`PACKET`], agreeing: [`coherent`]): each lane's
+    /// [`slab_row`](super::kernel::slab_row) and watertight shear, computed eight lanes at a time from the rays'
+    /// fields gathered into lanes. Gathered, not written lane by lane into arrays and loaded
+    /// back: those vector reloads of eight scalar stores each missed store forwarding, and
+    /// this setup was about a fifth of a packet's samples (`docs/benchmarks.md`, issue #25).
+    /// The arithmetic is `slab_row`'s and `watertight_shear`'s per lane (IEEE operations
+    /// round the same in a lane as in a scalar), so the values are bit for bit the ones a
+    /// single ray uses.
     ///
     /// # Safety
-    /// The CPU must run `L`.
+    /// The CPU must have AVX2.
     #[inline(always)]
     unsafe fn new<const NONNEG_T_MIN: bool>(rays: &[Ray]) -> Self {
-        let mut rows = [[0.0f32; PACKET]; 10];
-        let mut shear = [[0.0f32; PACKET]; 3];
-        let mut k = [0; 3];
-        for lane in 0..PACKET {
-            let r = &rays[lane.min(rays.len() - 1)];
-            let (kk, s) = watertight_shear(r.dir);
-            k = kk;
-            for (i, x) in slab_row::<NONNEG_T_MIN>(r).into_iter().enumerate() {
-                rows[i][lane] = x;
-            }
-            for (i, x) in s.into_iter().enumerate() {
-                shear[i][lane] = x;
-            }
-        }
-        // SAFETY: forwarded from the caller.
+        let (near, far) = if NONNEG_T_MIN {
+            (1.0 - SLACK, 1.0 + SLACK)
+        } else {
+            (1.0, 1.0)
+        };
+        let (k, _) = watertight_shear(rays[0].dir);
+        let vec3 = [
+            offset_of!(Vec3, x),
+            offset_of!(Vec3, y),
+            offset_of!(Vec3, z),
+        ];
+        // SAFETY: AVX2 forwarded from the caller. Each gather reads lane `i`'s f32 at byte
+        // `min(i, n − 1)·size_of::<Ray>() + off` of `rays`, where `off` is the offset of an
+        // f32 field inside `Ray` (from `offset_of!`, so for any field layout): inside
+        // `rays[min(i, n − 1)]`, so in bounds (`n = rays.len() ≥ 1`), and aligned to 4 as an
+        // f32 field is. The lanes past `n` repeat the last ray, as `Packet::n` documents.
         unsafe {
+            let last = _mm256_set1_epi32(rays.len() as i32 - 1);
+            let ray = _mm256_min_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), last);
+            let at = _mm256_mullo_epi32(ray, _mm256_set1_epi32(size_of::<Ray>() as i32));
+            let base = rays.as_ptr().cast::<u8>();
+            let column = |off: usize| {
+                F8::from_raw(_mm256_i32gather_ps::<1>(base.add(off).cast::<f32>(), at))
+            };
+            let field = |of: usize| vec3.map(|c| column(of + c));
+            let origin = field(offset_of!(Ray, origin));
+            let inv = field(offset_of!(Ray, inv_dir));
+            let dir = field(offset_of!(Ray, dir));
+            let (near, far) = (F8::splat(near), F8::splat(far));
+            let sz = F8::splat(1.0).div(dir[k[2]]);
             Packet {
                 n: rays.len(),
-                ray: SlabRay::from_rows(&rows, near_planes(&rays[0])),
+                ray: SlabRay {
+                    origin,
+                    inv_near: inv.map(|i| i.mul(near)),
+                    inv_far: inv.map(|i| i.mul(far)),
+                    near_plane: near_planes(&rays[0]),
+                    t_min: column(offset_of!(Ray, t_min)),
+                },
                 shear: Shear {
                     k,
-                    s: [L::load(&shear[0]), L::load(&shear[1]), L::load(&shear[2])],
+                    s: [dir[k[0]].mul(sz), dir[k[1]].mul(sz), sz],
                 },
             }
         }
     }
+}
 
+impl<L: Lanes<PACKET>> Packet<L> {
     /// The lanes that hold rays.
     #[inline(always)]
     fn lanes(&self) -> u32 {
