@@ -53,13 +53,13 @@ use std::mem::{offset_of, size_of};
 
 use glam::Vec3;
 
-use super::kernel::{near_planes, slab_test, watertight, SLACK};
+use super::kernel::{slab_test, watertight, SLACK};
 use super::kernel::{Child, LaneHits, OneTriangle, Shear, SlabRay};
 use super::node::{TriBlock, WideNode};
 use super::simd::{Lanes, F8};
 use super::traverse::{Query, Tree};
 use crate::bvh::traverse::Counter;
-use crate::geometry::{watertight_shear, Ray};
+use crate::geometry::Ray;
 
 use super::batch::{PacketCounts, MIN_PACKET, PACKET};
 
@@ -79,59 +79,28 @@ pub(crate) struct Packet<L> {
     shear: Shear<L>,
 }
 
-/// What must agree across a packet's rays — direction signs, shear permutation, `t_min ≥ 0` —
-/// packed into one word: the sign bits, the dominant axis `kz` and whether `d[kz] < 0` (which
-/// together fix `watertight_shear`'s permutation `[kx, ky, kz]`), and the `t_min` bit. One
-/// word because this runs for every ray of every batch: comparing the tuple it replaces went
-/// through the stack, and its 16-byte reload of three 8-byte stores missed store forwarding
-/// (8 % of the packet loop's samples on duck-side, `perf annotate`).
-#[inline(always)]
-fn shape(ray: &Ray) -> Option<u32> {
-    if !ray.is_valid() {
-        return None;
-    }
-    let inv = ray.inv_dir;
-    let signs = inv.x.is_sign_negative() as u32
-        | (inv.y.is_sign_negative() as u32) << 1
-        | (inv.z.is_sign_negative() as u32) << 2;
-    let kz = ray.dir.abs().max_position();
-    let swapped = ray.dir[kz] < 0.0;
-    Some(signs | (kz as u32) << 3 | (swapped as u32) << 5 | ((ray.t_min >= 0.0) as u32) << 6)
+/// A group of up to [`PACKET`] rays with their fields in lanes (lanes from `n` on repeat the
+/// last ray), read once for the coherence check and for the packet. Gathered from the rays,
+/// not written lane by lane into arrays and loaded back (those vector reloads of scalar
+/// stores missed store forwarding), and checked eight lanes at a time rather than ray by ray:
+/// together the per-ray setup was about a fifth of a packet's samples (`docs/benchmarks.md`,
+/// issue #25).
+struct Columns {
+    n: usize,
+    origin: [F8; 3],
+    dir: [F8; 3],
+    inv: [F8; 3],
+    t_min: F8,
+    t_max: F8,
 }
 
-/// Whether `rays` (1 to [`PACKET`]) agree (see the module documentation), and whether they
-/// start at `t_min ≥ 0`.
-#[inline(always)]
-fn coherent(rays: &[Ray]) -> Option<bool> {
-    let first = shape(&rays[0])?;
-    for r in &rays[1..] {
-        if shape(r)? != first {
-            return None;
-        }
-    }
-    Some(first & 1 << 6 != 0)
-}
-
-impl Packet<F8> {
-    /// The packet of `rays` (1 to [`PACKET`], agreeing: [`coherent`]): each lane's
-    /// [`slab_row`](super::kernel::slab_row) and watertight shear, computed eight lanes at a time from the rays'
-    /// fields gathered into lanes. Gathered, not written lane by lane into arrays and loaded
-    /// back: those vector reloads of eight scalar stores each missed store forwarding, and
-    /// this setup was about a fifth of a packet's samples (`docs/benchmarks.md`, issue #25).
-    /// The arithmetic is `slab_row`'s and `watertight_shear`'s per lane (IEEE operations
-    /// round the same in a lane as in a scalar), so the values are bit for bit the ones a
-    /// single ray uses.
+impl Columns {
+    /// The fields of `rays` (1 to [`PACKET`]) in lanes.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[inline(always)]
-    unsafe fn new<const NONNEG_T_MIN: bool>(rays: &[Ray]) -> Self {
-        let (near, far) = if NONNEG_T_MIN {
-            (1.0 - SLACK, 1.0 + SLACK)
-        } else {
-            (1.0, 1.0)
-        };
-        let (k, _) = watertight_shear(rays[0].dir);
+    unsafe fn gather(rays: &[Ray]) -> Self {
         let vec3 = [
             offset_of!(Vec3, x),
             offset_of!(Vec3, y),
@@ -141,7 +110,7 @@ impl Packet<F8> {
         // `min(i, n − 1)·size_of::<Ray>() + off` of `rays`, where `off` is the offset of an
         // f32 field inside `Ray` (from `offset_of!`, so for any field layout): inside
         // `rays[min(i, n − 1)]`, so in bounds (`n = rays.len() ≥ 1`), and aligned to 4 as an
-        // f32 field is. The lanes past `n` repeat the last ray, as `Packet::n` documents.
+        // f32 field is.
         unsafe {
             let last = _mm256_set1_epi32(rays.len() as i32 - 1);
             let ray = _mm256_min_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), last);
@@ -151,23 +120,106 @@ impl Packet<F8> {
                 F8::from_raw(_mm256_i32gather_ps::<1>(base.add(off).cast::<f32>(), at))
             };
             let field = |of: usize| vec3.map(|c| column(of + c));
-            let origin = field(offset_of!(Ray, origin));
-            let inv = field(offset_of!(Ray, inv_dir));
-            let dir = field(offset_of!(Ray, dir));
-            let (near, far) = (F8::splat(near), F8::splat(far));
-            let sz = F8::splat(1.0).div(dir[k[2]]);
-            Packet {
+            Columns {
                 n: rays.len(),
+                origin: field(offset_of!(Ray, origin)),
+                dir: field(offset_of!(Ray, dir)),
+                inv: field(offset_of!(Ray, inv_dir)),
+                t_min: column(offset_of!(Ray, t_min)),
+                t_max: column(offset_of!(Ray, t_max)),
+            }
+        }
+    }
+
+    /// Whether the rays are all valid and agree (see the module documentation): their shared
+    /// `t_min ≥ 0` and the watertight test's permutation, or `None`. Lane for lane the
+    /// comparisons of `Ray::is_valid`, of the sign bits of `inv_dir`, of `max_position` on
+    /// `|dir|` (ties to the lower axis) and of `watertight_shear`'s `d[kz] < 0`, each required
+    /// to come out the same in every lane.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[inline(always)]
+    unsafe fn coherent(&self) -> Option<(bool, [usize; 3])> {
+        const ALL: u32 = (1 << PACKET) - 1;
+        let same = |m: u32| m == 0 || m == ALL;
+        // SAFETY: AVX2 forwarded from the caller.
+        unsafe {
+            let (zero, inf) = (F8::splat(0.0), F8::splat(f32::INFINITY));
+            // `Ray::is_valid`: finite origin and direction (`|x| < ∞`, false for NaN), a
+            // non-zero direction, `t_min ≤ t_max`.
+            let mut valid = self.t_min.le_mask(self.t_max);
+            let mut zero_dir = ALL;
+            for a in 0..3 {
+                valid &= self.origin[a].abs().lt_mask(inf) & self.dir[a].abs().lt_mask(inf);
+                zero_dir &= self.dir[a].eq_mask(zero);
+            }
+            if valid & !zero_dir != ALL {
+                return None;
+            }
+            for inv in self.inv {
+                if !same(_mm256_movemask_ps(inv.raw()) as u32) {
+                    return None;
+                }
+            }
+            let [ax, ay, az] = self.dir.map(|d| d.abs());
+            let (y_over_x, z_over_max) = (ay.gt_mask(ax), az.gt_mask(ax.max(ay)));
+            let kz = match (z_over_max, y_over_x) {
+                (ALL, _) => 2,
+                (0, ALL) => 1,
+                (0, 0) => 0,
+                _ => return None,
+            };
+            let swapped = self.dir[kz].lt_mask(zero);
+            let nonneg = zero.le_mask(self.t_min);
+            if !same(swapped) || !same(nonneg) {
+                return None;
+            }
+            let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
+            let k = if swapped == ALL {
+                [ky, kx, kz]
+            } else {
+                [kx, ky, kz]
+            };
+            Some((nonneg == ALL, k))
+        }
+    }
+}
+
+impl Packet<F8> {
+    /// The packet of the rays in `c`, which agree with permutation `k`
+    /// ([`Columns::coherent`]): each lane's [`slab_row`](super::kernel::slab_row) and
+    /// watertight shear, computed eight lanes at a time. The arithmetic is `slab_row`'s and
+    /// `watertight_shear`'s per lane (IEEE operations round the same in a lane as in a
+    /// scalar), so the values are bit for bit the ones a single ray uses.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[inline(always)]
+    unsafe fn new<const NONNEG_T_MIN: bool>(c: &Columns, k: [usize; 3]) -> Self {
+        let (near, far) = if NONNEG_T_MIN {
+            (1.0 - SLACK, 1.0 + SLACK)
+        } else {
+            (1.0, 1.0)
+        };
+        // SAFETY: AVX2 forwarded from the caller.
+        unsafe {
+            let (near, far) = (F8::splat(near), F8::splat(far));
+            let sz = F8::splat(1.0).div(c.dir[k[2]]);
+            // The entry plane per axis: every lane's sign bit is the same (`coherent`).
+            let near_plane = c.inv.map(|i| (_mm256_movemask_ps(i.raw()) & 1) as usize);
+            Packet {
+                n: c.n,
                 ray: SlabRay {
-                    origin,
-                    inv_near: inv.map(|i| i.mul(near)),
-                    inv_far: inv.map(|i| i.mul(far)),
-                    near_plane: near_planes(&rays[0]),
-                    t_min: column(offset_of!(Ray, t_min)),
+                    origin: c.origin,
+                    inv_near: c.inv.map(|i| i.mul(near)),
+                    inv_far: c.inv.map(|i| i.mul(far)),
+                    near_plane,
+                    t_min: c.t_min,
                 },
                 shear: Shear {
                     k,
-                    s: [dir[k[0]].mul(sz), dir[k[1]].mul(sz), sz],
+                    s: [c.dir[k[0]].mul(sz), c.dir[k[1]].mul(sz), sz],
                 },
             }
         }
@@ -267,27 +319,32 @@ unsafe fn trace<const W: usize, const CULL: bool, Q: PacketQuery, C: Counter>(
     counter: &mut C,
     stats: &mut PacketCounts,
     single: impl Fn(&Ray, &mut C) -> Q::Answer,
-    culled: impl Fn(&Tree<'_, W>, &[Ray], &mut [Q::Answer], &mut C, &mut PacketCounts),
+    culled: impl Fn(&Tree<'_, W>, &Packet<F8>, &[Ray], &mut [Q::Answer], &mut C, &mut PacketCounts),
 ) {
     let mut stack = Vec::new();
     for (group, out) in rays.chunks(PACKET).zip(out.chunks_mut(PACKET)) {
+        // SAFETY (`Columns` and `Packet::new`, here and below): AVX2 forwarded.
         let packet = if group.len() >= MIN_PACKET {
-            coherent(group)
+            let c = unsafe { Columns::gather(group) };
+            unsafe { c.coherent() }.map(|(nonneg, k)| (c, nonneg, k))
         } else {
             None
         };
         match packet {
-            Some(nonneg) => {
+            Some((c, nonneg, k)) => {
                 stats.packets += 1;
                 stats.packet_rays += group.len() as u64;
-                // SAFETY (`Packet::new`): forwarded from the caller.
-                if CULL && nonneg {
-                    culled(tree, group, out, counter, stats);
-                } else if nonneg {
-                    let p = unsafe { Packet::<F8>::new::<true>(group) };
-                    Q::packet::<W, F8, C, true>(tree, &p, group, out, &mut stack, counter, stats);
+                if nonneg {
+                    let p = unsafe { Packet::new::<true>(&c, k) };
+                    if CULL {
+                        culled(tree, &p, group, out, counter, stats);
+                    } else {
+                        Q::packet::<W, F8, C, true>(
+                            tree, &p, group, out, &mut stack, counter, stats,
+                        );
+                    }
                 } else {
-                    let p = unsafe { Packet::<F8>::new::<false>(group) };
+                    let p = unsafe { Packet::new::<false>(&c, k) };
                     Q::packet::<W, F8, C, false>(tree, &p, group, out, &mut stack, counter, stats);
                 }
             }
@@ -316,9 +373,15 @@ pub(crate) unsafe fn trace4<Q: PacketQuery, C: Counter>(
 ) {
     // SAFETY: forwarded from the caller. The culling loops are 8-wide only: never called.
     unsafe {
-        trace::<4, false, Q, C>(tree, rays, out, counter, stats, single, |_, _, _, _, _| {
-            unreachable!("4-wide packets do not cull")
-        })
+        trace::<4, false, Q, C>(
+            tree,
+            rays,
+            out,
+            counter,
+            stats,
+            single,
+            |_, _, _, _, _, _| unreachable!("4-wide packets do not cull"),
+        )
     }
 }
 
@@ -340,10 +403,12 @@ pub(crate) unsafe fn trace8<Q: PacketQuery, C: Counter>(
     // which makes its packet there.
     // SAFETY (the closure's call): the caller's AVX2, and `trace` calls it only for
     // coherent groups with `t_min ≥ 0` through a tree that fits (`CULL`).
-    let cull =
-        |t: &Tree<'_, 8>, r: &[Ray], o: &mut [Q::Answer], c: &mut C, s: &mut PacketCounts| unsafe {
-            culled::<Q, C>(t, r, o, c, s)
-        };
+    let cull = |t: &Tree<'_, 8>,
+                p: &Packet<F8>,
+                r: &[Ray],
+                o: &mut [Q::Answer],
+                c: &mut C,
+                s: &mut PacketCounts| unsafe { culled::<Q, C>(t, p, r, o, c, s) };
     // SAFETY: forwarded from the caller.
     unsafe {
         if cull::fits(tree.depth) {
@@ -357,59 +422,84 @@ pub(crate) unsafe fn trace8<Q: PacketQuery, C: Counter>(
 /// One coherent group with `t_min ≥ 0` through the culling loops.
 ///
 /// # Safety
-/// The CPU must have AVX2; `rays` must agree ([`coherent`], with `t_min ≥ 0`) and `tree`
-/// must `cull::fits`.
+/// The CPU must have AVX2; `p` must be the packet of `rays`, which agree
+/// ([`Columns::coherent`], with `t_min ≥ 0`), and `tree` must `cull::fits`.
 #[target_feature(enable = "avx2,popcnt")]
 unsafe fn culled<Q: PacketQuery, C: Counter>(
     tree: &Tree<'_, 8>,
+    p: &Packet<F8>,
     rays: &[Ray],
     out: &mut [Q::Answer],
     counter: &mut C,
     stats: &mut PacketCounts,
 ) {
     // SAFETY: forwarded from the caller.
-    unsafe {
-        let p = Packet::<F8>::new::<true>(rays);
-        Q::culled::<C>(tree, &p, rays, out, counter, stats)
-    }
+    unsafe { Q::culled::<C>(tree, p, rays, out, counter, stats) }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::shape;
+    use super::Columns;
     use crate::geometry::{watertight_shear, Ray};
     use glam::Vec3;
 
-    /// The packed key agrees exactly where the tuple it stands for — signs, the watertight
-    /// test's permutation, `t_min ≥ 0` — agrees: on every pair of directions made of 0, ±0.5,
-    /// ±1 (ties of the dominant axis and signed zeros included) and both `t_min` signs.
+    /// What the lane check stands for, ray by ray: valid, and the same signs, watertight
+    /// permutation and `t_min ≥ 0`.
+    fn shape(r: &Ray) -> Option<([bool; 3], [usize; 3], bool)> {
+        r.is_valid().then(|| {
+            let i = r.inv_dir;
+            let signs = [i.x, i.y, i.z].map(f32::is_sign_negative);
+            (signs, watertight_shear(r.dir).0, r.t_min >= 0.0)
+        })
+    }
+
+    /// `Columns::coherent` accepts a group exactly where every ray is valid and has the same
+    /// [`shape`], and then returns that shape's permutation and `t_min` sign: on every pair
+    /// of directions made of 0, ±0.5, ±1 (ties of the dominant axis and signed zeros), both
+    /// `t_min` signs, and invalid rays (NaN and infinite origins and directions, an empty
+    /// interval), placed first, last, or in a short group.
     #[test]
-    fn the_packed_shape_is_the_tuple() {
+    fn the_lane_check_is_the_ray_check() {
+        if !is_x86_feature_detected!("avx2") {
+            eprintln!("skipped: no AVX2 on this CPU");
+            return;
+        }
         let v = [0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0];
         let mut rays = Vec::new();
         for &x in &v {
             for &y in &v {
                 for &z in &v {
                     for t_min in [0.0, -1.0] {
-                        let mut r = Ray::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(x, y, z));
+                        let mut r = Ray::new(Vec3::ZERO, Vec3::new(x, y, z));
                         r.t_min = t_min;
                         rays.push(r);
                     }
                 }
             }
         }
-        let tuple = |r: &Ray| {
-            r.is_valid().then(|| {
-                let i = r.inv_dir;
-                let signs = [i.x, i.y, i.z].map(f32::is_sign_negative);
-                (signs, watertight_shear(r.dir).0, r.t_min >= 0.0)
-            })
-        };
+        let d = Vec3::new(0.5, 1.0, -0.5);
+        rays.push(Ray::new(Vec3::new(f32::NAN, 0.0, 0.0), d));
+        rays.push(Ray::new(Vec3::new(0.0, f32::INFINITY, 0.0), d));
+        rays.push(Ray::new(Vec3::ZERO, Vec3::new(0.5, f32::INFINITY, -0.5)));
+        rays.push(Ray::new(Vec3::ZERO, Vec3::new(f32::NAN, 1.0, -0.5)));
+        rays.push(Ray {
+            t_min: 1.0,
+            t_max: 0.0,
+            ..Ray::new(Vec3::ZERO, d)
+        });
         for a in &rays {
             for b in &rays {
-                let same_tuple = matches!((tuple(a), tuple(b)), (Some(x), Some(y)) if x == y);
-                let same_key = matches!((shape(a), shape(b)), (Some(x), Some(y)) if x == y);
-                assert_eq!(same_tuple, same_key, "{:?} {:?}", a.dir, b.dir);
+                let one = [*a, *b, *b, *b, *b, *b, *b, *b];
+                let last = [*b, *b, *b, *b, *b, *b, *b, *a];
+                for group in [&one[..], &last[..], &one[..4]] {
+                    let expect = match (shape(a), shape(b)) {
+                        (Some(x), Some(y)) if x == y => Some((x.2, x.1)),
+                        _ => None,
+                    };
+                    // SAFETY: AVX2 detected above.
+                    let got = unsafe { Columns::gather(group).coherent() };
+                    assert_eq!(got, expect, "{:?} {:?} ({} rays)", a, b, group.len());
+                }
             }
         }
     }
