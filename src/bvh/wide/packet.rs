@@ -95,12 +95,14 @@ struct Columns {
 }
 
 impl Columns {
-    /// The fields of `rays` (1 to [`PACKET`]) in lanes.
+    /// The fields of `rays` (1 to [`PACKET`]) in lanes, if their direction signs agree: the
+    /// `1/d` columns are gathered first and the others only for groups that pass, so that a
+    /// batch of random directions pays three gathers per group, not thirteen.
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[inline(always)]
-    unsafe fn gather(rays: &[Ray]) -> Self {
+    unsafe fn gather(rays: &[Ray]) -> Option<Self> {
         let vec3 = [
             offset_of!(Vec3, x),
             offset_of!(Vec3, y),
@@ -120,22 +122,29 @@ impl Columns {
                 F8::from_raw(_mm256_i32gather_ps::<1>(base.add(off).cast::<f32>(), at))
             };
             let field = |of: usize| vec3.map(|c| column(of + c));
-            Columns {
+            let inv = field(offset_of!(Ray, inv_dir));
+            for i in inv {
+                let signs = _mm256_movemask_ps(i.raw()) as u32;
+                if signs != 0 && signs != (1 << PACKET) - 1 {
+                    return None;
+                }
+            }
+            Some(Columns {
                 n: rays.len(),
                 origin: field(offset_of!(Ray, origin)),
                 dir: field(offset_of!(Ray, dir)),
-                inv: field(offset_of!(Ray, inv_dir)),
+                inv,
                 t_min: column(offset_of!(Ray, t_min)),
                 t_max: column(offset_of!(Ray, t_max)),
-            }
+            })
         }
     }
 
-    /// Whether the rays are all valid and agree (see the module documentation): their shared
-    /// `t_min ≥ 0` and the watertight test's permutation, or `None`. Lane for lane the
-    /// comparisons of `Ray::is_valid`, of the sign bits of `inv_dir`, of `max_position` on
-    /// `|dir|` (ties to the lower axis) and of `watertight_shear`'s `d[kz] < 0`, each required
-    /// to come out the same in every lane.
+    /// Whether the rays, whose direction signs agree ([`Columns::gather`]), are all valid and
+    /// agree in the rest (see the module documentation): their shared `t_min ≥ 0` and the
+    /// watertight test's permutation, or `None`. Lane for lane the comparisons of
+    /// `Ray::is_valid`, of `max_position` on `|dir|` (ties to the lower axis) and of
+    /// `watertight_shear`'s `d[kz] < 0`, each required to come out the same in every lane.
     ///
     /// # Safety
     /// The CPU must have AVX2.
@@ -156,11 +165,6 @@ impl Columns {
             }
             if valid & !zero_dir != ALL {
                 return None;
-            }
-            for inv in self.inv {
-                if !same(_mm256_movemask_ps(inv.raw()) as u32) {
-                    return None;
-                }
             }
             let [ax, ay, az] = self.dir.map(|d| d.abs());
             let (y_over_x, z_over_max) = (ay.gt_mask(ax), az.gt_mask(ax.max(ay)));
@@ -326,7 +330,7 @@ unsafe fn trace<const W: usize, const CULL: bool, Q: PacketQuery, C: Counter>(
         // SAFETY (`Columns` and `Packet::new`, here and below): AVX2 forwarded.
         let packet = if group.len() >= MIN_PACKET {
             let c = unsafe { Columns::gather(group) };
-            unsafe { c.coherent() }.map(|(nonneg, k)| (c, nonneg, k))
+            c.and_then(|c| unsafe { c.coherent() }.map(|(nonneg, k)| (c, nonneg, k)))
         } else {
             None
         };
@@ -497,7 +501,7 @@ mod tests {
                         _ => None,
                     };
                     // SAFETY: AVX2 detected above.
-                    let got = unsafe { Columns::gather(group).coherent() };
+                    let got = unsafe { Columns::gather(group).and_then(|c| c.coherent()) };
                     assert_eq!(got, expect, "{:?} {:?} ({} rays)", a, b, group.len());
                 }
             }
