@@ -46,7 +46,7 @@ pub(super) fn fits(depth: usize) -> bool {
 /// leaf children do (as Embree's coherent path tests rays at leaves only), and an inner
 /// child inherits the packet's active lanes, keyed by the frustum's entry — a lower bound of
 /// every lane's, so the pop still drops the lanes already closer. Off traced faster in the
-/// interleaved A/B of `docs/benchmarks.md` (issue #25, session 9).
+/// interleaved A/B of `docs/benchmarks-history-2.md` (issue #25, session 9).
 const LANES_AT_INNER: bool = false;
 
 /// Pending children: per entry a word of code and lanes, and the least entry distance of
@@ -327,7 +327,7 @@ impl Goal for Occlusion {
 /// then the lanes at leaf children), order (nearest key first), leaf, pop.
 ///
 /// Any hit goes nearest first too, as the closest walk does: any hit will do, and a near one
-/// is likelier to occlude (kept by the A/B in `docs/benchmarks.md`).
+/// is likelier to occlude (kept by the A/B in `docs/benchmarks-history-2.md`).
 ///
 /// # Safety
 /// AVX2.
