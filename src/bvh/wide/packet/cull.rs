@@ -42,13 +42,6 @@ pub(super) fn fits(depth: usize) -> bool {
     7 * depth < STACK
 }
 
-/// Whether the inner children that pass the frustum get the per-lane test too. Off: only
-/// leaf children do (as Embree's coherent path tests rays at leaves only), and an inner
-/// child inherits the packet's active lanes, keyed by the frustum's entry — a lower bound of
-/// every lane's, so the pop still drops the lanes already closer. Off traced faster in the
-/// interleaved A/B of `docs/benchmarks-history-2.md` (issue #25, session 9).
-const LANES_AT_INNER: bool = false;
-
 /// Pending children: per entry a word of code and lanes, and the least entry distance of
 /// those lanes. Uninitialised until pushed.
 struct Stack {
@@ -170,7 +163,7 @@ unsafe fn children<C: Counter>(
         let k = m.trailing_zeros() as usize;
         m &= m - 1;
         let code = node.child[k];
-        let (mask, key) = if LANES_AT_INNER || code & LEAF_BIT != 0 {
+        let (mask, key) = if !f.shared_origin || code & LEAF_BIT != 0 {
             if C::ENABLED {
                 counter.add_bv_tests(lanes);
             }

@@ -62,6 +62,15 @@ pub(super) struct Frustum {
     far_row: [usize; 3],
     /// The least lane `t_min`.
     t_min: __m256,
+    /// Whether every lane starts at the same origin (a camera's primary rays). Then the
+    /// frustum is tight, and only the leaf children that pass it get the per-lane test: an
+    /// inner child inherits the packet's lanes, keyed by the frustum's entry (a lower bound of
+    /// every lane's, so the pop still drops the lanes already closer), as Embree's coherent
+    /// path tests rays at leaves only — faster on primary rays in the A/B of
+    /// `docs/benchmarks-history-2.md` (issue #25, session 9). Where the origins differ (shadow
+    /// rays from the hits) the frustum spans them all and passes children no lane enters, so
+    /// every child that passes gets the per-lane test (`docs/benchmarks.md`, session 12).
+    pub(super) shared_origin: bool,
 }
 
 /// The least lane of `x`.
@@ -132,11 +141,13 @@ impl Frustum {
                 near_row: [0; 3],
                 far_row: [0; 3],
                 t_min: splat(hmin(p.ray.t_min.raw())),
+                shared_origin: true,
             };
             for a in 0..3 {
                 let down = p.ray.near_plane[a] == 1;
                 let o = p.ray.origin[a].raw();
                 let (lo, hi) = (hmin(o), hmax(o));
+                f.shared_origin &= lo == hi;
                 let (n, x) = (p.ray.inv_near[a].raw(), p.ray.inv_far[a].raw());
                 // Up: the entry bound from the greatest origin, the exit from the least;
                 // down the other way round. `small`/`big` by magnitude.
