@@ -1,6 +1,7 @@
 //! The closest-hit loop of a packet: children visited nearest entry first (the least entry
 //! over the lanes that hit), each lane's closest hit so far clipping its own range.
 
+use super::any::ranges_of;
 use super::cull::{walk, Goal};
 use super::{load, Packet, PacketQuery};
 use crate::bvh::traverse::Counter;
@@ -25,17 +26,13 @@ impl Best {
     /// they never widen a bound taken over the lanes).
     #[inline(always)]
     pub(super) fn start(rays: &[Ray]) -> Self {
-        let mut best = Best {
-            t: [f32::NEG_INFINITY; PACKET],
+        Best {
+            t: ranges_of(rays),
             prim: [u32::MAX; PACKET],
             u: [0.0; PACKET],
             v: [0.0; PACKET],
             at: [(0, 0); PACKET],
-        };
-        for (lane, r) in rays.iter().enumerate() {
-            best.t[lane] = r.t_max;
         }
-        best
     }
 
     /// Each ray's closest hit, into `out`.
